@@ -34,6 +34,9 @@ import time
 
 # TensorFlow prints C++ start-up notes on stderr; keep warnings and errors only.
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+# oneDNN reorders floating-point sums from run to run; without it a fixed seed
+# repeats a run exactly (and TensorFlow's start-up notice goes away).
+os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
 import gymnasium as gym  # noqa: E402,F401  (you may need gym.spaces or gym.vector)
 import keras  # noqa: E402,F401  (you need it in generate_model)

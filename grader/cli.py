@@ -1,0 +1,194 @@
+"""``python -m grader``: the command line. ``main(argv) -> int`` runs in-process for the tests."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import traceback
+
+from grader.checks import CHECK_IDS, CHECKS, Context, Result, _suggest
+from grader.report import check_block, gradescope, summary_table, write_json
+from grader.sandbox import Sandbox
+
+DEFAULT_SEED = 2026
+SEED_VARIABLE = "GRADER_SEED"
+"""An instructor's seed for hosted graders, so that students never see it on a command line."""
+
+
+class UsageError(Exception):
+    pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m grader",
+        description="Grade a cross-entropy agent (a .py file defining class Agent) method by method.",
+    )
+    parser.add_argument("paths", nargs="*", metavar="PATH", default=None,
+                        help="the .py files to grade (default: agent_template.py)")
+    parser.add_argument("--check", action="append", metavar="ID", choices=CHECK_IDS,
+                        help="run only this check; repeat for more (ids: " + ", ".join(CHECK_IDS) + ")")
+    parser.add_argument("--list", action="store_true", help="list the checks, their points and what each proves")
+    parser.add_argument("--quick", action="store_true", help="every check except solved")
+    parser.add_argument("--seed", type=int, default=None,
+                        help=f"the grader's seed (default: ${SEED_VARIABLE}, else {DEFAULT_SEED}); "
+                             "same file and seed, same report")
+    parser.add_argument("--budget", type=float, default=600.0, metavar="SECONDS",
+                        help="training time allowed for the solved check (default: 600)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="also show what passed and what the code printed")
+    parser.add_argument("--json", metavar="PATH", help="write Gradescope's results.json schema to PATH")
+    return parser
+
+
+def list_checks() -> str:
+    lines = [f"{'id':<17}{'points':>6}  what it proves"]
+    for check in CHECKS:
+        lines.append(f"{check.id:<17}{check.points:>6g}  {check.summary}")
+    lines.append(f"{'total':<17}{sum(c.points for c in CHECKS):>6g}")
+    return "\n".join(lines)
+
+
+def resolve_seed(seed: int | None) -> int:
+    if seed is not None:
+        return seed
+    text = os.environ.get(SEED_VARIABLE, "").strip()
+    if not text:
+        return DEFAULT_SEED
+    try:
+        return int(text)
+    except ValueError as error:
+        raise UsageError(f"${SEED_VARIABLE} must be an integer, got {text!r}") from error
+
+
+def validate_path(path: str) -> None:
+    if not os.path.exists(path):
+        raise UsageError(f"no such file: {path}")
+    if os.path.isdir(path):
+        raise UsageError(f"{path} is a folder; give the .py file that defines class Agent")
+    if not path.endswith(".py"):
+        raise UsageError(f"{path} is not a .py file")
+
+
+def selected_checks(arguments) -> list:
+    if arguments.check:
+        return [check for check in CHECKS if check.id in arguments.check]
+    if arguments.quick:
+        return [check for check in CHECKS if check.id != "solved"]
+    return list(CHECKS)
+
+
+def load_problem(load: dict) -> str | None:
+    """Why the file could not be imported, in one or two lines."""
+    error = load.get("error")
+    if not error:
+        return None
+    kind = error.get("kind")
+    if "syntax" in error:
+        syntax = error["syntax"]
+        return (f"the file has a syntax error on line {syntax['line']}: {syntax['msg']}\n"
+                f"  {syntax['text']}")
+    if error.get("type") == "ModuleNotFoundError":
+        return (f"importing the file failed: {error['message']}. The kit's environment has gymnasium, keras "
+                "(TensorFlow), numpy and matplotlib; import only those.")
+    if kind == "exit":
+        return (f"the file called {error['message']} while being imported: put the code that runs the agent under "
+                "if __name__ == \"__main__\":")
+    if kind == "input":
+        return "the file called input() while being imported: there is no keyboard when grading; remove it."
+    if kind == "import_timeout":
+        return (f"{error['message']}: the file trains or plays at import time. Put that under "
+                "if __name__ == \"__main__\": so that importing the file runs nothing.")
+    text = f"importing the file failed: {error.get('type')}: {error.get('message')}"
+    if error.get("traceback"):
+        text += "\n" + error["traceback"].rstrip()
+    return text
+
+
+def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=None) -> tuple[list[Result], float]:
+    """Grade one file; prints the report as it goes. Never raises for anything the file does."""
+    out = out or sys.stdout
+    start = time.monotonic()
+
+    def progress(line: str) -> None:
+        print(line, file=out, flush=True)
+
+    print(f"Grading {path} (seed {seed})", file=out, flush=True)
+    sandbox = Sandbox(path, seed)
+    results: list[Result] = []
+    try:
+        load = sandbox.start()
+        context = Context(sandbox, seed, budget, verbose, progress)
+        problem = load_problem(load)
+        if problem is None:
+            outcome = sandbox.call("describe", {}, timeout=30)
+            if outcome.ok:
+                context.description = outcome.value
+                if not outcome.value["has_agent"]:
+                    found = ", ".join(outcome.value["classes"]) or "none"
+                    problem = f"the file defines no class Agent (classes found: {found}); the contract names it Agent."
+            else:
+                problem = f"the file could not be inspected: {outcome.error.get('message')}"
+        if load.get("output_chars", 0) > 0 and verbose:
+            progress(f"  (importing the file printed {load['output_chars']} characters)")
+        for number, check in enumerate(checks, 1):
+            result = Result(check.id, check.points)
+            check_start = time.monotonic()
+            if problem:
+                result.fail(problem)
+            elif check.method not in context.description.get("methods", {}):
+                result.fail(f"Agent has no method {check.method}; the contract names it {check.method}."
+                            + _suggest(context, check.method))
+            else:
+                if check.id == "solved":
+                    progress(f"[{number}/{len(checks)}] solved: training in rounds (budget {budget:.0f} s)")
+                try:
+                    check.function(context, result)
+                except Exception as error:  # a grader bug must not cost the student the report
+                    result.score = 0
+                    result.fail(f"the grader could not finish this check ({type(error).__name__}: {error}); "
+                                "please tell your lecturer.")
+                    if verbose:
+                        result.fail(traceback.format_exc())
+            result.seconds = time.monotonic() - check_start
+            context.results[check.id] = result
+            results.append(result)
+            print(f"[{number}/{len(checks)}] " + check_block(result, verbose), file=out, flush=True)
+    finally:
+        sandbox.close()
+    elapsed = time.monotonic() - start
+    print("\n" + summary_table(results), file=out)
+    print(f"({elapsed:.1f} s)", file=out, flush=True)
+    return results, elapsed
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        arguments = parser.parse_args(argv)
+    except SystemExit as exit_request:  # argparse has printed its one-line error (or --help)
+        return int(exit_request.code or 0)
+    if arguments.list:
+        print(list_checks())
+        return 0
+    try:
+        paths = arguments.paths or ["agent_template.py"]
+        for path in paths:
+            validate_path(path)
+        if arguments.budget <= 0:
+            raise UsageError("--budget must be a positive number of seconds")
+        if arguments.json and len(paths) > 1:
+            raise UsageError("--json writes one submission's results: give one PATH")
+        seed = resolve_seed(arguments.seed)
+    except UsageError as error:
+        print(f"python -m grader: error: {error}", file=sys.stderr)
+        return 2
+    checks = selected_checks(arguments)
+    all_full = True
+    for path in paths:
+        results, elapsed = grade(path, checks, seed, arguments.budget, arguments.verbose)
+        all_full = all_full and all(result.passed for result in results)
+        if arguments.json:
+            write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))
+    return 0 if all_full else 1

@@ -1,0 +1,77 @@
+"""The grader's report: the text a student reads, and Gradescope's results.json."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+from grader.checks import Result
+
+
+def _points(value: float) -> str:
+    return f"{value:g}"
+
+
+def check_block(result: Result, verbose: bool) -> str:
+    """One check: PASS/FAIL, points, time, then what went wrong (and, with -v, what went right)."""
+    status = "PASS" if result.passed else "FAIL"
+    head = f"{status}  {result.id:<16} {_points(result.score):>4}/{_points(result.max_score):<3} ({result.seconds:.1f} s)"
+    lines = [head]
+    for line in result.lines:
+        lines.append(_indent(line))
+    if verbose:
+        for line in result.details:
+            lines.append(_indent(line))
+        if result.output.strip():
+            lines.append(_indent("Your code printed:\n" + result.output.rstrip()[:2000]))
+    return "\n".join(lines)
+
+
+def _indent(text: str) -> str:
+    wrapped = []
+    for paragraph in text.split("\n"):
+        if paragraph.startswith("  "):  # traceback lines keep their layout
+            wrapped.append("      " + paragraph)
+        else:
+            wrapped.extend(textwrap.wrap(paragraph, width=100, initial_indent="      ",
+                                         subsequent_indent="        ") or [""])
+    return "\n".join(wrapped)
+
+
+def summary_table(results: list[Result]) -> str:
+    rows = [f"{'check':<18}{'result':<8}{'points':>9}{'time':>9}", "-" * 44]
+    for result in results:
+        rows.append(f"{result.id:<18}{'PASS' if result.passed else 'FAIL':<8}"
+                    f"{_points(result.score) + '/' + _points(result.max_score):>9}{result.seconds:>8.1f}s")
+    rows.append("-" * 44)
+    total = sum(r.score for r in results)
+    maximum = sum(r.max_score for r in results)
+    rows.append(f"{'total':<26}{_points(total) + '/' + _points(maximum):>9}")
+    return "\n".join(rows)
+
+
+def gradescope(results: list[Result], execution_time: float, header: str = "") -> dict:
+    """Gradescope's autograder results.json schema: one test per check, named by its id."""
+    tests = []
+    for result in results:
+        output = "\n".join(result.lines + result.details)
+        tests.append({
+            "name": result.id,
+            "score": result.score,
+            "max_score": result.max_score,
+            "status": "passed" if result.passed else "failed",
+            "output": output,
+            "execution_time": round(result.seconds, 3),
+        })
+    return {
+        "score": sum(r.score for r in results),
+        "max_score": sum(r.max_score for r in results),
+        "execution_time": round(execution_time, 3),
+        "output": header,
+        "tests": tests,
+    }
+
+
+def write_json(path: str, data: dict) -> None:
+    with open(path, "w", encoding="utf-8") as handle:
+        json.dump(data, handle, indent=2)
