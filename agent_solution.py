@@ -49,7 +49,8 @@ class Agent:
         self.model         the Keras network built by generate_model
     Functions you should use:
         self.env.reset(), self.env.step(action), self.model.predict_on_batch(x),
-        self.model.fit(x, y), np.percentile, np.random.choice
+        self.model.train_on_batch(x, y) or self.model.fit(x, y),
+        np.percentile, np.random.choice
     Class settings (change them to try other designs):
         hidden_units, learning_rate
     """
@@ -69,9 +70,9 @@ class Agent:
         Args:
             env: a gymnasium env with a 1-D ``Box`` observation space and a
                 ``Discrete`` action space, e.g. ``gymnasium.make("CartPole-v0")``.
-                A gymnasium vector env (``gymnasium.make_vec``) works too: its
-                copies then play their episodes in lockstep.
         """
+        # Beyond the contract, env may also be a gymnasium vector env
+        # (gymnasium.make_vec): its copies then play episodes in lockstep.
         self.env = env
         # gymnasium vector envs describe one copy in single_*_space; plain envs
         # in *_space. Reading the sizes from the env (never 4 and 2) lets the
@@ -125,8 +126,7 @@ class Agent:
 
         Args:
             observation: np.ndarray, shape ``(num_input_dim,)``, float32, as
-                ``env.reset()`` and ``env.step()`` return it. (A batch of shape
-                ``(n, num_input_dim)`` gives an array of ``n`` actions.)
+                ``env.reset()`` and ``env.step()`` return it.
 
         Returns:
             int in ``range(self.actions)``, drawn at random with the probabilities
@@ -140,6 +140,8 @@ class Agent:
             probabilities to float64 and normalise them before ``np.random.choice``,
             or it may complain that they do not sum to 1.
         """
+        # Beyond the contract, a batch of shape (n, num_input_dim) gives an array
+        # of n actions: one network call for all the copies of a vector env.
         observations = np.asarray(observation, dtype=np.float32)
         batch = observations.reshape(-1, self.observations)
         probabilities = np.asarray(self.model.predict_on_batch(batch), dtype=np.float64)

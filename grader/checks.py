@@ -92,6 +92,9 @@ HINTS = [
      "Keras wants plain Python ints for sizes: wrap env.action_space.n and shape[0] in int()"),
     ("missing 1 required positional argument",
      "the contract's signatures are fixed: Agent(env) and the methods' arguments as in the template"),
+    ("must have the same rank",
+     "the loss and the labels do not match: sparse_categorical_crossentropy takes integer labels (M,), "
+     "categorical_crossentropy one-hot labels (M, actions); filter_episodes' y_train must suit the model's loss"),
     ("before calling env.reset()",
      "reset the env at the start of every episode: observation, info = self.env.reset()"),
     ("Cannot call env.step() before calling env.reset()",
@@ -363,9 +366,12 @@ def check_get_action(ctx: Context, result: Result) -> None:
 # -- get_samples ----------------------------------------------------------
 
 SAMPLE_RUNS = [
-    # (env id, time limit, episodes): a short limit makes truncation common.
-    (ENV_ID, 12, 5),
-    ("MountainCar-v0", 6, 3),
+    # (env id, time limit, episodes, policy). A short limit makes truncation
+    # common; the balancing policy plays full 200-step episodes, so a loop
+    # cut at 100 steps shows.
+    (ENV_ID, 12, 5, "random"),
+    ("MountainCar-v0", 6, 3, "random"),
+    (ENV_ID, None, 2, "balance"),
 ]
 
 
@@ -378,12 +384,12 @@ def check_get_samples(ctx: Context, result: Result) -> None:
     and its end on terminated or truncated, with a time limit short enough
     that ignoring truncated shows.
     """
-    for run, (env_id, limit, episodes) in enumerate(SAMPLE_RUNS):
+    for run, (env_id, limit, episodes, policy) in enumerate(SAMPLE_RUNS):
         recorded = RecordedEnv(env_id, ctx.derived_seed(f"get_samples:{run}"), max_episode_steps=limit)
-        what = f"get_samples({episodes}) on {env_id} with a {limit}-step time limit"
+        what = f"get_samples({episodes}) on {env_id} with a {recorded.max_episode_steps}-step time limit"
         outcome = call(ctx, result, "get_samples", {"env_handle": run, "description": recorded.description(),
-                                                    "num_episodes": episodes}, 60, what, "get_samples",
-                       envs={run: recorded})
+                                                    "num_episodes": episodes, "policy": policy}, 30, what,
+                       "get_samples", envs={run: recorded})
         if outcome is None:
             _add_env_problems(result, recorded)
             return
@@ -694,6 +700,9 @@ def check_play(ctx: Context, result: Result) -> None:
     if "error" in returned:
         result.fail(f"{what} {returned['error']}: return the list of the episodes' total rewards.")
         return
+    if not value["model_unchanged"]:
+        result.fail(f"{what} changed the model: play must not learn (no fit, no train, no new model).")
+        return
     played = recorded.episodes()
     totals = [float(sum(e["rewards"])) for e in played]
     if recorded.problems:
@@ -705,9 +714,6 @@ def check_play(ctx: Context, result: Result) -> None:
     rewards = returned["rewards"]
     if len(rewards) != episodes or not all(math.isclose(a, b, abs_tol=1e-6) for a, b in zip(rewards, totals)):
         result.fail(f"{what} returned {rewards}, but the env's episodes paid {totals}.")
-        return
-    if not value["model_unchanged"]:
-        result.fail(f"{what} changed the model: play must not learn (no fit, no train, no new model).")
         return
     if value["get_action_calls"] != sum(len(e["actions"]) for e in played):
         result.fail(f"{what} did not choose every action with self.get_action.")

@@ -323,8 +323,12 @@ class Worker:
                             "num_actions": num_actions})
         return {"seconds_per_call": seconds_per_call, "draws": draws, "cases": results}
 
-    def op_get_samples(self, env_handle: int, description: dict, num_episodes: int) -> dict:
-        """get_samples on the grader's env, with a recording get_action."""
+    def op_get_samples(self, env_handle: int, description: dict, num_episodes: int, policy: str = "random") -> dict:
+        """get_samples on the grader's env, with a recording get_action.
+
+        The recorder plays at random, or ("balance") pushes the cart towards
+        the side the pole leans to, which keeps CartPole up for 200 steps.
+        """
         import numpy as np
 
         proxy = ProxyEnv(self.channel, env_handle, description)
@@ -336,7 +340,10 @@ class Worker:
         asked = []
 
         def recording_get_action(observation):
-            action = int(rng.integers(num_actions))
+            if policy == "balance" and isinstance(observation, np.ndarray) and observation.shape == (4,):
+                action = int(observation[2] + 0.5 * observation[3] > 0)
+            else:
+                action = int(rng.integers(num_actions))
             asked.append({"observation": _describe_observation(observation), "action": action})
             return action
 
