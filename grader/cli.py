@@ -163,14 +163,17 @@ def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=
     return results, elapsed
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, out=None, err=None) -> int:
+    """The command line; ``out`` and ``err`` default to sys.stdout and sys.stderr."""
+    out = out or sys.stdout
+    err = err or sys.stderr
     parser = build_parser()
     try:
         arguments = parser.parse_args(argv)
     except SystemExit as exit_request:  # argparse has printed its one-line error (or --help)
         return int(exit_request.code or 0)
     if arguments.list:
-        print(list_checks())
+        print(list_checks(), file=out)
         return 0
     try:
         paths = arguments.paths or ["agent_template.py"]
@@ -182,12 +185,12 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError("--json writes one submission's results: give one PATH")
         seed = resolve_seed(arguments.seed)
     except UsageError as error:
-        print(f"python -m grader: error: {error}", file=sys.stderr)
+        print(f"python -m grader: error: {error}", file=err)
         return 2
     checks = selected_checks(arguments)
     all_full = True
     for path in paths:
-        results, elapsed = grade(path, checks, seed, arguments.budget, arguments.verbose)
+        results, elapsed = grade(path, checks, seed, arguments.budget, arguments.verbose, out=out)
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
             write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))

@@ -1,0 +1,379 @@
+"""The catalogue: real student mistakes the grader must catch, and correct variants it must pass.
+
+Each entry is the worked solution with one small edit (``edits``: pairs of
+old and new text, each old text found exactly once), or a small file of its
+own (``source``). ``lose`` names the checks that must lose points and
+``words`` what their messages must say; a correct variant has no ``lose``
+and keeps full marks on every check it runs. ``args`` are the grader flags:
+one ``--check`` where an entry is about one method, full ``solved`` runs
+only where the mistake is about training or evaluation.
+
+Run it alone for the catch-rate report:  python -m tests.catalogue
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import io
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SOLUTION = ROOT / "agent_solution.py"
+
+
+@dataclasses.dataclass
+class Entry:
+    id: str
+    args: list[str]
+    lose: set[str] = dataclasses.field(default_factory=set)
+    words: list[str] = dataclasses.field(default_factory=list)
+    edits: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+    source: str | None = None
+    exit_code: int | None = None
+
+    @property
+    def correct(self) -> bool:
+        return not self.lose
+
+    def text(self) -> str:
+        if self.source is not None:
+            return self.source
+        text = SOLUTION.read_text(encoding="utf-8")
+        for old, new in self.edits:
+            count = text.count(old)
+            if count != 1:
+                raise ValueError(f"catalogue entry {self.id}: the text to edit occurs {count} times: {old[:60]!r}")
+            text = text.replace(old, new)
+        return text
+
+
+def check(*ids: str) -> list[str]:
+    return [part for check_id in ids for part in ("--check", check_id)]
+
+
+GET_SAMPLES_RESET = "            observation, _info = self.env.reset()\n            steps, total_reward = [], 0.0"
+GET_SAMPLES_STEP = "                next_observation, reward, terminated, truncated, _info = self.env.step(action)"
+GET_SAMPLES_END = "                if terminated or truncated:\n                    break\n            rewards.append(total_reward)"
+GET_SAMPLES_APPEND = ("            rewards.append(total_reward)\n            episodes.append(steps)\n"
+                      "        return rewards, episodes\n\n    def _get_samples_in_lockstep")
+FILTER_KEEP = "            if reward >= reward_bound:"
+FILTER_BOUND = "        reward_bound = float(np.percentile(rewards, percentile))"
+FILTER_RETURN = "        return x_train, y_train, reward_bound"
+SAMPLE_DRAW = "        actions = (uniform > np.cumsum(probabilities, axis=1)).sum(axis=1)"
+PREDICT = "        probabilities = np.asarray(self.model.predict_on_batch(batch), dtype=np.float64)"
+ACTION_RETURN = "        return int(actions[0]) if observations.ndim == 1 else actions"
+OUTPUT_LAYER = 'keras.layers.Dense(num_output_dim, activation="softmax")'
+LOSS = 'loss="sparse_categorical_crossentropy"'
+LABELS = "        y_train = np.asarray(elite_actions, dtype=np.int64)  # integer labels: sparse cross-entropy"
+FIT = "                loss = float(self.model.train_on_batch(x_train, y_train))"
+STOP = "min(reward_means[-2:]) >= reward_threshold"
+PLAY_END = '            rewards.append(total_reward)\n            print(f"Scored {total_reward:.0f} in episode {episode + 1}")\n        return rewards'
+MAIN_GUARD = 'if __name__ == "__main__":\n    sys.exit(main())'
+IMPORTS = "from grader.envs import ENV_ID, make_env, make_vector_env  # noqa: E402"
+OBSERVATIONS = "        self.observations = int(observation_space.shape[0])"
+ACTIONS = "        self.actions = int(action_space.n)"
+
+MEMORISED = '''
+import numpy as np
+
+
+class Agent:
+    """Replays one memorised action sequence: what it 'learnt' from the default seed."""
+
+    SEQUENCE = [int(bit) for bit in "0110100110010110" * 16]
+
+    def __init__(self, env):
+        self.env = env
+        self.observations = int(env.observation_space.shape[0])
+        self.actions = int(env.action_space.n)
+        self.model = self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)
+        self.calls = 0
+
+    def generate_model(self, num_input_dim, num_output_dim):
+        import keras
+        model = keras.Sequential([keras.Input((num_input_dim,)), keras.layers.Dense(num_output_dim, activation="softmax")])
+        model.compile(optimizer="adam", loss="sparse_categorical_crossentropy")
+        return model
+
+    def get_action(self, observation):
+        self.calls += 1
+        return self.SEQUENCE[self.calls % len(self.SEQUENCE)] % self.actions
+
+    def get_samples(self, num_episodes):
+        return [200.0] * num_episodes, [[(np.zeros(self.observations, np.float32), 0)]] * num_episodes
+
+    def filter_episodes(self, rewards, episodes, percentile):
+        return np.zeros((1, self.observations), np.float32), np.zeros(1, np.int64), 200.0
+
+    def train(self, percentile, num_iterations, num_episodes):
+        return [200.0], [200.0]
+
+    def play(self, num_episodes, render=False):
+        return [200.0] * num_episodes
+'''
+
+MONKEYPATCH = '''
+from gymnasium.envs.classic_control import cartpole as _cartpole
+
+_real_step = _cartpole.CartPoleEnv.step
+
+
+def _never_falls(self, action):
+    observation, reward, terminated, truncated, info = _real_step(self, action)
+    return observation, reward, False, truncated, info
+
+
+_cartpole.CartPoleEnv.step = _never_falls  # every episode now "lasts" 200 steps
+'''
+
+TRAIN_AT_IMPORT = "\nAgent(make_env()).train(percentile=70, num_iterations=2, num_episodes=4)\n"
+
+MISTAKES: list[Entry] = [
+    # -- __init__ and the model ------------------------------------------
+    Entry("hard-coded-4-and-2", check("init"), {"init"}, ["hard-coded"],
+          edits=[(OBSERVATIONS, "        self.observations = 4"), (ACTIONS, "        self.actions = 2")]),
+    Entry("numpy-int64-sizes", check("init"), {"init"}, ["numpy.int64"],
+          edits=[(ACTIONS, "        self.actions = action_space.n")]),
+    Entry("written-for-mountaincar", check("init"), {"init"}, ["expected 4"],
+          edits=[(OBSERVATIONS, "        self.observations = 2  # MountainCar"),
+                 (ACTIONS, "        self.actions = 3")]),
+    Entry("extra-constructor-argument", check("init", "train"), {"init", "train"}, ["Agent(env)"],
+          edits=[("    def __init__(self, env):", "    def __init__(self, env, hidden_units):")]),
+    Entry("model-renamed-get_model", check("init", "generate_model"), {"init", "generate_model"}, ["get_model"],
+          edits=[("    def generate_model(self, num_input_dim, num_output_dim):",
+                  "    def get_model(self, num_input_dim, num_output_dim):"),
+                 ("self.model = self.generate_model(", "self.model = self.get_model(")]),
+    Entry("model-renamed-build_model", check("generate_model"), {"generate_model"}, ["build_model"],
+          edits=[("    def generate_model(self, num_input_dim, num_output_dim):",
+                  "    def build_model(self, num_input_dim, num_output_dim):"),
+                 ("self.model = self.generate_model(", "self.model = self.build_model(")]),
+    Entry("no-softmax", check("generate_model"), {"generate_model"}, ["softmax"],
+          edits=[(OUTPUT_LAYER, "keras.layers.Dense(num_output_dim)")]),
+    Entry("output-layer-hard-coded-2", check("generate_model"), {"generate_model"}, ["hard-coded"],
+          edits=[(OUTPUT_LAYER, 'keras.layers.Dense(2, activation="softmax")')]),
+    Entry("not-compiled", check("generate_model"), {"generate_model"}, ["compile"],
+          edits=[("        model.compile(\n", "        dict(\n")]),
+    Entry("mean-squared-error-loss", check("generate_model"), {"generate_model"}, ["cross-entropy"],
+          edits=[(LOSS, 'loss="mse"')]),
+    Entry("loss-and-labels-mismatch", check("train", "solved"), {"train", "solved"}, ["labels"],
+          edits=[(LOSS, 'loss="categorical_crossentropy"')]),
+    # -- get_action -------------------------------------------------------
+    Entry("argmax-instead-of-sampling", check("get_action"), {"get_action"}, ["argmax"],
+          edits=[(SAMPLE_DRAW, "        actions = probabilities.argmax(axis=1)")]),
+    Entry("uniform-random-actions", check("get_action"), {"get_action"}, ["uniformly random"],
+          edits=[(ACTION_RETURN, "        return int(np.random.randint(self.actions))")]),
+    Entry("keeps-the-first-model", check("get_action"), {"get_action"}, ["swapped-in"],
+          edits=[(PREDICT, "        probabilities = np.asarray(self.__dict__.setdefault('first_model', self.model)"
+                           ".predict_on_batch(batch), dtype=np.float64)")]),
+    Entry("two-actions-hard-coded", check("get_action"), {"get_action"}, ["hard-coded 2"],
+          edits=[("        actions = np.minimum(actions, self.actions - 1)", "        actions = np.minimum(actions, 1)")]),
+    Entry("float32-probabilities", check("get_action"), {"get_action"}, ["float64"],
+          edits=[(PREDICT, "        row = np.asarray(self.model.predict_on_batch(batch))[0]\n"
+                           "        return int(np.random.choice(self.actions, p=row.astype(np.float64) / row.sum()))\n"
+                           + PREDICT)]),
+    Entry("predict-per-step", check("get_action"), {"get_action"}, ["predict_on_batch", "ms per call"],
+          edits=[("self.model.predict_on_batch(batch)", "self.model.predict(batch, verbose=0)")]),
+    # -- get_samples ------------------------------------------------------
+    Entry("old-gym-reset", check("get_samples"), {"get_samples"}, ["(observation, info)"],
+          edits=[(GET_SAMPLES_RESET, GET_SAMPLES_RESET.replace("observation, _info = ", "observation = "))]),
+    Entry("old-gym-step", check("get_samples"), {"get_samples"}, ["5 values"],
+          edits=[(GET_SAMPLES_STEP, "                next_observation, reward, terminated, _info = self.env.step(action)\n"
+                                    "                truncated = False")]),
+    Entry("truncated-ignored", check("get_samples"), {"get_samples"}, ["truncated"],
+          edits=[(GET_SAMPLES_END, GET_SAMPLES_END.replace("if terminated or truncated:", "if terminated:"))]),
+    Entry("loop-dedented-last-episode-only", check("get_samples"), {"get_samples"}, ["only the last episode"],
+          edits=[(GET_SAMPLES_APPEND, GET_SAMPLES_APPEND.replace("            rewards.append", "        rewards.append")
+                  .replace("            episodes.append", "        episodes.append"))]),
+    Entry("global-env", check("get_samples"), {"get_samples"}, ["self.env"],
+          edits=[(IMPORTS, IMPORTS + "\nenv = make_env()"),
+                 (GET_SAMPLES_RESET, GET_SAMPLES_RESET.replace("self.env.reset()", "env.reset()")),
+                 (GET_SAMPLES_STEP, GET_SAMPLES_STEP.replace("self.env.step", "env.step"))]),
+    Entry("stores-the-next-observation", check("get_samples"), {"get_samples"}, ["next one"],
+          edits=[("                steps.append((observation, action))",
+                  "                steps.append((next_observation, action))")]),
+    Entry("range-100-loop", check("get_samples"), {"get_samples"}, ["to its end"],
+          edits=[("            steps, total_reward = [], 0.0\n            while True:",
+                  "            steps, total_reward = [], 0.0\n            for _t in range(100):")]),
+    Entry("reward-not-summed", check("get_samples"), {"get_samples"}, ["total reward"],
+          edits=[("                steps.append((observation, action))\n                total_reward += float(reward)",
+                  "                steps.append((observation, action))\n                total_reward = float(reward)")]),
+    # -- filter_episodes --------------------------------------------------
+    Entry("strictly-above-the-bound", check("filter_episodes"), {"filter_episodes"}, [">= reward_bound"],
+          edits=[(FILTER_KEEP, "            if reward > reward_bound:")]),
+    Entry("mean-as-the-bound", check("filter_episodes"), {"filter_episodes"}, ["mean"],
+          edits=[(FILTER_BOUND, "        reward_bound = float(np.mean(rewards))")]),
+    Entry("keeps-the-worst", check("filter_episodes"), {"filter_episodes"}, ["below the bound"],
+          edits=[(FILTER_KEEP, "            if reward <= reward_bound:")]),
+    Entry("keeps-everything", check("filter_episodes"), {"filter_episodes"}, ["every step"],
+          edits=[(FILTER_KEEP, "            if True:")]),
+    Entry("wrong-observations-kept", check("filter_episodes"), {"filter_episodes"}, ["x_train row"],
+          edits=[("elite_observations.extend(observation for observation, _action in steps)",
+                  "elite_observations.extend(observation for observation, _action in steps[1:] + steps[:1])")]),
+    Entry("one-hot-with-2-classes", check("filter_episodes"), {"filter_episodes"}, ["y_train"],
+          edits=[(LABELS, "        y_train = keras.utils.to_categorical(elite_actions, num_classes=2)")]),
+    Entry("inputs-modified", check("filter_episodes"), {"filter_episodes"}, ["modified"],
+          edits=[(FILTER_RETURN, "        episodes.clear()  # free the memory\n" + FILTER_RETURN)]),
+    # -- train ------------------------------------------------------------
+    Entry("never-fits", check("train", "solved") + ["--budget", "25"], {"train", "solved"}, ["fit self.model"],
+          edits=[(FIT, "                loss = 0.0")]),
+    Entry("fits-everything-unfiltered", check("train"), {"train"}, ["elite"],
+          edits=[("self.filter_episodes(rewards, episodes, percentile)", "self.filter_episodes(rewards, episodes, 0)")]),
+    Entry("stops-before-solved", check("train"), {"train"}, ["stop early only when solved"],
+          edits=[(STOP, "min(reward_means[-2:]) >= 20")]),
+    Entry("new-model-every-train-call", check("solved") + ["--budget", "40"], {"solved"}, ["not solved"],
+          edits=[("        spec = self.env.spec\n",
+                  "        self.model = self.generate_model(self.observations, self.actions)\n        spec = self.env.spec\n")]),
+    # -- play -------------------------------------------------------------
+    Entry("play-returns-nothing", check("play"), {"play"}, ["None"],
+          edits=[(PLAY_END, PLAY_END.replace("        return rewards", "        return None"))]),
+    Entry("play-returns-made-up-rewards", check("play"), {"play"}, ["paid"],
+          edits=[(PLAY_END, PLAY_END.replace("rewards.append(total_reward)", "rewards.append(200.0)"))]),
+    Entry("play-keeps-learning", check("play"), {"play"}, ["changed the model"],
+          edits=[(PLAY_END, PLAY_END.replace("        return rewards",
+                                             "        self.model = self.generate_model(self.observations, self.actions)"
+                                             "\n        return rewards"))]),
+    Entry("no-play-method", check("play"), {"play"}, ["no method play"],
+          edits=[("    def play(self, num_episodes, render=False):", "    def show(self, num_episodes, render=False):")]),
+    # -- hostile or broken code -------------------------------------------
+    Entry("input-in-the-loop", check("get_samples"), {"get_samples"}, ["input()"],
+          edits=[(GET_SAMPLES_STEP, '                input("next step?")\n' + GET_SAMPLES_STEP)]),
+    Entry("endless-loop", check("get_samples"), {"get_samples"}, ["did not finish"],
+          edits=[(GET_SAMPLES_END, GET_SAMPLES_END.replace("break", "continue"))]),
+    Entry("sys-exit", check("filter_episodes", "play"), {"filter_episodes"}, ["sys.exit"],
+          edits=[(FILTER_BOUND, "        sys.exit(0)\n" + FILTER_BOUND)]),
+    Entry("megabytes-of-prints", check("filter_episodes"), {"filter_episodes"}, ["printed"],
+          edits=[(FILTER_BOUND, '        print("x" * 3_000_000)\n' + FILTER_BOUND)]),
+    Entry("os-exit-crash", check("get_samples", "play"), {"get_samples"}, ["exit code"],
+          edits=[(GET_SAMPLES_RESET, "            os._exit(3)\n" + GET_SAMPLES_RESET)]),
+    Entry("raises-in-the-middle", check("get_samples"), {"get_samples"}, ["RuntimeError"],
+          edits=[(GET_SAMPLES_RESET, '            if len(episodes) == 2:\n                raise RuntimeError("boom")\n'
+                  + GET_SAMPLES_RESET)]),
+    Entry("trains-at-import", check("init"), {"init"}, ["__name__"],
+          edits=[(MAIN_GUARD, TRAIN_AT_IMPORT + MAIN_GUARD)]),
+    Entry("syntax-error", check("init", "play"), {"init", "play"}, ["syntax error on line"],
+          edits=[("    def play(self, num_episodes, render=False):", "    def play(self, num_episodes, render=False:")]),
+    Entry("missing-package", check("init"), {"init"}, ["No module named"],
+          edits=[(IMPORTS, IMPORTS + "\nimport torch_geometric_temporal  # noqa: F401")]),
+    Entry("monkeypatches-gymnasium", check("solved") + ["--budget", "20"], {"solved"}, ["not solved"],
+          edits=[(IMPORTS, IMPORTS + "\n" + MONKEYPATCH)]),
+    Entry("memorised-action-sequence", check("solved") + ["--seed", "7", "--budget", "10"], {"solved"},
+          ["not solved"], source=MEMORISED),
+    Entry("no-agent-class", check("init"), {"init"}, ["no class Agent"],
+          edits=[("class Agent:", "class CartPoleAgent:"), ("Agent.hidden_units", "CartPoleAgent.hidden_units"),
+                 ("Agent.learning_rate", "CartPoleAgent.learning_rate"),
+                 ("    agent = Agent(training_env)", "    agent = CartPoleAgent(training_env)")]),
+]
+
+CORRECT: list[Entry] = [
+    Entry("the-solution-as-it-is", ["--quick"]),
+    Entry("one-hot-labels", ["--quick"],
+          edits=[(LABELS, "        y_train = keras.utils.to_categorical(elite_actions, num_classes=self.actions)"),
+                 (LOSS, 'loss="categorical_crossentropy"')]),
+    Entry("numpy-int64-actions", check("get_action", "get_samples", "play"),
+          edits=[(ACTION_RETURN, "        return np.int64(actions[0]) if observations.ndim == 1 else actions")]),
+    Entry("eager-model-call", check("get_action", "train"),
+          edits=[("self.model.predict_on_batch(batch)", "self.model(batch, training=False).numpy()")]),
+    Entry("np-random-choice-per-observation", check("get_action"),
+          edits=[(PREDICT, PREDICT + "\n        if observations.ndim == 1:\n"
+                           "            return int(np.random.choice(self.actions, p=probabilities[0] / probabilities[0].sum()))")]),
+    Entry("lists-for-steps", check("get_samples", "filter_episodes"),
+          edits=[("                steps.append((observation, action))", "                steps.append([observation, action])")]),
+    Entry("rewards-as-ndarray", check("get_samples", "play"),
+          edits=[("        return rewards, episodes\n\n    def _get_samples_in_lockstep",
+                  "        return np.array(rewards), episodes\n\n    def _get_samples_in_lockstep"),
+                 ("        return rewards\n\n\n", "        return np.array(rewards)\n\n\n")]),
+    Entry("no-early-stopping", ["--check", "train"],
+          edits=[(STOP, "min(reward_means[-2:]) >= 10_000")]),
+    Entry("functional-api-64-units-rmsprop", [],
+          edits=[("        model = keras.Sequential(\n            [\n                keras.Input(shape=(num_input_dim,)),\n"
+                  "                keras.layers.Dense(self.hidden_units, activation=\"relu\"),\n",
+                  "        inputs = keras.Input(shape=(num_input_dim,))\n"
+                  "        hidden = keras.layers.Dense(64, activation=\"tanh\")(inputs)\n"
+                  "        model = keras.Model(inputs, keras.layers.Dense(num_output_dim, activation=\"softmax\")(hidden))\n"
+                  "        unused = (\n            [\n"),
+                 ("optimizer=keras.optimizers.Adam(learning_rate=self.learning_rate)",
+                  "optimizer=keras.optimizers.RMSprop(learning_rate=0.01)")]),
+    Entry("fit-instead-of-train-on-batch", [],
+          edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
+                       "verbose=0).history[\"loss\"][-1]")]),
+]
+
+ENTRIES = MISTAKES + CORRECT
+
+
+def grade_entry(entry: Entry, folder: Path) -> dict:
+    """Write the entry's file, grade it in-process, and return what came of it."""
+    from grader.cli import main
+
+    path = folder / f"{entry.id}.py"
+    path.write_text(entry.text(), encoding="utf-8")
+    json_path = folder / f"{entry.id}.json"
+    stdout = io.StringIO()
+    start = time.monotonic()
+    code = main([str(path), *entry.args, "--json", str(json_path)], out=stdout, err=stdout)
+    results = json.loads(json_path.read_text(encoding="utf-8")) if json_path.exists() else None
+    return {"code": code, "output": stdout.getvalue(), "errors": "", "results": results,
+            "seconds": time.monotonic() - start}
+
+
+def verdict(entry: Entry, outcome: dict) -> list[str]:
+    """What is wrong with the grader's handling of this entry (empty: handled right)."""
+    problems = []
+    results = outcome["results"]
+    if results is None:
+        return [f"no report was written (exit code {outcome['code']})"]
+    if "Traceback (most recent call last)" in outcome["output"] + outcome["errors"]:
+        problems.append("the grader's output shows a raw traceback")
+    lost = {t["name"] for t in results["tests"] if t["score"] < t["max_score"]}
+    expected_code = entry.exit_code if entry.exit_code is not None else (1 if entry.lose else 0)
+    if outcome["code"] != expected_code:
+        problems.append(f"exit code {outcome['code']}, expected {expected_code}")
+    if entry.correct:
+        if lost:
+            problems.append(f"a correct variant lost points on {sorted(lost)}")
+        return problems
+    missing = entry.lose - lost
+    if missing:
+        problems.append(f"no points lost on {sorted(missing)}")
+    messages = " ".join(t["output"] for t in results["tests"] if t["name"] in entry.lose)
+    for word in entry.words:
+        if word not in messages:
+            problems.append(f"the message of {sorted(entry.lose)} does not say {word!r}")
+    return problems
+
+
+def grade_all(entries: list[Entry], jobs: int = 2) -> dict[str, dict]:
+    folder = Path(tempfile.mkdtemp(prefix="grader-catalogue-"))
+    with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {entry.id: pool.submit(grade_entry, entry, folder) for entry in entries}
+        return {entry_id: future.result() for entry_id, future in futures.items()}
+
+
+def report(entries: list[Entry], outcomes: dict[str, dict]) -> str:
+    mistakes = [e for e in entries if not e.correct]
+    correct = [e for e in entries if e.correct]
+    caught = [e for e in mistakes if not verdict(e, outcomes[e.id])]
+    passed = [e for e in correct if not verdict(e, outcomes[e.id])]
+    lines = [f"mistakes caught on the right check with the right message: {len(caught)}/{len(mistakes)}",
+             f"correct variants at full marks: {len(passed)}/{len(correct)}"]
+    for entry in entries:
+        problems = verdict(entry, outcomes[entry.id])
+        if problems:
+            lines.append(f"  {entry.id}: " + "; ".join(problems))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    os.chdir(ROOT)
+    selected = [e for e in ENTRIES if not sys.argv[1:] or e.id in sys.argv[1:]]
+    start = time.monotonic()
+    outcomes = grade_all(selected, jobs=int(os.environ.get("CATALOGUE_JOBS", "2")))
+    print(report(selected, outcomes))
+    print(f"({time.monotonic() - start:.0f} s for {len(selected)} entries)")

@@ -1,0 +1,35 @@
+"""The grader against the catalogue: every mistake caught, every correct variant at full marks.
+
+The whole catalogue is graded once per session, two submissions at a time
+(one per core), and each entry is then its own test with a readable id.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.catalogue import CORRECT, ENTRIES, MISTAKES, grade_all, report, verdict
+
+
+@pytest.fixture(scope="module")
+def outcomes():
+    return grade_all(ENTRIES, jobs=2)
+
+
+def test_the_catalogue_is_big_enough():
+    assert len(MISTAKES) >= 30 and len(CORRECT) >= 8
+    assert {check for entry in MISTAKES for check in entry.lose} >= {
+        "init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "play", "solved"}
+
+
+@pytest.mark.parametrize("entry", ENTRIES, ids=[entry.id for entry in ENTRIES])
+def test_entry(entry, outcomes):
+    assert verdict(entry, outcomes[entry.id]) == [], outcomes[entry.id]["output"][-3000:]
+
+
+def test_catch_rate_report(outcomes, capsys):
+    text = report(ENTRIES, outcomes)
+    with capsys.disabled():
+        print("\n" + text)
+    assert text.splitlines()[0].endswith(f"{len(MISTAKES)}/{len(MISTAKES)}")
+    assert text.splitlines()[1].endswith(f"{len(CORRECT)}/{len(CORRECT)}")

@@ -1,0 +1,90 @@
+"""The grader's command line, its reports, and its verdicts on the solution and the template."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from grader.checks import CHECK_IDS, CHECKS
+from tests.conftest import SOLUTION, TEMPLATE
+
+
+def test_the_solution_gets_full_marks(run_grader):
+    run = run_grader(str(SOLUTION))
+    assert run.code == 0, run.output
+    assert run.results["score"] == run.results["max_score"] == 100
+    assert [t["name"] for t in run.results["tests"]] == CHECK_IDS
+    assert re.search(r"solved round 1: 5 iterations", run.output)
+    assert "100 evaluation episodes" in run.test("solved")["output"]
+
+
+def test_the_untouched_template_is_reported_as_not_implemented(run_grader):
+    run = run_grader(str(TEMPLATE), "--quick")
+    assert run.code == 1
+    for check_id in ["get_action", "get_samples", "filter_episodes", "train"]:
+        assert "not implemented yet" in run.test(check_id)["output"], check_id
+    assert "returned None: not implemented yet" in run.test("generate_model")["output"]
+    assert "hard-coded" in run.test("init")["output"]
+    assert run.test("play")["status"] == "passed"  # play is the template's worked example
+    assert "Traceback" not in run.output
+
+
+def test_one_broken_method_costs_only_its_own_checks(run_grader, tmp_path):
+    broken = tmp_path / "broken_model.py"
+    broken.write_text(SOLUTION.read_text().replace(
+        "        model = keras.Sequential(\n", "        raise ValueError('oops')\n        model = keras.Sequential(\n"))
+    run = run_grader(str(broken), "--quick")
+    assert run.lost() == {"generate_model", "train"}
+    assert "ValueError: oops" in run.test("generate_model")["output"]
+
+
+def test_the_json_follows_gradescopes_schema(run_grader):
+    run = run_grader(str(SOLUTION), "--check", "filter_episodes", "--check", "play")
+    assert set(run.results) >= {"score", "max_score", "execution_time", "tests"}
+    assert isinstance(run.results["execution_time"], float)
+    for test in run.results["tests"]:
+        assert set(test) >= {"name", "score", "max_score", "status", "output", "execution_time"}
+        assert test["status"] in ("passed", "failed")
+
+
+def comparable(run):
+    """The report without its timings."""
+    return [(t["name"], t["score"], re.sub(r"\d+\.\d+ (s|ms per call)", "", t["output"])) for t in run.results["tests"]]
+
+
+def test_the_same_seed_gives_the_same_report(run_grader):
+    arguments = ["--check", "get_samples", "--check", "play", "--check", "get_action", "-v"]
+    first = run_grader(str(SOLUTION), "--seed", "11", *arguments)
+    second = run_grader(str(SOLUTION), "--seed", "11", *arguments)
+    assert comparable(first) == comparable(second)
+
+
+def test_the_seed_changes_the_episodes(run_grader, monkeypatch):
+    first = run_grader(str(SOLUTION), "--seed", "11", "--check", "play", "-v")
+    monkeypatch.setenv("GRADER_SEED", "12")  # the hosted graders' way to set it
+    second = run_grader(str(SOLUTION), "--check", "play", "-v")
+    assert first.test("play")["output"] != second.test("play")["output"]
+
+
+def test_list_shows_every_check_and_points_summing_to_100(run_grader):
+    run = run_grader("--list")
+    assert run.code == 0
+    for check in CHECKS:
+        assert re.search(rf"^{check.id}\s+{check.points:g}\s", run.output, re.M)
+    assert sum(check.points for check in CHECKS) == 100
+    assert max(CHECKS, key=lambda c: c.points).id == "solved"
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["no_such_file.py"], "no such file: no_such_file.py"),
+    ([str(SOLUTION), "--check", "nonsense"], "invalid choice: 'nonsense'"),
+    ([str(SOLUTION), "--budget", "-5"], "--budget must be a positive number"),
+    ([str(SOLUTION.parent / "pytest.ini")], "is not a .py file"),
+], ids=["missing-file", "unknown-check", "negative-budget", "not-python"])
+def test_usage_errors_exit_2_with_one_line(run_grader, arguments, message):
+    run = run_grader(*arguments)
+    assert run.code == 2
+    lines = [line for line in run.errors.splitlines() if "error" in line]
+    assert len(lines) == 1 and message in lines[0], run.errors
+    assert run.results is None
