@@ -313,6 +313,13 @@ def check_get_action(ctx: Context, result: Result) -> None:
     tolerance = hoeffding_tolerance(draws, FALSE_FAIL / total_tests)
     wrong = []
     for case in value["cases"]:
+        if "error" in case:
+            error = case["error"]
+            result.fail(f"{case['case']}: get_action raised {error['type']}: {error['message']}")
+            if error.get("traceback"):
+                result.fail("Your code, where it happened:\n" + error["traceback"].rstrip())
+            wrong.append((case, None, None, ""))
+            continue
         actions = case["actions"]
         bad = [a for a in actions if not isinstance(a, int)]
         if bad:
@@ -334,13 +341,14 @@ def check_get_action(ctx: Context, result: Result) -> None:
         else:
             result.details.append("ok: " + line)
     for case, frequencies, probabilities, line in wrong:
-        result.fail("Frequencies do not follow the model: " + line)
+        if line:
+            result.fail("Frequencies do not follow the model: " + line)
     if wrong:
-        case, frequencies, probabilities, _line = wrong[0]
-        if all(f.max() > 1 - tolerance for _c, f, _p, _l in wrong):
+        sampled = [(c, f, p, l) for c, f, p, l in wrong if f is not None]
+        if sampled and all(f.max() > 1 - tolerance for _c, f, _p, _l in sampled):
             result.fail("Hint: it always picks the same action: argmax takes the most likely action; sample instead "
                         "with np.random.choice(self.actions, p=probabilities).")
-        elif all(np.abs(f - 1 / len(f)).max() < tolerance for _c, f, _p, _l in wrong):
+        elif sampled and all(np.abs(f - 1 / len(f)).max() < tolerance for _c, f, _p, _l in sampled):
             result.fail("Hint: the actions look uniformly random (env.action_space.sample()?): ask self.model for "
                         "the probabilities and draw with them.")
         elif any(c["case"].startswith("model B") for c, _f, _p, _l in wrong) and not any(
@@ -630,7 +638,11 @@ def train_and_evaluate(ctx: Context, result: Result, handle: int, purpose: str, 
             break
         what = "train(percentile={percentile}, num_iterations={num_iterations}, num_episodes={num_episodes})".format(
             **TRAIN_SETTINGS)
-        outcome = call(ctx, result, "train_round", {"handle": handle, **TRAIN_SETTINGS}, remaining + 5, what, "train")
+        # The time limit decides whether a round starts; a started round may
+        # run over it by a grace period, so the training so far is not lost.
+        grace = max(60.0, 0.25 * time_limit)
+        outcome = call(ctx, result, "train_round", {"handle": handle, **TRAIN_SETTINGS}, remaining + grace, what,
+                       "train")
         if outcome is None:
             return {"crashed": True, "history": history}
         problem = _check_train_return(outcome.value["returned"], TRAIN_SETTINGS)

@@ -13,6 +13,7 @@ import dataclasses
 import multiprocessing
 import os
 import time
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -80,7 +81,9 @@ class RecordedEnv:
             if not self.events:
                 self.problems.append("env.step() was called before env.reset()")
                 return "env_error", "Cannot call env.step() before calling env.reset()"
-            observation, reward, terminated, truncated, _info = self.env.step(valid)
+            with warnings.catch_warnings():  # stepping past the end is recorded, not warned about
+                warnings.simplefilter("ignore")
+                observation, reward, terminated, truncated, _info = self.env.step(valid)
             self.events.append({"kind": "step", "action": valid, "observation": observation, "reward": float(reward),
                                 "terminated": bool(terminated), "truncated": bool(truncated),
                                 "after_end": self.episode_over})

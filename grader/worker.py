@@ -263,7 +263,10 @@ class Worker:
                   "one-hot": np.eye(num_actions, dtype=np.float32)[np.full(64, num_actions - 1)]}
         before = float(np.mean(np.asarray(model.predict_on_batch(x))[:, -1]))
         errors = {}
-        for name, y in labels.items():
+        for attempt, (name, y) in enumerate(labels.items()):
+            if attempt:  # a failed first fit can leave the model's compiled step unusable: a fresh model
+                model = agent.generate_model(num_input_dim=num_inputs, num_output_dim=num_actions)
+                before = float(np.mean(np.asarray(model.predict_on_batch(x))[:, -1]))
             try:
                 for _ in range(30):
                     model.train_on_batch(x, y)
@@ -317,10 +320,13 @@ class Worker:
             prepare()
             probabilities = self.probabilities(model, observation[None])[0]
             actions = []
-            for _ in range(draws):
-                actions.append(_describe_action(agent.get_action(observation.copy())))
-            results.append({"case": name, "probabilities": probabilities, "actions": actions,
-                            "num_actions": num_actions})
+            case = {"case": name, "probabilities": probabilities, "actions": actions, "num_actions": num_actions}
+            try:
+                for _ in range(draws):
+                    actions.append(_describe_action(agent.get_action(observation.copy())))
+            except Exception as error:  # one case's error must not hide what the other cases show
+                case["error"] = describe_error(error, self.path)
+            results.append(case)
         return {"seconds_per_call": seconds_per_call, "draws": draws, "cases": results}
 
     def op_get_samples(self, env_handle: int, description: dict, num_episodes: int, policy: str = "random") -> dict:
@@ -578,7 +584,8 @@ def describe_error(error: BaseException, path: str) -> dict:
     frames = [frame for frame in traceback.extract_tb(error.__traceback__)
               if os.path.abspath(frame.filename) == path]
     lines = "".join(traceback.format_list(frames[-6:]))
-    message = str(error).strip()
+    # TensorFlow's messages run to pages; the first lines say what happened.
+    message = "\n".join(str(error).strip().splitlines()[:3])[:600]
     kind = "error"
     if isinstance(error, NotImplementedError):
         kind = "not_implemented"

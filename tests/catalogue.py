@@ -59,7 +59,8 @@ def check(*ids: str) -> list[str]:
 
 GET_SAMPLES_RESET = "            observation, _info = self.env.reset()\n            steps, total_reward = [], 0.0"
 GET_SAMPLES_STEP = "                next_observation, reward, terminated, truncated, _info = self.env.step(action)"
-GET_SAMPLES_END = "                if terminated or truncated:\n                    break\n            rewards.append(total_reward)"
+GET_SAMPLES_END = ("                if terminated or truncated:\n                    break\n            rewards.append(total_reward)\n"
+                   "            episodes.append(steps)")
 GET_SAMPLES_APPEND = ("            rewards.append(total_reward)\n            episodes.append(steps)\n"
                       "        return rewards, episodes\n\n    def _get_samples_in_lockstep")
 FILTER_KEEP = "            if reward >= reward_bound:"
@@ -349,10 +350,19 @@ def verdict(entry: Entry, outcome: dict) -> list[str]:
 
 
 def grade_all(entries: list[Entry], jobs: int = 2) -> dict[str, dict]:
+    """Grade every entry, ``jobs`` at a time; the slowest entries start first."""
     folder = Path(tempfile.mkdtemp(prefix="grader-catalogue-"))
+    order = sorted(entries, key=lambda e: ("solved" not in e.args and e.args != [], e.id))
     with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {entry.id: pool.submit(grade_entry, entry, folder) for entry in entries}
-        return {entry_id: future.result() for entry_id, future in futures.items()}
+        futures = {entry.id: pool.submit(grade_entry, entry, folder) for entry in order}
+        outcomes = {}
+        for entry_id, future in futures.items():
+            try:
+                outcomes[entry_id] = future.result()
+            except Exception as error:  # a broken entry is reported as such, the others still run
+                outcomes[entry_id] = {"code": None, "output": f"{type(error).__name__}: {error}", "errors": "",
+                                      "results": None, "seconds": 0.0}
+        return outcomes
 
 
 def report(entries: list[Entry], outcomes: dict[str, dict]) -> str:
