@@ -24,6 +24,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
 
 def run_solution(seed: int) -> dict:
@@ -64,13 +66,12 @@ def iteration_seconds(episode_counts: list[int], repeats: int = 5) -> dict:
         for count in episode_counts:
             agent = agent_solution.Agent(make_vector_env(num_envs=count))
             agent.env.reset(seed=1)
-            if weights is not None:
-                agent.model.set_weights(weights)
-                agent.gradient_steps = 0  # keep the policy fixed while timing
+            start_weights = weights if weights is not None else agent.model.get_weights()
             with contextlib.redirect_stdout(io.StringIO()):
                 agent.train(percentile=80, num_iterations=1, num_episodes=count)  # warm-up: traces the functions
                 samples = []
                 for _ in range(repeats):
+                    agent.model.set_weights(start_weights)  # the same policy for every timed iteration
                     start = time.perf_counter()
                     agent.train(percentile=80, num_iterations=1, num_episodes=count)
                     samples.append(time.perf_counter() - start)
@@ -83,8 +84,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     parser.add_argument("--peer-python", help="a Python with torch, to run the textbook peer beside the solution")
     parser.add_argument("--peers", type=Path, default=ROOT.parent / "shared" / "peers", help="folder of lapan_torch.py")
+    parser.add_argument("--iteration-only", action="store_true", help="only time one iteration at 16 and 256 episodes")
     arguments = parser.parse_args(argv)
 
+    if arguments.iteration_only:
+        arguments.seeds = []
     rows = []
     for seed in arguments.seeds:
         solution = run_solution(seed)
@@ -92,6 +96,18 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((seed, solution, peer))
         print(f"seed {seed} done", file=sys.stderr, flush=True)
 
+    if rows:
+        print_solve_table(rows, arguments.peer_python)
+    timings = iteration_seconds([16, 256])
+    print("\n| one iteration | 16 episodes | 256 episodes | ratio |\n|---|---|---|---|")
+    for label in ("fresh policy", "trained policy"):
+        small, large = timings[(label, 16)], timings[(label, 256)]
+        print(f"| {label} | {small * 1000:.0f} ms | {large * 1000:.0f} ms | {large / small:.2f}x |")
+    return 0
+
+
+def print_solve_table(rows, peer_python) -> None:
+    arguments = argparse.Namespace(peer_python=peer_python)
     print("| seed | solution: seconds to solve | iterations | episodes | eval mean (100) |"
           + (" peer: seconds | iterations | episodes | eval mean |" if arguments.peer_python else ""))
     print("|---|---|---|---|---|" + ("---|---|---|---|" if arguments.peer_python else ""))
@@ -113,14 +129,6 @@ def main(argv: list[str] | None = None) -> int:
     if arguments.peer_python:
         print(f"\nmedian time to solve: solution / peer = {solution_median / peer_median:.2f}")
 
-    timings = iteration_seconds([16, 256])
-    print("\n| one iteration | 16 episodes | 256 episodes | ratio |\n|---|---|---|---|")
-    for label in ("fresh policy", "trained policy"):
-        small, large = timings[(label, 16)], timings[(label, 256)]
-        print(f"| {label} | {small * 1000:.0f} ms | {large * 1000:.0f} ms | {large / small:.2f}x |")
-    return 0
-
 
 if __name__ == "__main__":
-    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
     sys.exit(main())
