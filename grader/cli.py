@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 import traceback
 
+from grader import notebook
 from grader.checks import CHECK_IDS, CHECKS, Context, Result, _suggest
 from grader.report import check_block, gradescope, summary_table, write_json
 from grader.sandbox import Sandbox
@@ -27,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Grade a cross-entropy agent (a .py file defining class Agent) method by method.",
     )
     parser.add_argument("paths", nargs="*", metavar="PATH", default=None,
-                        help="the .py files to grade (default: agent_template.py)")
+                        help="the .py files (or .ipynb notebooks) to grade (default: agent_template.py)")
     parser.add_argument("--check", action="append", metavar="ID", choices=CHECK_IDS,
                         help="run only this check; repeat for more (ids: " + ", ".join(CHECK_IDS) + ")")
     parser.add_argument("--list", action="store_true", help="list the checks, their points and what each proves")
@@ -67,8 +69,8 @@ def validate_path(path: str) -> None:
         raise UsageError(f"no such file: {path}")
     if os.path.isdir(path):
         raise UsageError(f"{path} is a folder; give the .py file that defines class Agent")
-    if not path.endswith(".py"):
-        raise UsageError(f"{path} is not a .py file")
+    if not path.endswith((".py", ".ipynb")):
+        raise UsageError(f"{path} is neither a .py file nor a notebook (.ipynb)")
 
 
 def selected_checks(arguments) -> list:
@@ -115,12 +117,26 @@ def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=
         print(line, file=out, flush=True)
 
     print(f"Grading {path} (seed {seed})", file=out, flush=True)
+    notebook_problem = None
+    scratch = None
+    if path.endswith(".ipynb"):
+        scratch = tempfile.TemporaryDirectory(prefix="grader-notebook-")
+        try:
+            source, note = notebook.convert(path)
+            converted = os.path.join(scratch.name, os.path.splitext(os.path.basename(path))[0] + ".py")
+            with open(converted, "w", encoding="utf-8") as handle:
+                handle.write(source)
+            if note:
+                progress(f"  From the notebook: {note}.")
+            path = converted
+        except notebook.NotebookError as error:
+            notebook_problem = str(error)
     sandbox = Sandbox(path, seed)
     results: list[Result] = []
     try:
-        load = sandbox.start()
+        load = sandbox.start() if notebook_problem is None else {}
         context = Context(sandbox, seed, budget, verbose, progress)
-        problem = load_problem(load)
+        problem = notebook_problem or load_problem(load)
         if problem is None:
             outcome = sandbox.call("describe", {}, timeout=30)
             if outcome.ok:
@@ -157,6 +173,8 @@ def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=
             print(f"[{number}/{len(checks)}] " + check_block(result, verbose), file=out, flush=True)
     finally:
         sandbox.close()
+        if scratch is not None:
+            scratch.cleanup()
     elapsed = time.monotonic() - start
     print("\n" + summary_table(results), file=out)
     print(f"({elapsed:.1f} s)", file=out, flush=True)

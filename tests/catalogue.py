@@ -291,7 +291,7 @@ CORRECT: list[Entry] = [
                  ("        return rewards\n\n\n", "        return np.array(rewards)\n\n\n")]),
     Entry("no-early-stopping", ["--check", "train"],
           edits=[(STOP, "min(reward_means[-2:]) >= 10_000")]),
-    Entry("functional-api-64-units-rmsprop", [],
+    Entry("functional-api-64-units-rmsprop", ["--quick"],
           edits=[("        model = keras.Sequential(\n            [\n                keras.Input(shape=(num_input_dim,)),\n"
                   "                keras.layers.Dense(self.hidden_units, activation=\"relu\"),\n",
                   "        inputs = keras.Input(shape=(num_input_dim,))\n"

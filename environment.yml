@@ -1,0 +1,16 @@
+# The conda route (Anaconda, Miniconda): conda env create -f environment.yml
+# The same packages as requirements.txt. gymnasium and TensorFlow come through
+# pip inside conda, where conda-forge's builds lag behind PyPI's.
+name: cartpole-kit
+channels:
+  - conda-forge
+dependencies:
+  - python=3.11
+  - pip
+  - numpy>=1.26
+  - matplotlib>=3.8
+  - pytest>=8
+  - pip:
+      - gymnasium[classic-control]>=1.0,<2
+      - tensorflow-cpu>=2.16,<3; sys_platform != "darwin"
+      - tensorflow>=2.16,<3; sys_platform == "darwin"
