@@ -115,8 +115,10 @@ def explain_error(outcome: Outcome, call: str, ctx: Context, method: str | None)
     if kind == "timeout":
         lines = [f"{call} {message}: an endless loop, or far too slow? A while loop must end when "
                  "step() returns terminated or truncated."]
-    elif kind == "died":
+    elif kind in ("died", "memory"):
         lines = [f"{call}: {message}"]
+    elif kind == "interrupted":
+        lines = [f"{call}: not finished, grading was interrupted"]
     elif kind == "exit":
         lines = [f"{call} called {message}: a method returns its result; it must never end the program."]
     elif kind == "input":

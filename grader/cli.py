@@ -41,6 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="training time allowed for the solved check (default: 600)")
     parser.add_argument("-v", "--verbose", action="store_true", help="also show what passed and what the code printed")
     parser.add_argument("--json", metavar="PATH", help="write Gradescope's results.json schema to PATH")
+    batch = parser.add_argument_group("grading a class (a folder of submissions, or several PATHs)")
+    batch.add_argument("--jobs", type=int, default=None,
+                       help=f"submissions graded at once (default: the number of cores, {os.cpu_count() or 1})")
+    batch.add_argument("--csv", metavar="PATH", help="write one row per submission: total, points per check, reasons")
+    batch.add_argument("--json-dir", metavar="DIR", help="write each submission's results.json (and report) here")
+    batch.add_argument("--resume", action="store_true", help="skip submissions whose result is in --json-dir already")
     return parser
 
 
@@ -68,7 +74,7 @@ def validate_path(path: str) -> None:
     if not os.path.exists(path):
         raise UsageError(f"no such file: {path}")
     if os.path.isdir(path):
-        raise UsageError(f"{path} is a folder; give the .py file that defines class Agent")
+        return  # a folder of submissions
     if not path.endswith((".py", ".ipynb")):
         raise UsageError(f"{path} is neither a .py file nor a notebook (.ipynb)")
 
@@ -185,6 +191,11 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     """The command line; ``out`` and ``err`` default to sys.stdout and sys.stderr."""
     out = out or sys.stdout
     err = err or sys.stderr
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("bundle", "handout"):
+        from grader import packaging
+
+        return packaging.main(argv, out=out, err=err)
     parser = build_parser()
     try:
         arguments = parser.parse_args(argv)
@@ -199,13 +210,24 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
             validate_path(path)
         if arguments.budget <= 0:
             raise UsageError("--budget must be a positive number of seconds")
-        if arguments.json and len(paths) > 1:
-            raise UsageError("--json writes one submission's results: give one PATH")
+        batch_mode = len(paths) > 1 or any(os.path.isdir(p) for p in paths) or bool(
+            arguments.csv or arguments.json_dir or arguments.jobs)
+        if arguments.json and batch_mode:
+            raise UsageError("--json writes one submission's results; for several, use --json-dir DIR")
+        if arguments.resume and not arguments.json_dir:
+            raise UsageError("--resume needs --json-dir, where the finished results are")
+        if arguments.jobs is not None and arguments.jobs < 1:
+            raise UsageError("--jobs must be a positive integer")
         seed = resolve_seed(arguments.seed)
     except UsageError as error:
         print(f"python -m grader: error: {error}", file=err)
         return 2
     checks = selected_checks(arguments)
+    if batch_mode:
+        from grader.batch import grade_batch
+
+        return grade_batch(paths, checks, seed, arguments.budget, arguments.jobs or os.cpu_count() or 1,
+                           arguments.csv, arguments.json_dir, arguments.resume, out)
     all_full = True
     for path in paths:
         results, elapsed = grade(path, checks, seed, arguments.budget, arguments.verbose, out=out)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import os
+import threading
 import time
 import warnings
 from typing import Any
@@ -25,6 +26,19 @@ from grader.envs import make_env
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 IMPORT_TIMEOUT = 90.0
 """Seconds for the child to import TensorFlow and the submission."""
+MEMORY_LIMIT = int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024
+"""Resident memory a submission's process may use (TensorFlow alone takes about 0.5 GB)."""
+STOP = threading.Event()
+"""Set to end every running child at once (Ctrl-C in a batch)."""
+
+
+def resident_bytes(pid: int) -> int | None:
+    """The process's resident memory, where the OS tells it cheaply (Linux); None elsewhere."""
+    try:
+        with open(f"/proc/{pid}/statm", encoding="ascii") as handle:
+            return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
 
 
 @dataclasses.dataclass
@@ -160,10 +174,11 @@ class Sandbox:
         if isinstance(message, Outcome):  # died or hung while importing
             kind = message.error["kind"]
             what = {"timeout": f"importing the file did not finish within {IMPORT_TIMEOUT:.0f} s",
-                    "died": message.error["message"].replace("the process", "importing the file")}.get(kind, kind)
+                    "died": message.error["message"].replace("the process", "importing the file")}.get(
+                kind, "importing the file: " + message.error["message"])
             self.load = {"error": {"type": kind, "kind": "import_" + kind, "message": what, "traceback": ""},
                          "seconds": time.monotonic() - start, "output": "", "output_chars": 0}
-            self.close()
+            self.kill()
         else:
             self.load = message[1]
         return self.load
@@ -183,6 +198,13 @@ class Sandbox:
             self.connection.close()
         self.process = None
         self.connection = None
+
+    def kill(self) -> None:
+        """End the child at once: it hangs, crashed, or used too much."""
+        if self.process is not None and self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout=5.0)
+        self.close()
 
     @property
     def alive(self) -> bool:
@@ -205,7 +227,7 @@ class Sandbox:
             if isinstance(message, Outcome):
                 if message.error and message.error["kind"] == "timeout":
                     message.error["message"] = f"did not finish within {timeout:.0f} s"
-                self.close()  # the next operation gets a fresh child
+                self.kill()  # the next operation gets a fresh child
                 return message
             kind = message[0]
             if kind == "env" and envs is not None and message[1] in envs:
@@ -228,6 +250,14 @@ class Sandbox:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return Outcome(error={"kind": "timeout", "type": "Timeout", "message": "timed out", "traceback": ""})
+            if STOP.is_set():
+                return Outcome(error={"kind": "interrupted", "type": "Interrupted", "traceback": "",
+                                      "message": "grading was interrupted"})
+            memory = resident_bytes(self.process.pid)
+            if memory is not None and memory > MEMORY_LIMIT:
+                return Outcome(error={"kind": "memory", "type": "MemoryLimit", "traceback": "",
+                                      "message": f"used more than {MEMORY_LIMIT // 2**20:,} MB of memory "
+                                                 f"({memory // 2**20:,} MB) and was stopped"})
             try:
                 if self.connection.poll(min(remaining, 0.25)):
                     return wire.loads(self.connection.recv_bytes(maxlength=64 * 1024 * 1024))

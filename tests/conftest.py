@@ -42,11 +42,12 @@ def run_grader(tmp_path):
     """Run the grader's main() in-process; returns a GraderRun with its JSON report."""
     from grader.cli import main
 
-    def run(*arguments: str) -> GraderRun:
+    def run(*arguments: str, json_report: bool = True) -> GraderRun:
         json_path = tmp_path / f"results-{len(list(tmp_path.iterdir()))}.json"
         stdout, stderr = io.StringIO(), io.StringIO()
+        extra = ["--json", str(json_path)] if json_report else []
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            code = main([*arguments, "--json", str(json_path)])
+            code = main([*arguments, *extra])
         results = json.loads(json_path.read_text()) if json_path.exists() else None
         return GraderRun(code, stdout.getvalue(), stderr.getvalue(), results)
 

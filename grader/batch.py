@@ -1,0 +1,216 @@
+"""Grading a whole class: many submissions side by side, a CSV, one results.json each.
+
+Each submission gets its own child process (see :mod:`grader.sandbox`), so a
+broken, hanging or memory-hungry one costs only its own time limits; this
+module only schedules them, ``jobs`` at a time, and writes what they earned
+as soon as each is done, so an interrupted batch keeps every finished result.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import dataclasses
+import io
+import json
+import os
+import re
+import threading
+import time
+from pathlib import Path
+
+from grader import sandbox
+from grader.report import gradescope, write_json
+
+CANDIDATE_SUFFIXES = (".py", ".ipynb")
+PREFERRED_NAME = "agent_template.py"
+
+
+@dataclasses.dataclass
+class Submission:
+    name: str
+    path: str | None
+    problem: str | None = None
+
+
+def _safe_name(name: str) -> str:
+    return re.sub(r"[^\w.-]+", "_", name, flags=re.UNICODE).strip("_") or "submission"
+
+
+def find_submissions(paths: list[str]) -> list[Submission]:
+    """Files as given; a folder's files, and its sub-folders (one student each)."""
+    submissions: list[Submission] = []
+    for path in paths:
+        if os.path.isfile(path):
+            submissions.append(Submission(Path(path).stem, path))
+            continue
+        for entry in sorted(Path(path).iterdir(), key=lambda p: p.name.lower()):
+            if entry.name.startswith((".", "__")):
+                continue
+            if entry.is_file() and entry.suffix in CANDIDATE_SUFFIXES:
+                submissions.append(Submission(entry.stem, str(entry)))
+            elif entry.is_dir():
+                submissions.append(_from_folder(entry))
+    names: dict[str, int] = {}
+    for submission in submissions:  # two students' files of the same name get distinct rows
+        count = names.get(submission.name, 0)
+        names[submission.name] = count + 1
+        if count:
+            submission.name = f"{submission.name}-{count + 1}"
+    return submissions
+
+
+def _from_folder(folder: Path) -> Submission:
+    candidates = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix in CANDIDATE_SUFFIXES
+                        and not p.name.startswith("."))
+    preferred = [p for p in candidates if p.name == PREFERRED_NAME]
+    if preferred:
+        return Submission(folder.name, str(preferred[0]))
+    if len(candidates) == 1:
+        return Submission(folder.name, str(candidates[0]))
+    if not candidates:
+        return Submission(folder.name, None, f"no .py or .ipynb file in {folder.name}/")
+    names = ", ".join(p.name for p in candidates)
+    return Submission(folder.name, None, f"{len(candidates)} candidate files in {folder.name}/ ({names}) and no "
+                                         f"{PREFERRED_NAME}: not guessed, rename the one to grade")
+
+
+def problem_results(checks, problem: str) -> list:
+    from grader.checks import Result
+
+    results = []
+    for check in checks:
+        result = Result(check.id, check.points)
+        result.fail(problem)
+        results.append(result)
+    return results
+
+
+def short_reason(result) -> str:
+    text = result.lines[0] if result.lines else ""
+    text = " ".join(text.split())
+    return text[:140] + ("..." if len(text) > 140 else "")
+
+
+class Progress:
+    """done/total, elapsed and an estimate of what remains, on one line."""
+
+    def __init__(self, total: int, out, jobs: int):
+        self.total = total
+        self.done = 0
+        self.out = out
+        self.jobs = jobs
+        self.start = time.monotonic()
+        self.lock = threading.Lock()
+
+    def tick(self, name: str, score: float, maximum: float) -> None:
+        with self.lock:
+            self.done += 1
+            elapsed = time.monotonic() - self.start
+            remaining = elapsed / self.done * (self.total - self.done)
+            print(f"[{self.done}/{self.total}] {name}: {score:g}/{maximum:g}   elapsed {elapsed:.0f} s, "
+                  f"about {remaining:.0f} s left", file=self.out, flush=True)
+
+
+def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, csv_path: str | None,
+                json_dir: str | None, resume: bool, out) -> int:
+    """Grade every submission found; returns the exit code (0: all full marks)."""
+    from grader.cli import grade
+
+    submissions = find_submissions(paths)
+    if json_dir:
+        os.makedirs(json_dir, exist_ok=True)
+    rows: dict[str, dict] = {}
+    skipped = []
+    todo = []
+    for submission in submissions:
+        json_path = os.path.join(json_dir, _safe_name(submission.name) + ".json") if json_dir else None
+        if resume and json_path and os.path.exists(json_path):
+            rows[submission.name] = _row_from_json(submission.name, json_path, checks)
+            skipped.append(submission.name)
+        else:
+            todo.append((submission, json_path))
+    print(f"Grading {len(todo)} submissions, {jobs} at a time"
+          + (f" ({len(skipped)} already graded, skipped by --resume)" if skipped else ""), file=out, flush=True)
+    progress = Progress(len(todo), out, jobs)
+
+    def grade_one(submission: Submission, json_path: str | None) -> dict:
+        start = time.monotonic()
+        if submission.problem:
+            results, elapsed = problem_results(checks, submission.problem), 0.0
+        else:
+            report = io.StringIO()
+            results, elapsed = grade(submission.path, checks, seed, budget, False, out=report)
+            if json_dir:
+                with open(os.path.join(json_dir, _safe_name(submission.name) + ".txt"), "w", encoding="utf-8") as f:
+                    f.write(report.getvalue())
+        data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
+        if json_path:
+            write_json(json_path, data)
+        progress.tick(submission.name, data["score"], data["max_score"])
+        return _row(submission.name, results, elapsed)
+
+    interrupted = False
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=jobs)
+    futures = {pool.submit(grade_one, submission, json_path): submission for submission, json_path in todo}
+    try:
+        for future in concurrent.futures.as_completed(futures):
+            row = future.result()
+            rows[row["name"]] = row
+    except KeyboardInterrupt:
+        interrupted = True
+        sandbox.STOP.set()  # every running child is ended; finished results are on disk
+        for future in futures:
+            future.cancel()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        sandbox.STOP.clear()
+    ordered = [rows[s.name] for s in submissions if s.name in rows]
+    if interrupted:  # the rows of submissions cut short are not results
+        ordered = [row for row in ordered if not row.get("interrupted")]
+    if csv_path:
+        write_csv(csv_path, ordered, checks)
+    print("\n" + summary(ordered, checks), file=out)
+    missing = len(submissions) - len(ordered)
+    if interrupted:
+        print(f"Interrupted: {len(ordered)} of {len(submissions)} submissions graded, {missing} missing "
+              "(run again with --resume to grade only those).", file=out, flush=True)
+        return 130
+    full = all(row["total"] >= row["max"] for row in ordered)
+    return 0 if full else 1
+
+
+def _row(name: str, results, seconds: float) -> dict:
+    interrupted = any("interrupted" in line for result in results for line in result.lines)
+    return {"name": name, "total": sum(r.score for r in results), "max": sum(r.max_score for r in results),
+            "points": {r.id: r.score for r in results}, "seconds": seconds,
+            "reasons": {r.id: short_reason(r) for r in results if not r.passed}, "interrupted": interrupted}
+
+
+def _row_from_json(name: str, path: str, checks) -> dict:
+    data = json.loads(Path(path).read_text(encoding="utf-8"))
+    tests = {t["name"]: t for t in data["tests"]}
+    return {"name": name, "total": data["score"], "max": data["max_score"],
+            "points": {c.id: tests[c.id]["score"] for c in checks if c.id in tests},
+            "seconds": data["execution_time"],
+            "reasons": {k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"}}
+
+
+def write_csv(path: str, rows: list[dict], checks) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["name", "total", *[c.id for c in checks], "seconds", "lost"])
+        for row in rows:
+            lost = "; ".join(f"{check_id}: {reason}" for check_id, reason in row["reasons"].items())
+            writer.writerow([row["name"], f"{row['total']:g}", *[f"{row['points'].get(c.id, 0):g}" for c in checks],
+                             f"{row['seconds']:.1f}", lost])
+
+
+def summary(rows: list[dict], checks) -> str:
+    width = max([len("name")] + [len(r["name"]) for r in rows]) + 2
+    header = f"{'name':<{width}}{'total':>7}" + "".join(f"{c.id[:8]:>10}" for c in checks) + f"{'seconds':>9}"
+    lines = [header, "-" * len(header)]
+    for row in rows:
+        lines.append(f"{row['name']:<{width}}{row['total']:>7g}"
+                     + "".join(f"{row['points'].get(c.id, 0):>10g}" for c in checks) + f"{row['seconds']:>9.0f}")
+    return "\n".join(lines)

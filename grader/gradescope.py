@@ -1,0 +1,80 @@
+"""Gradescope's ``run_autograder``: grade the student's file, write ``results/results.json``.
+
+Gradescope lays out ``/autograder``: ``source/`` (this bundle), ``submission/``
+(the student's upload) and ``results/`` (where ``results.json`` goes).
+``GRADESCOPE_ROOT`` moves that root, for testing. The seed and budget come
+from the bundle's ``config.json``, which students never see.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from grader.batch import PREFERRED_NAME
+from grader.checks import CHECKS
+from grader.report import gradescope
+
+VISIBILITY = "visible"
+"""Students see each check's score and feedback as soon as it is graded: the feedback is the point."""
+STDOUT_VISIBILITY = "hidden"
+"""The autograder's log (progress, seeds) stays with the instructor."""
+
+
+def find_candidate(folder: Path) -> tuple[Path | None, str | None]:
+    """The file to grade, or why there is none."""
+    if not folder.is_dir():
+        return None, f"no submission folder ({folder})"
+    files = [p for p in folder.rglob("*") if p.is_file() and p.suffix in (".py", ".ipynb")
+             and not any(part.startswith((".", "__")) for part in p.relative_to(folder).parts)]
+    preferred = [p for p in files if p.name == PREFERRED_NAME]
+    if len(preferred) == 1:
+        return preferred[0], None
+    if len(files) == 1:
+        return files[0], None
+    if not files:
+        found = ", ".join(sorted(p.name for p in folder.rglob("*") if p.is_file())) or "nothing"
+        return None, (f"no .py or .ipynb file was submitted (found: {found}); submit {PREFERRED_NAME} "
+                      "or your notebook")
+    names = ", ".join(sorted(str(p.relative_to(folder)) for p in files))
+    return None, f"{len(files)} files could be the agent ({names}); submit one, named {PREFERRED_NAME}"
+
+
+def results_for_problem(problem: str) -> dict:
+    tests = [{"name": check.id, "score": 0.0, "max_score": check.points, "status": "failed",
+              "output": problem, "execution_time": 0.0, "visibility": VISIBILITY} for check in CHECKS]
+    return {"score": 0.0, "max_score": sum(c.points for c in CHECKS), "execution_time": 0.0,
+            "output": problem, "visibility": VISIBILITY, "stdout_visibility": STDOUT_VISIBILITY, "tests": tests}
+
+
+def run(root: Path) -> int:
+    from grader.cli import grade
+
+    config_path = root / "source" / "config.json"
+    config = json.loads(config_path.read_text(encoding="utf-8")) if config_path.exists() else {}
+    seed = int(os.environ.get("GRADER_SEED") or config.get("seed", 2026))
+    budget = float(config.get("budget", 600.0))
+    results_dir = root / "results"
+    results_dir.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    candidate, problem = find_candidate(root / "submission")
+    if candidate is None:
+        data = results_for_problem(problem)
+    else:
+        results, elapsed = grade(str(candidate), CHECKS, seed, budget, False, out=sys.stdout)
+        data = gradescope(results, elapsed, header=f"Graded {candidate.name}")
+        data["visibility"] = VISIBILITY
+        data["stdout_visibility"] = STDOUT_VISIBILITY
+        for test in data["tests"]:
+            test["visibility"] = VISIBILITY
+    data["execution_time"] = round(time.monotonic() - start, 3)
+    (results_dir / "results.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+    print(f"Wrote {results_dir / 'results.json'}: {data['score']:g}/{data['max_score']:g}")
+    return 0  # a low score is a result, not an autograder failure
+
+
+if __name__ == "__main__":
+    sys.exit(run(Path(os.environ.get("GRADESCOPE_ROOT", "/autograder"))))
