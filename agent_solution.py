@@ -16,10 +16,13 @@ the same signatures, the same docstrings. Run it:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import io
 import json
 import math
 import os
+import statistics
 import sys
 import time
 
@@ -375,6 +378,16 @@ class Settings:
     """skip the episodes in a window."""
     json: str | None = None
     """write the run's results to this JSON file."""
+    plot: str = "learning_curve.png"
+    """where to save the learning curve (PNG)."""
+    no_plot: bool = False
+    """do not save the learning curve."""
+    save: str | None = None
+    """save the trained model to this .keras file."""
+    load: str | None = None
+    """load a model saved with --save instead of training: evaluate and play it."""
+    gif: str | None = None
+    """record the trained agent playing to this GIF (no display needed)."""
 
 
 def positive_int(text: str) -> int:
@@ -409,6 +422,10 @@ FLAG_TYPES = {
     "play_episodes": int,
     "env": str,
     "json": str,
+    "plot": str,
+    "save": str,
+    "load": str,
+    "gif": str,
 }
 
 
@@ -429,6 +446,13 @@ def parse_settings(argv: list[str] | None = None) -> Settings:
     settings = Settings(**vars(arguments))
     if settings.env not in gym.registry:
         parser.error(f"--env: unknown gymnasium env id {settings.env!r} (try {ENV_ID}, CartPole-v1 or Acrobot-v1)")
+    for flag, path in (("--save", settings.save), ("--load", settings.load)):
+        if path is not None and not path.endswith(".keras"):
+            parser.error(f"{flag}: the file must end in .keras (Keras' own format), got {path!r}")
+    if settings.load is not None and not os.path.isfile(settings.load):
+        parser.error(f"--load: no such file: {settings.load}")
+    if settings.gif is not None and not settings.gif.endswith(".gif"):
+        parser.error(f"--gif: the file must end in .gif, got {settings.gif!r}")
     return settings
 
 
@@ -466,36 +490,132 @@ def display_available() -> bool:
     return True
 
 
-def run(settings: Settings) -> dict:
-    """Train, evaluate and play as the settings say; return the results."""
+class ModelFileError(Exception):
+    """A --load file that is missing, unreadable, or made for another env."""
+
+
+def load_model_for(path: str, agent: Agent) -> keras.Model:
+    """The model saved at path, if it fits the agent's env; else ModelFileError saying why."""
+    try:
+        model = keras.models.load_model(path)
+    except Exception as error:  # Keras raises many kinds for a damaged file
+        first_line = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ModelFileError(f"could not read {path} as a Keras model ({first_line[:200]})") from error
+    expected = ((None, agent.observations), (None, agent.actions))
+    found = (tuple(model.input_shape), tuple(model.output_shape))
+    if found != expected:
+        raise ModelFileError(
+            f"{path} holds a model for {found[0][-1]} observations and {found[1][-1]} actions; this env has "
+            f"{agent.observations} and {agent.actions} (was it saved for another env?)")
+    return model
+
+
+def train_agent(settings: Settings, max_seconds: float | None = None, quiet: bool = False):
+    """A fresh agent trained as the settings say; returns it, the curve and the seconds.
+
+    With max_seconds, training runs in chunks of 5 iterations and stops after
+    the chunk that passes the time cap, so a setting that never solves costs
+    a bounded time.
+    """
     keras.utils.set_random_seed(settings.seed)  # seeds Python, NumPy and TensorFlow
     Agent.hidden_units = settings.hidden
     Agent.learning_rate = settings.learning_rate
-
     # Design: the batch's episodes run side by side on a vector env, one
     # network call per time step for all of them (see get_samples).
     training_env = make_vector_env(settings.env, num_envs=settings.episodes)
     training_env.reset(seed=settings.seed)
     agent = Agent(training_env)
-
-    print(f"Training on {settings.env}: {settings.episodes} episodes per iteration, "
-          f"percentile {settings.percentile:g}, {settings.hidden} hidden units")
+    reward_means, reward_bounds = [], []
     start = time.perf_counter()
-    reward_means, _reward_bounds = agent.train(
-        percentile=settings.percentile, num_iterations=settings.iterations, num_episodes=settings.episodes
-    )
-    train_seconds = time.perf_counter() - start
+    chunk = settings.iterations if max_seconds is None else 5
+    with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+        while len(reward_means) < settings.iterations:
+            todo = min(chunk, settings.iterations - len(reward_means))
+            means, bounds = agent.train(percentile=settings.percentile, num_iterations=todo,
+                                        num_episodes=settings.episodes)
+            reward_means += means
+            reward_bounds += bounds
+            stopped_early = len(means) < todo
+            if stopped_early or (max_seconds is not None and time.perf_counter() - start > max_seconds):
+                break
+    seconds = time.perf_counter() - start
     training_env.close()
+    return agent, reward_means, reward_bounds, seconds
 
-    # The solved criterion: the average over 100 consecutive fresh episodes,
-    # played with the same sampling policy, on envs seeded apart from training.
-    evaluation_env = make_vector_env(settings.env, num_envs=settings.eval_episodes)
-    evaluation_env.reset(seed=settings.seed + 1_000_000)
-    agent.env = evaluation_env
-    eval_rewards = agent.play(settings.eval_episodes)
+
+def evaluate(agent: Agent, env_id: str, episodes: int, seed: int) -> list[float]:
+    """The solved criterion: 100 consecutive fresh episodes, the same sampling policy,
+    on envs seeded apart from training."""
+    evaluation_env = make_vector_env(env_id, num_envs=episodes)
+    evaluation_env.reset(seed=seed + 1_000_000)
+    training_env, agent.env = agent.env, evaluation_env
+    rewards = agent.play(episodes)
+    agent.env = training_env
     evaluation_env.close()
-    eval_mean = float(np.mean(eval_rewards))
+    return rewards
+
+
+def plot_learning_curve(path: str, reward_means, reward_bounds, threshold, eval_mean: float | None, title: str) -> None:
+    """Mean reward and reward bound per iteration, the solved line, and the evaluation."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: works with and without a display
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(8, 4.5), dpi=100)
+    iterations = np.arange(1, len(reward_means) + 1)
+    axes.plot(iterations, reward_means, marker="o", label="mean reward of the batch")
+    axes.plot(iterations, reward_bounds, marker=".", linestyle="--", label="reward bound (percentile)")
+    if threshold is not None:
+        axes.axhline(threshold, color="green", linewidth=1, label=f"solved: {threshold:g}")
+    if eval_mean is not None:
+        axes.scatter([len(reward_means) + 1], [eval_mean], marker="*", s=200, color="red", zorder=3,
+                     label=f"evaluation, 100 episodes: {eval_mean:.1f}")
+    axes.set_xlabel("iteration")
+    axes.set_ylabel("reward")
+    axes.set_title(title)
+    axes.grid(alpha=0.3)
+    axes.legend(loc="lower right")
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def record_gif(agent: Agent, env_id: str, path: str, episodes: int = 1) -> int:
+    """Film the agent playing, off-screen (gymnasium's RenderCollection keeps the frames)."""
+    from PIL import Image
+
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # off-screen frames need no window system
+    env = gym.wrappers.RenderCollection(make_env(env_id, render_mode="rgb_array"), reset_clean=False)
+    env.reset(seed=0)
+    training_env, agent.env = agent.env, env
+    with contextlib.redirect_stdout(io.StringIO()):
+        agent.play(episodes)
+    agent.env = training_env
+    frames = [Image.fromarray(frame) for frame in env.render()]
+    env.close()
+    fps = env.metadata.get("render_fps", 50)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=round(1000 / fps), loop=0)
+    return len(frames)
+
+
+def run(settings: Settings) -> dict:
+    """Train (or load), evaluate and play as the settings say; return the results."""
     threshold = make_env(settings.env).spec.reward_threshold
+    if settings.load:
+        keras.utils.set_random_seed(settings.seed)
+        Agent.hidden_units = settings.hidden
+        agent = Agent(make_vector_env(settings.env, num_envs=1))
+        agent.model = load_model_for(settings.load, agent)
+        reward_means, reward_bounds, train_seconds = [], [], 0.0
+        print(f"Loaded {settings.load}: no training")
+    else:
+        print(f"Training on {settings.env}: {settings.episodes} episodes per iteration, "
+              f"percentile {settings.percentile:g}, {settings.hidden} hidden units")
+        agent, reward_means, reward_bounds, train_seconds = train_agent(settings)
+
+    eval_rewards = evaluate(agent, settings.env, settings.eval_episodes, settings.seed)
+    eval_mean = float(np.mean(eval_rewards))
     solved = threshold is not None and eval_mean >= threshold and settings.eval_episodes >= 100
     verdict = "solved" if solved else "not solved"
     print(f"Evaluation over {settings.eval_episodes} episodes: mean {eval_mean:.1f} "
@@ -513,11 +633,22 @@ def run(settings: Settings) -> dict:
         with open(settings.json, "w", encoding="utf-8") as handle:
             json.dump(results, handle, indent=2)
         print(f"Results written to {settings.json}")
+    if reward_means and not settings.no_plot:
+        plot_learning_curve(settings.plot, reward_means, reward_bounds, threshold, eval_mean,
+                            f"{settings.env}: {settings.episodes} episodes per iteration, percentile "
+                            f"{settings.percentile:g}, {settings.hidden} hidden units")
+        print(f"Learning curve saved to {os.path.abspath(settings.plot)}")
+    if settings.save:
+        agent.model.save(settings.save)
+        print(f"Trained model saved to {settings.save} (play it again: --load {settings.save})")
+    if settings.gif:
+        frames = record_gif(agent, settings.env, settings.gif)
+        print(f"Recorded {frames} frames of the agent playing to {settings.gif}")
 
     if settings.no_render or settings.play_episodes < 1:
         pass
     elif not display_available():
-        print("No display found: skipping the episodes in a window (use --no-render to hide this notice).")
+        print("No display found: skipping the episodes in a window (use --gif PATH to record them instead).")
     else:
         window_env = make_env(settings.env, render_mode="human")
         agent.env = window_env
@@ -526,13 +657,155 @@ def run(settings: Settings) -> dict:
     return results
 
 
+# ---------------------------------------------------------------------------
+# The sweep: how model size, batch size and percentile change the result.
+# ---------------------------------------------------------------------------
+
+
+def number_list(kind):
+    def parse(text: str):
+        try:
+            values = [kind(part) for part in text.split(",") if part.strip()]
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from error
+        if not values or any(value <= 0 for value in values):
+            raise argparse.ArgumentTypeError(f"expected positive numbers, got {text!r}")
+        return values
+    return parse
+
+
+def sweep_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python agent_solution.py sweep",
+        description="Train every combination of settings over several seeds; print, save and plot the comparison.")
+    parser.add_argument("--env", default=ENV_ID)
+    parser.add_argument("--hidden", type=number_list(int), default=[8, 32, 128], help="hidden units, e.g. 8,32,128")
+    parser.add_argument("--episodes", type=number_list(int), default=[16, 64], help="episodes per iteration")
+    parser.add_argument("--percentile", type=number_list(float), default=[50.0, 70.0, 90.0])
+    parser.add_argument("--seeds", type=positive_int, default=3, help="seeds 1..N per setting")
+    parser.add_argument("--iterations", type=positive_int, default=60, help="the cap on iterations per run")
+    parser.add_argument("--max-seconds", type=positive_float, default=60.0, help="the cap on training time per run")
+    parser.add_argument("--eval-episodes", type=positive_int, default=100)
+    parser.add_argument("--csv", default="sweep.csv", help="where to write one row per run")
+    parser.add_argument("--plot", default="sweep.png", help="where to save the comparison plot")
+    parser.add_argument("--no-plot", action="store_true")
+    arguments = parser.parse_args(argv)
+    if any(p > 100 for p in arguments.percentile):
+        parser.error("--percentile: values must be between 0 and 100")
+    if arguments.env not in gym.registry:
+        parser.error(f"--env: unknown gymnasium env id {arguments.env!r}")
+
+    settings_grid = [(h, e, p) for h in arguments.hidden for e in arguments.episodes for p in arguments.percentile]
+    total = len(settings_grid) * arguments.seeds
+    threshold = make_env(arguments.env).spec.reward_threshold
+    runs = []
+    start = time.perf_counter()
+    for hidden, episodes, percentile in settings_grid:
+        for seed in range(1, arguments.seeds + 1):
+            settings = Settings(env=arguments.env, seed=seed, iterations=arguments.iterations, episodes=episodes,
+                                percentile=percentile, hidden=hidden)
+            agent, means, _bounds, seconds = train_agent(settings, max_seconds=arguments.max_seconds, quiet=True)
+            eval_mean = float(np.mean(evaluate(agent, arguments.env, arguments.eval_episodes, seed)))
+            stopped = len(means) >= 2 and threshold is not None and min(means[-2:]) >= threshold
+            runs.append({"hidden": hidden, "episodes": episodes, "percentile": percentile, "seed": seed,
+                         "stopped": stopped, "solved": threshold is not None and eval_mean >= threshold,
+                         "iterations": len(means), "episodes_played": len(means) * episodes,
+                         "seconds": round(seconds, 2), "eval_mean": round(eval_mean, 1)})
+            done = len(runs)
+            elapsed = time.perf_counter() - start
+            outcome = (f"stopped solved after {len(means)} iterations" if stopped
+                       else f"capped after {len(means)} iterations")
+            print(f"[{done}/{total}] hidden {hidden}, episodes {episodes}, percentile {percentile:g}, seed {seed}: "
+                  f"{outcome} ({seconds:.1f} s), eval {eval_mean:.1f}; elapsed {elapsed:.0f} s, "
+                  f"about {elapsed / done * (total - done):.0f} s left", flush=True)
+    rows = summarise(runs, settings_grid)
+    print("\n" + sweep_table(rows, arguments))
+    write_sweep_csv(arguments.csv, runs)
+    print(f"\nRuns written to {arguments.csv}")
+    if not arguments.no_plot:
+        plot_sweep(arguments.plot, rows, arguments)
+        print(f"Comparison plot saved to {os.path.abspath(arguments.plot)}")
+    return 0
+
+
+def summarise(runs: list[dict], settings_grid) -> list[dict]:
+    rows = []
+    for hidden, episodes, percentile in settings_grid:
+        mine = [r for r in runs if (r["hidden"], r["episodes"], r["percentile"]) == (hidden, episodes, percentile)]
+        rows.append({
+            "hidden": hidden, "episodes": episodes, "percentile": percentile,
+            "solved": sum(r["solved"] for r in mine), "runs": len(mine),
+            "capped": sum(not r["stopped"] for r in mine),
+            "iterations": statistics.median(r["iterations"] for r in mine),
+            "episodes_played": statistics.median(r["episodes_played"] for r in mine),
+            "seconds": statistics.median(r["seconds"] for r in mine),
+            "eval_mean": statistics.median(r["eval_mean"] for r in mine),
+        })
+    return rows
+
+
+def sweep_table(rows: list[dict], arguments) -> str:
+    lines = ["| hidden | episodes | percentile | solved (eval >= 195) | median iterations | median episodes | "
+             "median seconds | median eval mean |", "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        capped = f", {row['capped']} capped" if row["capped"] else ""
+        lines.append(f"| {row['hidden']} | {row['episodes']} | {row['percentile']:g} | {row['solved']}/{row['runs']}"
+                     f"{capped} | {row['iterations']:g} | {row['episodes_played']:g} | {row['seconds']:.1f} | "
+                     f"{row['eval_mean']:.1f} |")
+    lines.append(f"\nA run is capped at {arguments.iterations} iterations or {arguments.max_seconds:g} s of "
+                 "training; its figures then count the cap, not a time to solve.")
+    return "\n".join(lines)
+
+
+def write_sweep_csv(path: str, runs: list[dict]) -> None:
+    import csv
+
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(runs[0]))
+        writer.writeheader()
+        writer.writerows(runs)
+
+
+def plot_sweep(path: str, rows: list[dict], arguments) -> None:
+    """Median seconds to solve per setting, coloured by how many seeds solved."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [f"h{r['hidden']} e{r['episodes']} p{r['percentile']:g}" for r in rows]
+    shares = [r["solved"] / r["runs"] for r in rows]
+    figure, (time_axes, eval_axes) = plt.subplots(1, 2, figsize=(11, 0.35 * len(rows) + 1.8), dpi=100, sharey=True)
+    colours = plt.cm.RdYlGn(shares)
+    positions = np.arange(len(rows))
+    time_axes.barh(positions, [r["seconds"] for r in rows], color=colours, edgecolor="black", linewidth=0.5,
+                   hatch=[("//" if r["capped"] else "") for r in rows])
+    time_axes.set_yticks(positions, labels)
+    time_axes.invert_yaxis()
+    time_axes.set_xlabel("median training seconds (hatched: some runs hit the cap)")
+    eval_axes.barh(positions, [r["eval_mean"] for r in rows], color=colours, edgecolor="black", linewidth=0.5)
+    eval_axes.axvline(195, color="green", linewidth=1)
+    eval_axes.set_xlabel("median evaluation mean (100 episodes); colour: share of seeds solved")
+    figure.suptitle("h = hidden units, e = episodes per iteration, p = percentile")
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sweep"]:
+        return sweep_main(argv[1:])
     settings = parse_settings(argv)
     problem = check_env(settings.env)
     if problem:
         print(f"agent_solution.py: error: --env: {problem}", file=sys.stderr)
         return 2
-    run(settings)
+    try:
+        run(settings)
+    except ModelFileError as error:
+        print(f"agent_solution.py: error: --load: {error}", file=sys.stderr)
+        return 2
     return 0
 
 
