@@ -154,3 +154,22 @@ def test_bad_arguments_get_one_line_and_the_sub_commands(arguments):
     code, _output, errors = run(*arguments)
     assert code == 2
     assert "random" in errors and "spaces" in errors and "error" in errors
+
+
+@pytest.mark.parametrize("game", ["pong", "alien", "assault-ram"])
+def test_the_slides_atari_games_play_with_ale_py(monkeypatch, game):
+    """Runs where the optional ale-py is installed; CI has only the core requirements."""
+    pytest.importorskip("ale_py")
+    import pygame
+
+    frames = iter(range(1000))
+    real_get = pygame.event.get
+
+    def quit_after_five_frames(*arguments, **keywords):
+        real_get(*arguments, **keywords)
+        return [pygame.event.Event(pygame.QUIT)] if next(frames) >= 5 else []
+
+    monkeypatch.setattr(pygame.event, "get", quit_after_five_frames)
+    steps = []
+    gym_basics.demo_play(game, callback=lambda *transition: steps.append(transition[2]))
+    assert len(steps) == 5  # the game's own key map; no key pressed: its no-op action
