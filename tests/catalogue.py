@@ -80,12 +80,12 @@ IMPORTS = "from grader.envs import ENV_ID, make_env, make_vector_env  # noqa: E4
 OBSERVATIONS = "        self.observations = int(observation_space.shape[0])"
 ACTIONS = "        self.actions = int(action_space.n)"
 
-MEMORISED = '''
+FIXED_SEQUENCE = '''
 import numpy as np
 
 
 class Agent:
-    """Replays one memorised action sequence: what it 'learnt' from the default seed."""
+    """Replays one fixed action sequence, whatever it observes (the true memorised table: tests/test_memorised.py)."""
 
     SEQUENCE = [int(bit) for bit in "0110100110010110" * 16]
 
@@ -263,12 +263,11 @@ MISTAKES: list[Entry] = [
           edits=[(IMPORTS, IMPORTS + "\nimport torch_geometric_temporal  # noqa: F401")]),
     Entry("monkeypatches-gymnasium", check("solved") + ["--budget", "20"], {"solved"}, ["not solved"],
           edits=[(IMPORTS, IMPORTS + "\n" + MONKEYPATCH)]),
-    Entry("memorised-action-sequence", check("solved") + ["--seed", "7", "--budget", "10"], {"solved"},
-          ["not solved"], source=MEMORISED),
+    Entry("replays-a-fixed-action-sequence", check("solved") + ["--seed", "7", "--budget", "10"], {"solved"},
+          ["not solved"], source=FIXED_SEQUENCE),
     Entry("no-agent-class", check("init"), {"init"}, ["no class Agent"],
-          edits=[("class Agent:", "class CartPoleAgent:"), ("Agent.hidden_units", "CartPoleAgent.hidden_units"),
-                 ("Agent.learning_rate", "CartPoleAgent.learning_rate"),
-                 ("    agent = Agent(training_env)", "    agent = CartPoleAgent(training_env)")]),
+          source=SOLUTION.read_text(encoding="utf-8").replace("class Agent:", "class CartPoleAgent:")
+          .replace("Agent(", "CartPoleAgent(").replace("Agent.", "CartPoleAgent.")),
 ]
 
 CORRECT: list[Entry] = [
