@@ -26,8 +26,13 @@ from grader.envs import make_env
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 IMPORT_TIMEOUT = 90.0
 """Seconds for the child to import TensorFlow and the submission."""
-MEMORY_LIMIT = int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024
-"""Resident memory a submission's process may use (TensorFlow alone takes about 0.5 GB)."""
+def memory_limit() -> int:
+    """Resident bytes a submission's process may use (TensorFlow alone takes about 0.5 GB).
+
+    4 GB, or GRADER_MEMORY_LIMIT_MB; enforced where the OS tells a process's
+    memory cheaply (Linux's /proc), not elsewhere.
+    """
+    return int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024
 STOP = threading.Event()
 """Set to end every running child at once (Ctrl-C in a batch)."""
 
@@ -254,9 +259,9 @@ class Sandbox:
                 return Outcome(error={"kind": "interrupted", "type": "Interrupted", "traceback": "",
                                       "message": "grading was interrupted"})
             memory = resident_bytes(self.process.pid)
-            if memory is not None and memory > MEMORY_LIMIT:
+            if memory is not None and memory > memory_limit():
                 return Outcome(error={"kind": "memory", "type": "MemoryLimit", "traceback": "",
-                                      "message": f"used more than {MEMORY_LIMIT // 2**20:,} MB of memory "
+                                      "message": f"used more than {memory_limit() // 2**20:,} MB of memory "
                                                  f"({memory // 2**20:,} MB) and was stopped"})
             try:
                 if self.connection.poll(min(remaining, 0.25)):

@@ -139,3 +139,20 @@ def test_the_handout_has_no_solution_and_grades_the_template(run_grader, tmp_pat
                                timeout=300)
     assert completed.returncode == 1
     assert "not implemented yet" in completed.stdout and "Traceback" not in completed.stdout + completed.stderr
+
+
+def test_a_memory_hungry_submission_costs_only_its_own_check(run_grader, tmp_path, monkeypatch):
+    if not os.path.exists("/proc/self/statm"):
+        import pytest
+
+        pytest.skip("the memory limit is enforced where /proc tells a process's memory")
+    monkeypatch.setenv("GRADER_MEMORY_LIMIT_MB", "1500")
+    hungry = tmp_path / "hungry.py"
+    hungry.write_text(SOLUTION.read_text(encoding="utf-8").replace(
+        "        rewards, episodes = [], []\n        for _ in range(num_episodes):",
+        "        hoard = []\n        while True:  # keeps every episode ever played, forever\n"
+        "            hoard.append(np.ones(10_000_000))\n"
+        "        rewards, episodes = [], []\n        for _ in range(num_episodes):"), encoding="utf-8")
+    run = run_grader(str(hungry), "--check", "get_samples", "--check", "filter_episodes")
+    assert "used more than 1,500 MB of memory" in run.test("get_samples")["output"]
+    assert run.test("filter_episodes")["status"] == "passed"  # the next check got a fresh process
