@@ -292,13 +292,18 @@ class Worker:
         agent = self.bare_agent(make_env(), 4, 2, model_a)
         zero = np.zeros(4, dtype=np.float32)
         shifted = np.array([1.2, 0.0, 0.0, 0.0], dtype=np.float32)
-        # Time per call first, on a few calls, so a slow agent gets fewer draws.
+        # Time per call first, after a few warm-up calls (the first ones compile
+        # TensorFlow functions), so that a slow agent gets fewer draws. The
+        # draws come in three fixed sizes, so the same file gets the same report.
+        for _ in range(3):
+            agent.get_action(zero)
         start = time.perf_counter()
         timing_calls = 10
         for _ in range(timing_calls):
             agent.get_action(zero)
         seconds_per_call = (time.perf_counter() - start) / timing_calls
-        draws = int(max(100, min(calls_per_case, time_budget / 5 / max(seconds_per_call, 1e-6))))
+        affordable = time_budget / 5 / max(seconds_per_call, 1e-6)
+        draws = next(size for size in (calls_per_case, 300, 100) if size <= affordable or size == 100)
 
         def retrain_b():
             # "retrained": new weights in the same model object
