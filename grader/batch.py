@@ -141,6 +141,8 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
         else:
             report = io.StringIO()
             results, elapsed = grade(submission.path, checks, seed, budget, False, out=report)
+            if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
+                return {"name": submission.name, "interrupted": True}
             if json_dir:
                 with open(os.path.join(json_dir, _safe_name(submission.name) + ".txt"), "w", encoding="utf-8") as f:
                     f.write(report.getvalue())
@@ -165,9 +167,7 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         sandbox.STOP.clear()
-    ordered = [rows[s.name] for s in submissions if s.name in rows]
-    if interrupted:  # the rows of submissions cut short are not results
-        ordered = [row for row in ordered if not row.get("interrupted")]
+    ordered = [rows[s.name] for s in submissions if s.name in rows and not rows[s.name].get("interrupted")]
     if csv_path:
         write_csv(csv_path, ordered, checks)
     print("\n" + summary(ordered, checks), file=out)
@@ -181,10 +181,9 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
 
 
 def _row(name: str, results, seconds: float) -> dict:
-    interrupted = any("interrupted" in line for result in results for line in result.lines)
     return {"name": name, "total": sum(r.score for r in results), "max": sum(r.max_score for r in results),
             "points": {r.id: r.score for r in results}, "seconds": seconds,
-            "reasons": {r.id: short_reason(r) for r in results if not r.passed}, "interrupted": interrupted}
+            "reasons": {r.id: short_reason(r) for r in results if not r.passed}}
 
 
 def _row_from_json(name: str, path: str, checks) -> dict:
