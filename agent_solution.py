@@ -36,7 +36,7 @@ import gymnasium as gym  # noqa: E402
 import keras  # noqa: E402
 import numpy as np  # noqa: E402
 
-from grader.envs import ENV_ID, make_env, make_vector_env  # noqa: E402
+from grader.envs import ENV_ID, make_env, make_vector_env, save_gif  # noqa: E402
 
 
 class Agent:
@@ -583,8 +583,6 @@ def plot_learning_curve(path: str, reward_means, reward_bounds, threshold, eval_
 
 def record_gif(agent: Agent, env_id: str, path: str, episodes: int = 1) -> int:
     """Film the agent playing, off-screen (gymnasium's RenderCollection keeps the frames)."""
-    from PIL import Image
-
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # off-screen frames need no window system
     env = gym.wrappers.RenderCollection(make_env(env_id, render_mode="rgb_array"), reset_clean=False)
     env.reset(seed=0)
@@ -592,16 +590,14 @@ def record_gif(agent: Agent, env_id: str, path: str, episodes: int = 1) -> int:
     with contextlib.redirect_stdout(io.StringIO()):
         agent.play(episodes)
     agent.env = training_env
-    frames = [Image.fromarray(frame) for frame in env.render()]
+    frames = env.render()
     env.close()
-    fps = env.metadata.get("render_fps", 50)
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=round(1000 / fps), loop=0)
-    return len(frames)
+    return save_gif(frames, path, env.metadata.get("render_fps", 50))
 
 
 def run(settings: Settings) -> dict:
     """Train (or load), evaluate and play as the settings say; return the results."""
-    threshold = make_env(settings.env).spec.reward_threshold
+    threshold = gym.spec(settings.env).reward_threshold
     if settings.load:
         keras.utils.set_random_seed(settings.seed)
         Agent.hidden_units = settings.hidden
@@ -697,7 +693,7 @@ def sweep_main(argv: list[str]) -> int:
 
     settings_grid = [(h, e, p) for h in arguments.hidden for e in arguments.episodes for p in arguments.percentile]
     total = len(settings_grid) * arguments.seeds
-    threshold = make_env(arguments.env).spec.reward_threshold
+    threshold = gym.spec(arguments.env).reward_threshold
     runs = []
     start = time.perf_counter()
     for hidden, episodes, percentile in settings_grid:

@@ -23,7 +23,7 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-from grader.envs import ENV_ID, make_env  # noqa: E402
+from grader.envs import ENV_ID, make_env, save_gif  # noqa: E402
 
 GAMES = {
     # name: (env id, keyword arguments, zoom) -- the slides' Pong, Alien and Assault (RAM observations)
@@ -57,14 +57,8 @@ class GifRecorder:
             self.frames.append(np.asarray(frame, dtype=np.uint8))
 
     def save(self) -> None:
-        from PIL import Image
-
-        if not self.frames:
-            return
-        images = [Image.fromarray(frame) for frame in self.frames]
-        images[0].save(self.path, save_all=True, append_images=images[1:], duration=round(1000 / self.fps), loop=0,
-                       optimize=False)
-        print(f"Wrote {len(images)} frames to {self.path}")
+        if self.frames:
+            print(f"Wrote {save_gif(self.frames, self.path, self.fps)} frames to {self.path}")
 
 
 def rendering_env(record: str | None) -> tuple[gym.Env, GifRecorder | None]:

@@ -107,10 +107,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def print_solve_table(rows, peer_python) -> None:
-    arguments = argparse.Namespace(peer_python=peer_python)
     print("| seed | solution: seconds to solve | iterations | episodes | eval mean (100) |"
-          + (" peer: seconds | iterations | episodes | eval mean |" if arguments.peer_python else ""))
-    print("|---|---|---|---|---|" + ("---|---|---|---|" if arguments.peer_python else ""))
+          + (" peer: seconds | iterations | episodes | eval mean |" if peer_python else ""))
+    print("|---|---|---|---|---|" + ("---|---|---|---|" if peer_python else ""))
     for seed, solution, peer in rows:
         line = (f"| {seed} | {solution['train_seconds']:.2f} | {solution['iterations']} | {solution['episodes']} | "
                 f"{solution['eval_mean']:.1f} |")
@@ -120,13 +119,13 @@ def print_solve_table(rows, peer_python) -> None:
     solution_median = statistics.median(r[1]["train_seconds"] for r in rows)
     summary = (f"| median | {solution_median:.2f} | {statistics.median(r[1]['iterations'] for r in rows):g} | "
                f"{statistics.median(r[1]['episodes'] for r in rows):g} | min {min(r[1]['eval_mean'] for r in rows):.1f} |")
-    if arguments.peer_python:
+    if peer_python:
         peer_median = statistics.median(r[2]["train_seconds"] for r in rows)
         summary += (f" {peer_median:.2f} | {statistics.median(r[2]['iterations'] for r in rows):g} | "
                     f"{statistics.median(r[2]['episodes'] for r in rows):g} | "
                     f"min {min(r[2]['eval_mean'] for r in rows):.1f} |")
     print(summary)
-    if arguments.peer_python:
+    if peer_python:
         print(f"\nmedian time to solve: solution / peer = {solution_median / peer_median:.2f}")
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import hashlib
+import itertools
 import math
 import time
 from typing import Callable
@@ -184,11 +185,9 @@ def check_init(ctx: Context, result: Result) -> None:
         result.fail(f"Importing the file played {counts.get('steps', 0)} env steps and called fit/train_on_batch "
                     f"{counts.get('fits', 0)} times: put training and playing under "
                     "if __name__ == \"__main__\": so that importing the file runs nothing.")
-    wrong = 0
     for env_id, observations, actions in INIT_ENVS:
         outcome = call(ctx, result, "init", {"env_id": env_id}, 60, f"Agent(gymnasium.make({env_id!r}))", "__init__")
         if outcome is None:
-            wrong += 1
             break
         value = outcome.value
         problems = []
@@ -219,7 +218,6 @@ def check_init(ctx: Context, result: Result) -> None:
             if not value["model_is_returned"]:
                 problems.append("self.model is not what generate_model returned")
         if problems:
-            wrong += 1
             result.fail(f"For {env_id} ({observations} observations, {actions} actions): " + " ".join(problems))
         else:
             result.details.append(f"{env_id}: observations {observations}, actions {actions}, model from generate_model")
@@ -613,19 +611,19 @@ def _check_train_return(returned: dict, settings: dict) -> str | None:
         return f"train returned {len(means)} reward means but {len(bounds)} reward bounds: one of each per iteration."
     if not 1 <= len(means) <= iterations:
         return f"train(num_iterations={iterations}) returned {len(means)} entries, expected one per iteration run."
-    if len(means) < iterations and means[-1] < 195:
+    if len(means) < iterations and means[-1] < SOLVED_BAR:
         return (f"train(num_iterations={iterations}) stopped after {len(means)} iterations at a mean of "
-                f"{means[-1]:.1f}, below the threshold 195: stop early only when solved (read "
+                f"{means[-1]:.1f}, below the threshold {SOLVED_BAR:g}: stop early only when solved (read "
                 "env.spec.reward_threshold; 500 is v1's and can never be reached in v0).")
     return None
 
 
-def train_and_evaluate(ctx: Context, result: Result, handle: int, purpose: str, rounds: int, bar: float,
+def train_and_evaluate(ctx: Context, result: Result, handle: int, purpose: str, rounds: int | None, bar: float,
                        eval_episodes: int, time_limit: float, label: str, streak: int = 1) -> dict | None:
     """Train a fresh agent in rounds, evaluating on the grader's envs after each.
 
     Stops once ``streak`` check-ups in a row average ``bar`` or more, or the
-    time limit or the rounds run out.
+    time limit or the rounds run out (``rounds=None``: only the time limit).
     """
     outcome = call(ctx, result, "new_agent", {"handle": handle, "env_id": ENV_ID, "seed": ctx.derived_seed(purpose)},
                    60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
@@ -634,7 +632,7 @@ def train_and_evaluate(ctx: Context, result: Result, handle: int, purpose: str, 
     start = time.monotonic()
     iterations = 0
     history = []
-    for round_number in range(1, rounds + 1):
+    for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
         if remaining <= 1:
             break
@@ -766,10 +764,9 @@ def check_solved(ctx: Context, result: Result) -> None:
         result.fail("not attempted: train() does not run (see the train check); fix it first.")
         return
     budget = ctx.budget
-    rounds = max(1, int(budget))  # rounds end by time, not by count
     # Two check-ups in a row (10 episodes each) must reach 195 before the final
     # evaluation: one lucky check-up would stop training too early.
-    outcome = train_and_evaluate(ctx, result, 2, "solved", rounds, SOLVED_BAR, 10, budget, "solved", streak=2)
+    outcome = train_and_evaluate(ctx, result, 2, "solved", None, SOLVED_BAR, 10, budget, "solved", streak=2)
     if outcome is None or outcome["crashed"]:
         return
     seeds = [ctx.derived_seed(f"solved:final:{i}") for i in range(SOLVED_EPISODES)]

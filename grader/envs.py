@@ -44,3 +44,12 @@ def make_vector_env(env_id: str = ENV_ID, num_envs: int = 16) -> gym.vector.Vect
     (``SyncVectorEnv``). Either way one ``step`` call advances every copy.
     """
     return gym.make_vec(env_id, num_envs=num_envs)
+
+
+def save_gif(frames, path: str, fps: int) -> int:
+    """Write rgb_array frames as one looping GIF (Pillow, which matplotlib brings); returns the count."""
+    from PIL import Image
+
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    return len(images)

@@ -17,7 +17,6 @@ import time
 import warnings
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from grader import wire
@@ -289,10 +288,6 @@ def _exit_hint(code: int | None) -> str:
     return " (os._exit() or a crash)"
 
 
-def make_recorded_env(env_id: str, seed: int, max_episode_steps: int | None = None) -> RecordedEnv:
-    return RecordedEnv(env_id, seed, max_episode_steps)
-
-
 def play_in_lockstep(sandbox: Sandbox, handle: int, env_id: str, seeds: list[int], timeout: float) -> dict:
     """Play one episode per seed on the grader's envs, the submission's get_action choosing.
 
@@ -335,6 +330,3 @@ def play_in_lockstep(sandbox: Sandbox, handle: int, env_id: str, seeds: list[int
         env.close()
     return {"totals": totals, "calls": calls, "seconds_per_call": seconds_in_child / max(calls, 1)}
 
-
-def is_discrete_box_env(env: gym.Env) -> bool:
-    return isinstance(env.action_space, gym.spaces.Discrete) and isinstance(env.observation_space, gym.spaces.Box)
