@@ -76,7 +76,7 @@ FIT = "                loss = float(self.model.train_on_batch(x_train, y_train))
 STOP = "min(reward_means[-2:]) >= reward_threshold"
 PLAY_END = '            rewards.append(total_reward)\n            print(f"Scored {total_reward:.0f} in episode {episode + 1}")\n        return rewards'
 MAIN_GUARD = 'if __name__ == "__main__":\n    sys.exit(main())'
-IMPORTS = "from grader.envs import ENV_ID, make_env, make_vector_env  # noqa: E402"
+IMPORTS = "from grader.envs import ENV_ID, make_env, make_vector_env, save_gif  # noqa: E402"
 OBSERVATIONS = "        self.observations = int(observation_space.shape[0])"
 ACTIONS = "        self.actions = int(action_space.n)"
 
