@@ -618,12 +618,17 @@ def _check_train_return(returned: dict, settings: dict) -> str | None:
     return None
 
 
-def train_and_evaluate(ctx: Context, result: Result, handle: int, purpose: str, rounds: int | None, bar: float,
-                       eval_episodes: int, time_limit: float, label: str, streak: int = 1) -> dict | None:
-    """Train a fresh agent in rounds, evaluating on the grader's envs after each.
+Checkup = Callable[[int, float], "tuple[bool, str] | None"]
+"""After training round N, within a timeout, plays the grader's episodes: (passed, a line for the progress),
+or None when get_action failed (the reason is in the result)."""
 
-    Stops once ``streak`` check-ups in a row average ``bar`` or more, or the
-    time limit or the rounds run out (``rounds=None``: only the time limit).
+
+def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rounds: int | None, time_limit: float,
+                    label: str, checkup: Checkup) -> dict | None:
+    """Train a fresh agent in rounds of train(), with a check-up on the grader's envs after each.
+
+    Stops once a check-up passes, or the time limit or the rounds run out
+    (``rounds=None``: only the time limit). None: the agent could not be built.
     """
     outcome = call(ctx, result, "new_agent", {"handle": handle, "env_id": ENV_ID, "seed": ctx.derived_seed(purpose)},
                    60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
@@ -631,7 +636,7 @@ def train_and_evaluate(ctx: Context, result: Result, handle: int, purpose: str, 
         return None
     start = time.monotonic()
     iterations = 0
-    history = []
+    passed = False
     for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
         if remaining <= 1:
@@ -644,29 +649,35 @@ def train_and_evaluate(ctx: Context, result: Result, handle: int, purpose: str, 
         outcome = call(ctx, result, "train_round", {"handle": handle, **TRAIN_SETTINGS}, remaining + grace, what,
                        "train")
         if outcome is None:
-            return {"crashed": True, "history": history}
+            return {"crashed": True}
         problem = _check_train_return(outcome.value["returned"], TRAIN_SETTINGS)
         if problem:
             result.fail(problem)
-            return {"crashed": True, "history": history}
+            return {"crashed": True}
         iterations += len(outcome.value["returned"]["means"])
-        seeds = [ctx.derived_seed(f"{purpose}:round{round_number}:{i}") for i in range(eval_episodes)]
-        evaluation = play_in_lockstep(ctx.sandbox, handle, ENV_ID, seeds, timeout=max(60.0, remaining))
-        if "error_outcome" in evaluation:
-            for line in explain_error(evaluation["error_outcome"], "get_action during the grader's episodes", ctx,
-                                      "get_action"):
-                result.fail(line)
-            return {"crashed": True, "history": history}
-        if "error" in evaluation:
-            result.fail(evaluation["error"])
-            return {"crashed": True, "history": history}
-        mean = float(np.mean(evaluation["totals"]))
-        history.append(mean)
+        checked = checkup(round_number, max(60.0, time_limit - (time.monotonic() - start)))
+        if checked is None:
+            return {"crashed": True}
+        passed, line = checked
         ctx.progress(f"  {label} round {round_number}: {iterations} iterations, "
-                     f"{time.monotonic() - start:5.1f} s, the grader's {eval_episodes} episodes average {mean:.1f}")
-        if len(history) >= streak and min(history[-streak:]) >= bar:
+                     f"{time.monotonic() - start:5.1f} s; {line}")
+        if passed:
             break
-    return {"crashed": False, "history": history, "iterations": iterations, "seconds": time.monotonic() - start}
+    return {"crashed": False, "passed": passed, "iterations": iterations, "seconds": time.monotonic() - start}
+
+
+def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int], timeout: float, during: str,
+                    give_up_below: float | None = None) -> dict | None:
+    """The submission's get_action plays the grader's episodes; None (and the reason in result) if it fails."""
+    evaluation = play_in_lockstep(ctx.sandbox, handle, ENV_ID, seeds, timeout=timeout, give_up_below=give_up_below)
+    if "error_outcome" in evaluation:
+        for line in explain_error(evaluation["error_outcome"], f"get_action during {during}", ctx, "get_action"):
+            result.fail(line)
+        return None
+    if "error" in evaluation:
+        result.fail(evaluation["error"])
+        return None
+    return evaluation
 
 
 def check_train(ctx: Context, result: Result) -> None:
@@ -676,20 +687,26 @@ def check_train(ctx: Context, result: Result) -> None:
     rounds; after each, 20 episodes on the grader's envs, the agent's
     get_action choosing. Passing needs a mean of 50 (random actions: 22.4).
     """
-    time_limit = 150.0
-    outcome = train_and_evaluate(ctx, result, 1, "train", TRAIN_ROUNDS, TRAIN_BAR, TRAIN_EVAL_EPISODES, time_limit,
-                                 "train")
+    means: list[float] = []
+
+    def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
+        seeds = [ctx.derived_seed(f"train:round{round_number}:{i}") for i in range(TRAIN_EVAL_EPISODES)]
+        evaluation = grader_episodes(ctx, result, 1, seeds, timeout, "the grader's episodes")
+        if evaluation is None:
+            return None
+        means.append(float(np.mean(evaluation["totals"])))
+        return means[-1] >= TRAIN_BAR, f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}"
+
+    outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, 150.0, "train", checkup)
     if outcome is None or outcome["crashed"]:
         return
-    history = outcome["history"]
-    best = max(history) if history else 0.0
-    if best >= TRAIN_BAR:
+    if outcome["passed"]:
         result.score = result.max_score
-        result.details.append(f"after {outcome['iterations']} iterations the agent averages {best:.1f} over the "
+        result.details.append(f"after {outcome['iterations']} iterations the agent averages {means[-1]:.1f} over the "
                               f"grader's {TRAIN_EVAL_EPISODES} episodes (random actions: {RANDOM_POLICY_MEAN})")
         return
     result.fail(f"after {outcome['iterations']} iterations ({outcome['seconds']:.0f} s) the agent averages "
-                f"{history[-1] if history else 0:.1f} over the grader's {TRAIN_EVAL_EPISODES} episodes; random actions "
+                f"{means[-1] if means else 0:.1f} over the grader's {TRAIN_EVAL_EPISODES} episodes; random actions "
                 f"average {RANDOM_POLICY_MEAN}, and a learning agent passes {TRAIN_BAR:.0f}.")
     result.fail("Hint: each iteration must fit self.model on the elite that filter_episodes returns (x_train, y_train), "
                 "and keep the same model between calls. A learning rate of 0.01 learns CartPole in a few dozen steps.")
@@ -749,34 +766,71 @@ def solved_score(mean: float, points: float) -> float:
     return math.floor(points * share * 10) / 10
 
 
+SOLVED_CHECKUP = [(10, 198.0), (30, 199.0)]
+"""The check-up after each round of the solved check: 10 episodes averaging 198, then 30 more, the 40 averaging 199.
+
+Stricter than 195 on purpose. A policy whose check-ups average 195 often
+averages less over 100 episodes: CartPole policies that learned by sampling
+still drop an episode now and then (with the old rule, two check-ups of 10
+at 195 or more, the solution lost 7.8 points on seed 3 after two check-ups
+at 200). ``python benchmarks/checkup_rules.py`` measures the rules on the
+solution's training runs; this one gave the lowest share of correct agents
+failing the final 100 episodes for about the same number of steps.
+"""
+
+
+def train_does_not_run(ctx: Context) -> bool:
+    """The train check found that train() raises, is not implemented or hangs: solved would only repeat that."""
+    train_result = ctx.results.get("train")
+    return train_result is not None and train_result.score == 0 and any(
+        "raised" in line or "not implemented" in line or "did not finish" in line for line in train_result.lines)
+
+
+NOT_ATTEMPTED = "not attempted: train() does not run (see the train check); fix it first."
+
+
 def check_solved(ctx: Context, result: Result) -> None:
     """Training as long as the budget allows, then 100 consecutive episodes on the grader's envs average >= 195.
 
     The agent is trained by its own train() in rounds of 5 iterations of 16
-    episodes (percentile 70). After each round the grader plays 20 check-up
-    episodes; once they average 195, or the budget is spent, it plays 100
-    fresh consecutive episodes, seeded from the grader's seed, in its own
-    process. The submission only answers get_action for each observation.
+    episodes (percentile 70). After each round the grader plays a check-up on
+    its own envs (SOLVED_CHECKUP); once one passes, or the budget is spent, it
+    plays 100 fresh consecutive episodes, seeded from the grader's seed, in its
+    own process. The submission only answers get_action for each observation.
     """
-    train_result = ctx.results.get("train")
-    if train_result is not None and train_result.score == 0 and any(
-            "raised" in line or "not implemented" in line or "did not finish" in line for line in train_result.lines):
-        result.fail("not attempted: train() does not run (see the train check); fix it first.")
+    if train_does_not_run(ctx):
+        result.fail(NOT_ATTEMPTED)
         return
     budget = ctx.budget
-    # Two check-ups in a row (10 episodes each) must reach 195 before the final
-    # evaluation: one lucky check-up would stop training too early.
-    outcome = train_and_evaluate(ctx, result, 2, "solved", None, SOLVED_BAR, 10, budget, "solved", streak=2)
+
+    def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
+        played: list[float] = []
+        parts = []
+        for stage, (episodes, bar) in enumerate(SOLVED_CHECKUP):
+            seeds = [ctx.derived_seed(f"solved:round{round_number}:{stage}:{i}") for i in range(episodes)]
+            # The episodes of this stage must bring the mean of all so far to the bar.
+            needed = (bar * (len(played) + episodes) - sum(played)) / episodes
+            evaluation = grader_episodes(ctx, result, 2, seeds, timeout, "the grader's check-up", needed)
+            if evaluation is None:
+                return None
+            count = len(played) + episodes
+            if evaluation.get("gave_up"):
+                parts.append(f"an episode of {evaluation['settled_by']:.0f} steps: {count} can no longer "
+                             f"average {bar:g}")
+                return False, "check-up: " + ", then ".join(parts)
+            played += evaluation["totals"]
+            mean = float(np.mean(played))
+            parts.append(f"{count} episodes average {mean:.1f} (needs {bar:g})")
+            if mean < bar:
+                return False, "check-up: " + ", then ".join(parts)
+        return True, "check-up: " + ", then ".join(parts) + ": solved"
+
+    outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, "solved", checkup)
     if outcome is None or outcome["crashed"]:
         return
     seeds = [ctx.derived_seed(f"solved:final:{i}") for i in range(SOLVED_EPISODES)]
-    evaluation = play_in_lockstep(ctx.sandbox, 2, ENV_ID, seeds, timeout=300.0)
-    if "error_outcome" in evaluation:
-        for line in explain_error(evaluation["error_outcome"], "get_action during the evaluation", ctx, "get_action"):
-            result.fail(line)
-        return
-    if "error" in evaluation:
-        result.fail(evaluation["error"])
+    evaluation = grader_episodes(ctx, result, 2, seeds, 300.0, "the evaluation")
+    if evaluation is None:
         return
     totals = np.asarray(evaluation["totals"])
     mean = float(totals.mean())
@@ -792,9 +846,10 @@ def check_solved(ctx: Context, result: Result) -> None:
     else:
         result.fail(summary + f": not solved (needs {SOLVED_BAR:.0f}).")
         result.lines.append(scheme)
-        if outcome["seconds"] >= budget - 5:
-            result.lines.append(f"The training budget of {budget:.0f} s ran out: learn faster (a higher learning rate, "
-                                "a few gradient steps per iteration) or give it --budget.")
+        if not outcome["passed"]:
+            result.lines.append(f"The training budget of {budget:.0f} s ran out before a check-up passed: learn "
+                                "faster (a higher learning rate, a few gradient steps per iteration) or give it "
+                                "--budget.")
 
 
 CHECKS: list[Check] = [

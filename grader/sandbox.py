@@ -288,14 +288,31 @@ def _exit_hint(code: int | None) -> str:
     return " (os._exit() or a crash)"
 
 
-def play_in_lockstep(sandbox: Sandbox, handle: int, env_id: str, seeds: list[int], timeout: float) -> dict:
+def play_in_lockstep(sandbox: Sandbox, handle: int, env_id: str, seeds: list[int], timeout: float,
+                     give_up_below: float | None = None) -> dict:
     """Play one episode per seed on the grader's envs, the submission's get_action choosing.
 
     The envs live here; the child sees only observations and answers with
     actions. All episodes advance together, one message per time step.
+    With ``give_up_below``, play stops as soon as the finished episodes make a
+    mean of that much impossible, even if every running episode reached the
+    env's best total (its time limit, at one point per step): the result then
+    has ``gave_up`` and the total of the episode that settled it.
     """
     envs = [make_env(env_id) for _ in seeds]
+    try:
+        return _play(sandbox, handle, envs, seeds, timeout, give_up_below)
+    finally:
+        for env in envs:
+            env.close()
+
+
+def _play(sandbox: Sandbox, handle: int, envs: list, seeds: list[int], timeout: float,
+          give_up_below: float | None) -> dict:
     observations = [env.reset(seed=seed)[0] for env, seed in zip(envs, seeds)]
+    best_total = float(envs[0].spec.max_episode_steps or 0)
+    allowed_shortfall = None if give_up_below is None else len(seeds) * (best_total - give_up_below)
+    shortfall = 0.0
     totals = [0.0 for _ in seeds]
     running = list(range(len(envs)))
     deadline = time.monotonic() + timeout
@@ -325,8 +342,9 @@ def play_in_lockstep(sandbox: Sandbox, handle: int, env_id: str, seeds: list[int
             observations[index] = observation
             if not (terminated or truncated):
                 still_running.append(index)
+            elif allowed_shortfall is not None:
+                shortfall += best_total - totals[index]
+                if shortfall > allowed_shortfall + 1e-9:
+                    return {"gave_up": True, "settled_by": totals[index], "totals": totals, "calls": calls}
         running = still_running
-    for env in envs:
-        env.close()
     return {"totals": totals, "calls": calls, "seconds_per_call": seconds_in_child / max(calls, 1)}
-
