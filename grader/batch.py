@@ -140,7 +140,8 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
             results, elapsed = problem_results(checks, submission.problem), 0.0
         else:
             report = io.StringIO()
-            results, elapsed = grade(submission.path, checks, seed, budget, False, out=report)
+            # With several jobs the cores are busy already: no second child for solved.
+            results, elapsed = grade(submission.path, checks, seed, budget, False, out=report, alongside=jobs == 1)
             if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
                 return {"name": submission.name, "interrupted": True}
             if json_dir:

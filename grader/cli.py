@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import queue
 import sys
 import tempfile
+import threading
 import time
 import traceback
 
 from grader import notebook
-from grader.checks import CHECK_IDS, CHECKS, Context, Result, _suggest
+from grader.checks import CHECK_IDS, CHECKS, NOT_ATTEMPTED, Check, Context, Result, _suggest, train_does_not_run
 from grader.report import check_block, gradescope, summary_table, write_json
 from grader.sandbox import Sandbox
 
@@ -114,8 +116,64 @@ def load_problem(load: dict) -> str | None:
     return text
 
 
-def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=None) -> tuple[list[Result], float]:
-    """Grade one file; prints the report as it goes. Never raises for anything the file does."""
+def run_check(check: Check, context: Context, result: Result) -> None:
+    """Run one check; a bug of the grader's own becomes a message, never a lost report."""
+    try:
+        check.function(context, result)
+    except Exception as error:  # a grader bug must not cost the student the report
+        result.score = 0
+        result.fail(f"the grader could not finish this check ({type(error).__name__}: {error}); "
+                    "please tell your lecturer.")
+        if context.verbose:
+            result.fail(traceback.format_exc())
+
+
+class Alongside:
+    """The solved check in a second child process, started before the other checks.
+
+    Training for solved is most of a full run, and it needs only the
+    submission's train() and get_action. In a child of its own it trains on
+    the second core while the other checks run on the first; its progress
+    lines are held back until its turn in the report.
+    """
+
+    def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool):
+        self.sandbox = Sandbox(path, seed)
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put)
+        self.result = Result(check.id, check.points)
+        self.started = time.monotonic()
+        self.thread = threading.Thread(target=self._run, args=(check,), daemon=True, name="grader-alongside")
+        self.thread.start()
+
+    def _run(self, check: Check) -> None:
+        try:
+            run_check(check, self.context, self.result)
+        finally:
+            self.result.seconds = time.monotonic() - self.started
+            self.sandbox.close()
+
+    def finish(self, progress) -> Result:
+        """Pass its progress lines on as they come, until the check is done."""
+        while self.thread.is_alive() or not self.lines.empty():
+            try:
+                progress(self.lines.get(timeout=0.2))
+            except queue.Empty:
+                pass
+        return self.result
+
+    def cancel(self) -> None:
+        self.sandbox.stop.set()
+        self.thread.join(timeout=10.0)
+
+
+def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=None,
+          alongside: bool = True) -> tuple[list[Result], float]:
+    """Grade one file; prints the report as it goes. Never raises for anything the file does.
+
+    ``alongside``: run the solved check in a second child, next to the others
+    (off in batch mode with several jobs, where the cores are already busy).
+    """
     out = out or sys.stdout
     start = time.monotonic()
 
@@ -139,6 +197,7 @@ def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=
             notebook_problem = str(error)
     sandbox = Sandbox(path, seed)
     results: list[Result] = []
+    background: Alongside | None = None
     try:
         load = sandbox.start() if notebook_problem is None else {}
         context = Context(sandbox, seed, budget, verbose, progress)
@@ -154,30 +213,37 @@ def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=
                 problem = f"the file could not be inspected: {outcome.error.get('message')}"
         if load.get("output_chars", 0) > 0 and verbose:
             progress(f"  (importing the file printed {load['output_chars']} characters)")
+        methods = context.description.get("methods", {})
+        last = checks[-1] if checks else None
+        if alongside and problem is None and len(checks) > 1 and last.id == "solved" and last.method in methods:
+            background = Alongside(last, path, seed, budget, verbose)
         for number, check in enumerate(checks, 1):
             result = Result(check.id, check.points)
             check_start = time.monotonic()
             if problem:
                 result.fail(problem)
-            elif check.method not in context.description.get("methods", {}):
+            elif check.method not in methods:
                 result.fail(f"Agent has no method {check.method}; the contract names it {check.method}."
                             + _suggest(context, check.method))
+            elif check.id == "solved":
+                progress(f"[{number}/{len(checks)}] solved: training in rounds (budget {budget:.0f} s)"
+                         + (", started alongside the checks above" if background else ""))
+                if background is None:
+                    run_check(check, context, result)
+                else:
+                    result = background.finish(progress)
+                    if train_does_not_run(context):  # the same failure again: say where it was found
+                        result = Result(check.id, check.points, seconds=result.seconds).fail(NOT_ATTEMPTED)
             else:
-                if check.id == "solved":
-                    progress(f"[{number}/{len(checks)}] solved: training in rounds (budget {budget:.0f} s)")
-                try:
-                    check.function(context, result)
-                except Exception as error:  # a grader bug must not cost the student the report
-                    result.score = 0
-                    result.fail(f"the grader could not finish this check ({type(error).__name__}: {error}); "
-                                "please tell your lecturer.")
-                    if verbose:
-                        result.fail(traceback.format_exc())
-            result.seconds = time.monotonic() - check_start
+                run_check(check, context, result)
+            if not (check.id == "solved" and background):
+                result.seconds = time.monotonic() - check_start
             context.results[check.id] = result
             results.append(result)
             print(f"[{number}/{len(checks)}] " + check_block(result, verbose), file=out, flush=True)
     finally:
+        if background is not None:
+            background.cancel()
         sandbox.close()
         if scratch is not None:
             scratch.cleanup()

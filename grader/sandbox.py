@@ -157,6 +157,8 @@ class Sandbox:
         self.connection = None
         self.load: dict | None = None
         self.starts = 0
+        self.stop = threading.Event()
+        """Set to end this child's current and future operations (a check run alongside is cancelled)."""
 
     # -- life cycle ----------------------------------------------------------
 
@@ -254,7 +256,7 @@ class Sandbox:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return Outcome(error={"kind": "timeout", "type": "Timeout", "message": "timed out", "traceback": ""})
-            if STOP.is_set():
+            if STOP.is_set() or self.stop.is_set():
                 return Outcome(error={"kind": "interrupted", "type": "Interrupted", "traceback": "",
                                       "message": "grading was interrupted"})
             memory = resident_bytes(self.process.pid)

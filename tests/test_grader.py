@@ -16,6 +16,8 @@ def test_the_solution_gets_full_marks(run_grader):
     assert run.results["score"] == run.results["max_score"] == 100
     assert [t["name"] for t in run.results["tests"]] == CHECK_IDS
     assert re.search(r"solved round 1: 5 iterations", run.output)
+    assert "started alongside the checks above" in run.output
+    assert re.search(r"then 40 episodes average 199\.\d \(needs 199\): solved", run.output)
     assert "100 evaluation episodes" in run.test("solved")["output"]
 
 
@@ -88,3 +90,42 @@ def test_usage_errors_exit_2_with_one_line(run_grader, arguments, message):
     lines = [line for line in run.errors.splitlines() if "error" in line]
     assert len(lines) == 1 and message in lines[0], run.errors
     assert run.results is None
+
+
+class ScriptedChild:
+    """Stands in for a submission's process in play_in_lockstep: always pushes the cart left."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def call(self, name, arguments, timeout):
+        from grader.sandbox import Outcome
+
+        self.calls += len(arguments["observations"])
+        return Outcome(value={"actions": [0] * len(arguments["observations"])})
+
+
+def test_lockstep_play_gives_up_once_the_mean_is_out_of_reach():
+    from grader.sandbox import play_in_lockstep
+
+    seeds = list(range(10))
+    played = play_in_lockstep(ScriptedChild(), 0, "CartPole-v0", seeds, timeout=30)
+    assert "gave_up" not in played and all(8 <= total <= 11 for total in played["totals"])  # pushed over fast
+    reachable = play_in_lockstep(ScriptedChild(), 0, "CartPole-v0", seeds, timeout=30, give_up_below=5)
+    assert reachable["totals"] == played["totals"]
+    child = ScriptedChild()
+    doomed = play_in_lockstep(child, 0, "CartPole-v0", seeds, timeout=30, give_up_below=198)
+    # 10 episodes may fall 20 short of 200 in all: the first to end (8-11 steps) settles it.
+    assert doomed["gave_up"] and doomed["settled_by"] == min(played["totals"])
+    assert child.calls < sum(played["totals"])
+
+
+def test_train_raising_leaves_solved_not_attempted_when_run_alongside(run_grader, tmp_path):
+    broken = tmp_path / "train_raises.py"
+    broken.write_text(SOLUTION.read_text().replace(
+        "        spec = self.env.spec\n", "        raise RuntimeError('train is broken')\n", 1))
+    run = run_grader(str(broken), "--check", "train", "--check", "solved")
+    assert "started alongside" in run.output
+    assert "RuntimeError: train is broken" in run.test("train")["output"]
+    assert run.test("solved")["output"].startswith("not attempted: train() does not run")
+    assert run.test("solved")["score"] == 0
