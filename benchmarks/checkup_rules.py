@@ -12,10 +12,10 @@ that is too strict costs training time.
 
 This script records training runs one iteration at a time (16 episodes in
 lockstep on a vector env, so many runs fit in minutes) and after every
-iteration plays 300 "final" and 40 "check-up" episodes with the policy as it
+iteration plays 200 "final" and 100 "check-up" episodes with the policy as it
 is. Each rule is then replayed on the recorded runs: the steps it costs
 (training, check-ups, the final) and, at the iteration where it stops, the
-chance that 100 final episodes average below 195 (resampled from the 300).
+chance that 100 final episodes average below 195 (resampled from the 200).
 Two agents: the kit's solution, and a textbook one (Adam 0.01, one
 ``model.fit`` epoch of batch 32 per iteration) that learns more slowly.
 Runs are cached in ``--cache`` so the table can be recomputed at once.
@@ -41,14 +41,16 @@ os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
 ROUND = 5
 EPISODES = 16
-FINAL, CHECKUP = 300, 40
+FINAL, CHECKUP = 200, 100
 ITERATIONS = {"solution": 70, "textbook": 100}
 RULES = {
     "10 at 195, twice in a row (the grader until 2026-12)": [[(10, 195.0)], [(10, 195.0)]],
     "10 at 195, once": [[(10, 195.0)]],
-    "20 at 199, once": [[(20, 199.0)]],
-    "10 at 198, then 30 more, the 40 at 199 (the grader)": [[(10, 198.0), (30, 199.0)]],
-    "10 at 199, then 30 more, the 40 at 199.5": [[(10, 199.0), (30, 199.5)]],
+    "20 at 199": [[(20, 199.0)]],
+    "10 at 198, then the 40 at 199": [[(10, 198.0), (30, 199.0)]],
+    "10 at 198, then the 40 at 199; twice in a row": [[(10, 198.0), (30, 199.0)]] * 2,
+    "10 at 198, then the 40 at 199, then the 80 at 199 (the grader)": [[(10, 198.0), (30, 199.0), (40, 199.0)]],
+    "10 at 198, then the 40 at 199, then the 100 at 199": [[(10, 198.0), (30, 199.0), (60, 199.0)]],
 }
 """A rule: the check-ups that must pass in consecutive rounds; each is stages of (episodes, bar on the mean so far)."""
 
@@ -117,8 +119,7 @@ def replay(records: list[dict], rule: list[list[tuple[int, float]]]) -> dict | N
             if own_streak >= 2:
                 break
         record = records[iteration - 1]
-        # Consecutive check-ups of a streak use different episodes of the same record.
-        episodes = np.asarray(record["checkup"])[streak * 10:]
+        episodes = np.asarray(record["checkup"])  # each check-up of a streak comes after its own round
         played, passed = 0, True
         for count, bar in rule[streak]:
             chunk = episodes[played:played + count]
@@ -136,7 +137,7 @@ def replay(records: list[dict], rule: list[list[tuple[int, float]]]) -> dict | N
 
 
 def fail_chance(final: np.ndarray, rng: np.random.Generator) -> float:
-    """P(the mean of 100 episodes of this policy < 195), resampling its 300 recorded episodes."""
+    """P(the mean of 100 episodes of this policy < 195), resampling its 200 recorded episodes."""
     return float((rng.choice(final, size=(4000, 100)).mean(axis=1) < 195).mean())
 
 

@@ -294,6 +294,12 @@ FALSE_FAIL = 1e-6
 """The probability that a correct get_action fails the frequency test, at most."""
 
 
+GET_ACTION_BUDGET = 40.0
+"""Seconds of get_action calls for the frequency test; a slow agent gets fewer draws (1000, 300 or 100 per case)."""
+PREDICT_HINT = ("model.predict costs ~57 ms per call here; model.predict_on_batch(x) or model(x) answers in "
+                "~0.6-1.6 ms, about 100x faster.")
+
+
 def check_get_action(ctx: Context, result: Result) -> None:
     """get_action samples from the model's probabilities, follows a swapped or retrained model, and is fast.
 
@@ -302,13 +308,18 @@ def check_get_action(ctx: Context, result: Result) -> None:
     the bound is set so that a correct agent fails with probability below
     FALSE_FAIL over all cases and actions together.
     """
-    outcome = call(ctx, result, "get_action", {"calls_per_case": 1000, "time_budget": 40.0}, 90,
+    outcome = call(ctx, result, "get_action", {"calls_per_case": 1000, "time_budget": GET_ACTION_BUDGET}, 90,
                    "get_action(observation)", "get_action")
     if outcome is None:
         return
     value = outcome.value
     seconds = value["seconds_per_call"]
     draws = value["draws"]
+    if value.get("too_slow"):
+        result.fail(f"get_action takes {seconds * 1000:.0f} ms per call: too slow to test its frequencies in "
+                    f"{GET_ACTION_BUDGET:.0f} s, and solving CartPole needs tens of thousands of calls. "
+                    + PREDICT_HINT)
+        return
     total_tests = sum(case["num_actions"] for case in value["cases"])
     tolerance = hoeffding_tolerance(draws, FALSE_FAIL / total_tests)
     wrong = []
@@ -364,9 +375,7 @@ def check_get_action(ctx: Context, result: Result) -> None:
     if seconds > SLOW_CALL:
         result.score = result.max_score * 0.6
         result.fail(f"get_action is correct but takes {seconds * 1000:.0f} ms per call (the limit is "
-                    f"{SLOW_CALL * 1000:.0f} ms): solving CartPole needs tens of thousands of calls. model.predict "
-                    "costs ~57 ms per call here; model.predict_on_batch(x) or model(x) answers in ~0.6-1.6 ms, "
-                    "about 100x faster.")
+                    f"{SLOW_CALL * 1000:.0f} ms): solving CartPole needs tens of thousands of calls. " + PREDICT_HINT)
         return
     result.score = result.max_score
 
@@ -766,16 +775,15 @@ def solved_score(mean: float, points: float) -> float:
     return math.floor(points * share * 10) / 10
 
 
-SOLVED_CHECKUP = [(10, 198.0), (30, 199.0)]
-"""The check-up after each round of the solved check: 10 episodes averaging 198, then 30 more, the 40 averaging 199.
+SOLVED_CHECKUP = [(10, 198.0), (30, 199.0), (40, 199.0)]
+"""The check-up after each round of the solved check, in stages: 10 episodes averaging 198, then 30 more with
+the 40 averaging 199, then 40 more with the 80 averaging 199. A stage stops at the episode that makes its bar
+unreachable, so a policy that is not ready costs a few episodes, not 80.
 
-Stricter than 195 on purpose. A policy whose check-ups average 195 often
-averages less over 100 episodes: CartPole policies that learned by sampling
-still drop an episode now and then (with the old rule, two check-ups of 10
-at 195 or more, the solution lost 7.8 points on seed 3 after two check-ups
-at 200). ``python benchmarks/checkup_rules.py`` measures the rules on the
-solution's training runs; this one gave the lowest share of correct agents
-failing the final 100 episodes for about the same number of steps.
+Stricter than 195 on purpose: a policy that learned by sampling still drops an episode now and then, and one
+whose check-up averages 195 often averages less over the 100 final episodes. With the old rule (10 episodes
+at 195, twice in a row) the solution lost 7.8 points on seed 3 after two check-ups at 200.
+``python benchmarks/checkup_rules.py`` replays rules on recorded training runs (the README has its table).
 """
 
 

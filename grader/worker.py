@@ -303,7 +303,9 @@ class Worker:
             agent.get_action(zero)
         seconds_per_call = (time.perf_counter() - start) / timing_calls
         affordable = time_budget / 5 / max(seconds_per_call, 1e-6)
-        draws = next(size for size in (calls_per_case, 300, 100) if size <= affordable or size == 100)
+        if affordable < 100:  # even the smallest test would overrun its time: report the speed alone
+            return {"seconds_per_call": seconds_per_call, "draws": 0, "cases": [], "too_slow": True}
+        draws = next(size for size in (calls_per_case, 300, 100) if size <= affordable)
 
         def retrain_b():
             # "retrained": new weights in the same model object

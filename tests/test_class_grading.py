@@ -58,6 +58,12 @@ def test_resume_skips_what_is_already_graded(run_grader, tmp_path):
     assert time.monotonic() - start < 5  # nothing was graded again
 
 
+def _ctrl_c_as_in_a_terminal():
+    # A test run started in the background (cmd &, nohup) ignores SIGINT, and
+    # its children inherit that: give the grader the default, as a terminal does.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_keeps_the_finished_results(tmp_path):
     folder = tmp_path / "class"
     folder.mkdir()
@@ -66,7 +72,7 @@ def test_ctrl_c_keeps_the_finished_results(tmp_path):
     results = tmp_path / "results"
     process = subprocess.Popen([sys.executable, "-m", "grader", str(folder), "--check", "get_action", "--jobs", "1",
                                 "--json-dir", str(results)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+                               text=True, preexec_fn=_ctrl_c_as_in_a_terminal)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (results.exists() and list(results.glob("*.json"))):
         time.sleep(0.2)

@@ -17,7 +17,7 @@ def test_the_solution_gets_full_marks(run_grader):
     assert [t["name"] for t in run.results["tests"]] == CHECK_IDS
     assert re.search(r"solved round 1: 5 iterations", run.output)
     assert "started alongside the checks above" in run.output
-    assert re.search(r"then 40 episodes average 199\.\d \(needs 199\): solved", run.output)
+    assert re.search(r"then 80 episodes average (199\.\d|200\.0) \(needs 199\): solved", run.output)
     assert "100 evaluation episodes" in run.test("solved")["output"]
 
 
@@ -129,3 +129,15 @@ def test_train_raising_leaves_solved_not_attempted_when_run_alongside(run_grader
     assert "RuntimeError: train is broken" in run.test("train")["output"]
     assert run.test("solved")["output"].startswith("not attempted: train() does not run")
     assert run.test("solved")["score"] == 0
+
+
+def test_a_get_action_too_slow_to_test_is_told_its_speed(run_grader, tmp_path):
+    slow = tmp_path / "slow_get_action.py"
+    slow.write_text(SOLUTION.read_text().replace(
+        "        observations = np.asarray(observation, dtype=np.float32)\n",
+        "        time.sleep(0.1)\n        observations = np.asarray(observation, dtype=np.float32)\n", 1))
+    run = run_grader(str(slow), "--check", "get_action")
+    output = run.test("get_action")["output"]
+    assert run.test("get_action")["score"] == 0
+    assert re.search(r"get_action takes 1\d\d ms per call: too slow to test", output), output
+    assert "predict_on_batch" in output
