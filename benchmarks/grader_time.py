@@ -42,10 +42,31 @@ def timed_grader(*arguments: str) -> dict:
     return row
 
 
+PROBE = """
+import os, time
+os.environ["TF_CPP_MIN_LOG_LEVEL"] = "3"; os.environ["TF_ENABLE_ONEDNN_OPTS"] = "0"
+import numpy as np, keras
+model = keras.Sequential([keras.Input((4,)), keras.layers.Dense(128, activation="relu"),
+                          keras.layers.Dense(2, activation="softmax")])
+x = np.zeros((1, 4), dtype=np.float32)
+for _ in range(100): model.predict_on_batch(x)
+start = time.perf_counter()
+for _ in range(2000): model.predict_on_batch(x)
+print((time.perf_counter() - start) / 2000 * 1000)
+"""
+
+
+def machine_speed() -> float:
+    """ms per predict_on_batch call on one observation: this machine's speed drifts, and the runs with it."""
+    completed = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True)
+    return float(completed.stdout.split()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[2026, 1, 2, 3, 4, 5])
     arguments = parser.parse_args()
+    before = machine_speed()
     template = timed_grader("agent_template.py")
     quick = timed_grader("agent_solution.py", "--quick")
     print("| run | wall time | score |\n|---|---|---|")
@@ -64,6 +85,8 @@ def main() -> None:
     walls = [row["seconds"] for row in rows]
     print(f"| median (max) of {len(rows)} | {statistics.median(walls):.1f} s ({max(walls):.1f} s) | | | | "
           f"{sum(row['score'] == 100 for row in rows)}/{len(rows)} at 100 |")
+    print(f"\nMachine speed: one predict_on_batch call took {before:.2f} ms before the runs and "
+          f"{machine_speed():.2f} ms after (0.40 ms on a quiet machine).")
 
 
 if __name__ == "__main__":
