@@ -39,8 +39,10 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
-ROUND = 5
-EPISODES = 16
+from grader.checks import SOLVED_BAR, SOLVED_CHECKUP, TRAIN_SETTINGS  # noqa: E402
+
+# The grader's rounds: train(percentile=70, num_iterations=5, num_episodes=16).
+ROUND, EPISODES, PERCENTILE = (TRAIN_SETTINGS[key] for key in ("num_iterations", "num_episodes", "percentile"))
 FINAL, CHECKUP = 200, 100
 ITERATIONS = {"solution": 70, "textbook": 100}
 RULES = {
@@ -49,7 +51,7 @@ RULES = {
     "20 at 199": [[(20, 199.0)]],
     "10 at 198, then the 40 at 199": [[(10, 198.0), (30, 199.0)]],
     "10 at 198, then the 40 at 199; twice in a row": [[(10, 198.0), (30, 199.0)]] * 2,
-    "10 at 198, then the 40 at 199, then the 80 at 199 (the grader)": [[(10, 198.0), (30, 199.0), (40, 199.0)]],
+    "10 at 198, then the 40 at 199, then the 80 at 199 (the grader)": [SOLVED_CHECKUP],
     "10 at 198, then the 40 at 199, then the 100 at 199": [[(10, 198.0), (30, 199.0), (60, 199.0)]],
 }
 """A rule: the check-ups that must pass in consecutive rounds; each is stages of (episodes, bar on the mean so far)."""
@@ -83,7 +85,7 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
     records = []
     for iteration in range(1, iterations + 1):
         with contextlib.redirect_stdout(io.StringIO()):
-            means, _bounds = agent.train(70, 1, EPISODES)
+            means, _bounds = agent.train(PERCENTILE, 1, EPISODES)
         observations, _info = evaluation_env.reset(seed=seed * 1000 + iteration)
         totals = np.zeros(FINAL + CHECKUP)
         running = np.ones(FINAL + CHECKUP, dtype=bool)
@@ -138,7 +140,7 @@ def replay(records: list[dict], rule: list[list[tuple[int, float]]]) -> dict | N
 
 def fail_chance(final: np.ndarray, rng: np.random.Generator) -> float:
     """P(the mean of 100 episodes of this policy < 195), resampling its 200 recorded episodes."""
-    return float((rng.choice(final, size=(4000, 100)).mean(axis=1) < 195).mean())
+    return float((rng.choice(final, size=(4000, 100)).mean(axis=1) < SOLVED_BAR).mean())
 
 
 def table(runs: dict[str, list[list[dict]]]) -> str:

@@ -814,24 +814,27 @@ def check_solved(ctx: Context, result: Result) -> None:
     def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
         played: list[float] = []
         parts = []
+        passed = True
         for stage, (episodes, bar) in enumerate(SOLVED_CHECKUP):
             seeds = [ctx.derived_seed(f"solved:round{round_number}:{stage}:{i}") for i in range(episodes)]
+            count = len(played) + episodes
             # The episodes of this stage must bring the mean of all so far to the bar.
-            needed = (bar * (len(played) + episodes) - sum(played)) / episodes
+            needed = (bar * count - sum(played)) / episodes
             evaluation = grader_episodes(ctx, result, 2, seeds, timeout, "the grader's check-up", needed)
             if evaluation is None:
                 return None
-            count = len(played) + episodes
             if evaluation.get("gave_up"):
                 parts.append(f"an episode of {evaluation['settled_by']:.0f} steps: {count} can no longer "
                              f"average {bar:g}")
-                return False, "check-up: " + ", then ".join(parts)
+                passed = False
+                break
             played += evaluation["totals"]
             mean = float(np.mean(played))
             parts.append(f"{count} episodes average {mean:.1f} (needs {bar:g})")
             if mean < bar:
-                return False, "check-up: " + ", then ".join(parts)
-        return True, "check-up: " + ", then ".join(parts) + ": solved"
+                passed = False
+                break
+        return passed, "check-up: " + ", then ".join(parts) + (": solved" if passed else "")
 
     outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, "solved", checkup)
     if outcome is None or outcome["crashed"]:

@@ -25,6 +25,8 @@ from grader.envs import make_env
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 IMPORT_TIMEOUT = 90.0
 """Seconds for the child to import TensorFlow and the submission."""
+
+
 def memory_limit() -> int:
     """Resident bytes a submission's process may use (TensorFlow alone takes about 0.5 GB).
 
@@ -32,6 +34,8 @@ def memory_limit() -> int:
     memory cheaply (Linux's /proc), not elsewhere.
     """
     return int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024
+
+
 STOP = threading.Event()
 """Set to end every running child at once (Ctrl-C in a batch)."""
 
