@@ -129,29 +129,42 @@ def run_check(check: Check, context: Context, result: Result) -> None:
 
 
 class Alongside:
-    """The solved check in a second child process, started before the other checks.
+    """The solved check in a second child process, started with the first one.
 
     Training for solved is most of a full run, and it needs only the
-    submission's train() and get_action. In a child of its own it trains on
-    the second core while the other checks run on the first; its progress
-    lines are held back until its turn in the report.
+    submission's train() and get_action. Its child imports TensorFlow and the
+    file on the second core while the first child does the same (about 3 s
+    each), waits until the file is known to define the method, then trains
+    while the other checks run; its progress lines are held back until its
+    turn in the report.
     """
 
     def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool):
+        self.check = check
         self.sandbox = Sandbox(path, seed)
         self.lines: queue.Queue[str] = queue.Queue()
         self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put)
         self.result = Result(check.id, check.points)
         self.started = time.monotonic()
-        self.thread = threading.Thread(target=self._run, args=(check,), daemon=True, name="grader-alongside")
+        self.decided = threading.Event()
+        self.wanted = False
+        self.thread = threading.Thread(target=self._run, daemon=True, name="grader-alongside")
         self.thread.start()
 
-    def _run(self, check: Check) -> None:
+    def _run(self) -> None:
         try:
-            run_check(check, self.context, self.result)
+            self.sandbox.start()  # an import that fails is reported by the check's first call
+            self.decided.wait()
+            if self.wanted:
+                run_check(self.check, self.context, self.result)
         finally:
             self.result.seconds = time.monotonic() - self.started
             self.sandbox.close()
+
+    def begin(self) -> None:
+        """The file defines the method: run the check."""
+        self.wanted = True
+        self.decided.set()
 
     def finish(self, progress) -> Result:
         """Pass its progress lines on as they come, until the check is done."""
@@ -164,6 +177,7 @@ class Alongside:
 
     def cancel(self) -> None:
         self.sandbox.stop.set()
+        self.decided.set()
         self.thread.join(timeout=10.0)
 
 
@@ -198,7 +212,10 @@ def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=
     sandbox = Sandbox(path, seed)
     results: list[Result] = []
     background: Alongside | None = None
+    last = checks[-1] if checks else None
     try:
+        if alongside and notebook_problem is None and len(checks) > 1 and last.id == "solved":
+            background = Alongside(last, path, seed, budget, verbose)
         load = sandbox.start() if notebook_problem is None else {}
         context = Context(sandbox, seed, budget, verbose, progress)
         problem = notebook_problem or load_problem(load)
@@ -214,9 +231,12 @@ def grade(path: str, checks: list, seed: int, budget: float, verbose: bool, out=
         if load.get("output_chars", 0) > 0 and verbose:
             progress(f"  (importing the file printed {load['output_chars']} characters)")
         methods = context.description.get("methods", {})
-        last = checks[-1] if checks else None
-        if alongside and problem is None and len(checks) > 1 and last.id == "solved" and last.method in methods:
-            background = Alongside(last, path, seed, budget, verbose)
+        if background is not None:
+            if problem is None and last.method in methods:
+                background.begin()
+            else:
+                background.cancel()
+                background = None
         for number, check in enumerate(checks, 1):
             result = Result(check.id, check.points)
             check_start = time.monotonic()

@@ -699,3 +699,6 @@ def main(connection, path: str, seed: int, kit_root: str) -> None:
     channel.send(("ready", load))
     if "error" not in load:
         worker.serve()
+    # Leave without the interpreter's shutdown, which takes ~0.7 s with
+    # TensorFlow loaded: the parent has every answer, nothing here needs saving.
+    os._exit(0)
