@@ -131,6 +131,21 @@ def test_train_raising_leaves_solved_not_attempted_when_run_alongside(run_grader
     assert run.test("solved")["score"] == 0
 
 
+def test_the_child_started_for_solved_is_stopped_when_there_is_nothing_to_grade(run_grader, tmp_path):
+    import multiprocessing
+    import threading
+
+    renamed = tmp_path / "no_agent.py"
+    renamed.write_text(SOLUTION.read_text().replace("class Agent:", "class MyAgent:", 1))
+    run = run_grader(str(renamed))
+    assert run.code == 1 and run.results["score"] == 0
+    assert "started alongside" not in run.output
+    assert "defines no class Agent" in run.test("solved")["output"]
+    # Its child imported the file next to the first one; neither outlives the report.
+    assert multiprocessing.active_children() == []
+    assert not any(thread.name == "grader-alongside" for thread in threading.enumerate())
+
+
 def test_a_get_action_too_slow_to_test_is_told_its_speed(run_grader, tmp_path):
     slow = tmp_path / "slow_get_action.py"
     slow.write_text(SOLUTION.read_text().replace(
