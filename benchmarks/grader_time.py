@@ -2,6 +2,13 @@
 
     python benchmarks/grader_time.py                      # seeds 2026 (the default) and 1-5
     python benchmarks/grader_time.py --seeds 2026 7       # other seeds
+    git worktree add /tmp/before afc19f0                  # an older version of the kit, then
+    python benchmarks/grader_time.py --compare /tmp/before --pairs 3
+
+With ``--compare DIR`` it times the template, ``--quick`` and the default
+full run in this checkout and in DIR, alternately (the order swapped every
+pair), because this machine's speed drifts more from minute to minute than
+most changes gain.
 
 Each run is a fresh ``python -m grader`` process, one after the other (never
 side by side), timed from start to exit, as a student or lecturer would run
@@ -24,11 +31,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def timed_grader(*arguments: str) -> dict:
+def timed_grader(*arguments: str, root: Path = ROOT) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         json_path = Path(folder) / "results.json"
         start = time.monotonic()
-        completed = subprocess.run([sys.executable, "-m", "grader", *arguments, "--json", str(json_path)], cwd=ROOT,
+        completed = subprocess.run([sys.executable, "-m", "grader", *arguments, "--json", str(json_path)], cwd=root,
                                    capture_output=True, text=True)
         seconds = time.monotonic() - start
         results = json.loads(json_path.read_text())
@@ -62,10 +69,40 @@ def machine_speed() -> float:
     return float(completed.stdout.split()[-1])
 
 
+def compare(other: Path, pairs: int) -> None:
+    """Mean wall times of this checkout and ``other``, run alternately."""
+    runs = {"the untouched template": ("agent_template.py",),
+            "the solution, `--quick`": ("agent_solution.py", "--quick"),
+            "the solution, in full (default seed)": ("agent_solution.py",)}
+    roots = {"this checkout": ROOT, str(other): other.resolve()}
+    seconds = {(run, name): [] for run in runs for name in roots}
+    before = machine_speed()
+    for pair in range(pairs):
+        for run, arguments in runs.items():
+            order = list(roots.items()) if pair % 2 == 0 else list(roots.items())[::-1]
+            for name, root in order:
+                row = timed_grader(*arguments, root=root)
+                seconds[(run, name)].append(row["seconds"])
+                print(f"pair {pair + 1}: {run}, {name}: {row['seconds']:.1f} s, score {row['score']:g}", flush=True)
+    print(f"\n| run | {' | '.join(roots)} |\n|---|---|---|")
+    for run in runs:
+        cells = [f"{statistics.mean(seconds[(run, name)]):.1f} s" for name in roots]
+        print(f"| {run} | {' | '.join(cells)} |")
+    print(f"\nMean of {pairs} alternating pairs. Machine speed: one predict_on_batch call took {before:.2f} ms "
+          f"before the runs and {machine_speed():.2f} ms after.")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[2026, 1, 2, 3, 4, 5])
+    parser.add_argument("--compare", type=Path, metavar="DIR", help="another checkout of the kit to time against")
+    parser.add_argument("--pairs", type=int, default=3, help="alternating pairs of runs with --compare (default: 3)")
     arguments = parser.parse_args()
+    if arguments.compare is not None:
+        if not (arguments.compare / "grader").is_dir():
+            parser.error(f"{arguments.compare} is not a checkout of the kit (it has no grader/)")
+        compare(arguments.compare, arguments.pairs)
+        return
     before = machine_speed()
     template = timed_grader("agent_template.py")
     quick = timed_grader("agent_solution.py", "--quick")
