@@ -147,7 +147,7 @@ class Alongside:
         self.result = Result(check.id, check.points)
         self.started = time.monotonic()
         self.decided = threading.Event()
-        self.wanted = False
+        """Set by begin() or cancel(); cancel() sets the sandbox's stop first."""
         self.thread = threading.Thread(target=self._run, daemon=True, name="grader-alongside")
         self.thread.start()
 
@@ -155,7 +155,7 @@ class Alongside:
         try:
             self.sandbox.start()  # an import that fails is reported by the check's first call
             self.decided.wait()
-            if self.wanted:
+            if not self.sandbox.stop.is_set():
                 run_check(self.check, self.context, self.result)
         finally:
             self.result.seconds = time.monotonic() - self.started
@@ -163,7 +163,6 @@ class Alongside:
 
     def begin(self) -> None:
         """The file defines the method: run the check."""
-        self.wanted = True
         self.decided.set()
 
     def finish(self, progress) -> Result:
