@@ -63,17 +63,25 @@ print((time.perf_counter() - start) / 2000 * 1000)
 """
 
 
+SHORT_RUNS = {"the untouched template": ("agent_template.py",),
+              "the solution, `--quick`": ("agent_solution.py", "--quick")}
+"""The runs whose time hardly depends on the seed."""
+
+
 def machine_speed() -> float:
     """ms per predict_on_batch call on one observation: this machine's speed drifts, and the runs with it."""
     completed = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True)
     return float(completed.stdout.split()[-1])
 
 
+def speed_line(before: float) -> str:
+    return (f"Machine speed: one predict_on_batch call took {before:.2f} ms before the runs and "
+            f"{machine_speed():.2f} ms after (0.40 ms on a quiet machine).")
+
+
 def compare(other: Path, pairs: int) -> None:
     """Mean wall times of this checkout and ``other``, run alternately."""
-    runs = {"the untouched template": ("agent_template.py",),
-            "the solution, `--quick`": ("agent_solution.py", "--quick"),
-            "the solution, in full (default seed)": ("agent_solution.py",)}
+    runs = {**SHORT_RUNS, "the solution, in full (default seed)": ("agent_solution.py",)}
     roots = {"this checkout": ROOT, str(other): other.resolve()}
     seconds = {(run, name): [] for run in runs for name in roots}
     before = machine_speed()
@@ -88,8 +96,7 @@ def compare(other: Path, pairs: int) -> None:
     for run in runs:
         cells = [f"{statistics.mean(seconds[(run, name)]):.1f} s" for name in roots]
         print(f"| {run} | {' | '.join(cells)} |")
-    print(f"\nMean of {pairs} alternating pairs. Machine speed: one predict_on_batch call took {before:.2f} ms "
-          f"before the runs and {machine_speed():.2f} ms after.")
+    print(f"\nMean of {pairs} alternating pairs. " + speed_line(before))
 
 
 def main() -> None:
@@ -104,11 +111,10 @@ def main() -> None:
         compare(arguments.compare, arguments.pairs)
         return
     before = machine_speed()
-    template = timed_grader("agent_template.py")
-    quick = timed_grader("agent_solution.py", "--quick")
     print("| run | wall time | score |\n|---|---|---|")
-    print(f"| the untouched template | {template['seconds']:.1f} s | {template['score']:g} |")
-    print(f"| the solution, `--quick` | {quick['seconds']:.1f} s | {quick['score']:g} |")
+    for run, run_arguments in SHORT_RUNS.items():
+        row = timed_grader(*run_arguments)
+        print(f"| {run} | {row['seconds']:.1f} s | {row['score']:g} |", flush=True)
     print()
     print("| the solution, in full | wall time | of which solved | iterations | final mean | score |")
     print("|---|---|---|---|---|---|")
@@ -122,8 +128,7 @@ def main() -> None:
     walls = [row["seconds"] for row in rows]
     print(f"| median (max) of {len(rows)} | {statistics.median(walls):.1f} s ({max(walls):.1f} s) | | | | "
           f"{sum(row['score'] == 100 for row in rows)}/{len(rows)} at 100 |")
-    print(f"\nMachine speed: one predict_on_batch call took {before:.2f} ms before the runs and "
-          f"{machine_speed():.2f} ms after (0.40 ms on a quiet machine).")
+    print("\n" + speed_line(before))
 
 
 if __name__ == "__main__":
