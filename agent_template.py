@@ -31,6 +31,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 
 # TensorFlow prints C++ start-up notes on stderr; keep warnings and errors only.
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
@@ -38,11 +39,15 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 # repeats a run exactly (and TensorFlow's start-up notice goes away).
 os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
-import gymnasium as gym  # noqa: E402,F401  (you may need gym.spaces or gym.vector)
+import gymnasium as gym  # noqa: E402
 import keras  # noqa: E402,F401  (you need it in generate_model)
 import numpy as np  # noqa: E402,F401
 
-from grader.envs import ENV_ID, make_env  # noqa: E402
+ENV_ID = "CartPole-v0"
+"""The lectorial's CartPole: episodes of at most 200 steps, solved at an average of 195."""
+# gymnasium warns that v0 is out of date (v1 runs 500 steps); the lectorial uses
+# v0 on purpose, so this one warning is silenced and every other stays visible.
+warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date.*")
 
 
 class Agent:
@@ -256,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     if arguments.episodes < 1:
         parser.error(f"--episodes must be a positive integer, got {arguments.episodes}")
 
-    env = make_env(ENV_ID, render_mode="human" if arguments.render else None)
+    env = gym.make(ENV_ID, render_mode="human" if arguments.render else None)
     env.reset(seed=int(time.time()))  # a different start each run; fix the seed to repeat one
     agent = Agent(env)
     # TODO(student): once train() works, train before playing, for example:

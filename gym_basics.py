@@ -16,6 +16,7 @@ import argparse
 import math
 import os
 import sys
+import warnings
 
 # pygame (behind rendering) opens an audio device it never uses here; without one it complains.
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -23,7 +24,11 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-from grader.envs import ENV_ID, make_env, save_gif  # noqa: E402
+ENV_ID = "CartPole-v0"
+"""The lectorial's CartPole: episodes of at most 200 steps, solved at an average of 195."""
+# gymnasium warns that v0 is out of date (v1 runs 500 steps); the lectorial uses
+# v0 on purpose, so this one warning is silenced and every other stays visible.
+warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date.*")
 
 GAMES = {
     # name: (env id, keyword arguments, zoom) -- the slides' Pong, Alien and Assault (RAM observations)
@@ -33,6 +38,20 @@ GAMES = {
     "assault-ram": ("ALE/Assault-v5", {"obs_type": "ram"}, 3.0),
 }
 CARTPOLE_KEYS = {"left arrow or a": 0, "right arrow or d": 1}
+
+
+def make_env(env_id: str = ENV_ID, **kwargs) -> gym.Env:
+    """``gymnasium.make(env_id, **kwargs)``: the kit's CartPole unless told otherwise."""
+    return gym.make(env_id, **kwargs)
+
+
+def save_gif(frames, path: str, fps: int) -> int:
+    """Write rgb_array frames as one looping GIF (Pillow, which matplotlib brings); returns the count."""
+    from PIL import Image
+
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    return len(images)
 
 
 def display_available() -> bool:

@@ -59,14 +59,16 @@ RULES = {
 
 def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
     """One training run: per iteration, the training batch's mean and the policy's episodes afterwards."""
+    import gymnasium as gym
     import keras
 
     from agent_solution import Agent
-    from grader.envs import make_vector_env
+    from grader.envs import ENV_ID, make_env
+    from teaching.lockstep import live_agent_class, sample_actions
 
-    class Textbook(Agent):
-        learning_rate = 0.01
+    Solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
 
+    class Textbook(live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=0.01)):
         def train(self, percentile, num_iterations, num_episodes):
             reward_means, reward_bounds = [], []
             for _ in range(num_iterations):
@@ -78,10 +80,10 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
             return reward_means, reward_bounds
 
     keras.utils.set_random_seed(seed)
-    env = make_vector_env(num_envs=EPISODES)
+    env = gym.make_vec(ENV_ID, num_envs=EPISODES)
     env.reset(seed=seed)
-    agent = (Textbook if agent_name == "textbook" else Agent)(env)
-    evaluation_env = make_vector_env(num_envs=FINAL + CHECKUP)
+    agent = (Textbook if agent_name == "textbook" else Solution)(make_env(), env)
+    evaluation_env = gym.make_vec(ENV_ID, num_envs=FINAL + CHECKUP)
     records = []
     for iteration in range(1, iterations + 1):
         with contextlib.redirect_stdout(io.StringIO()):
@@ -90,7 +92,8 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
         totals = np.zeros(FINAL + CHECKUP)
         running = np.ones(FINAL + CHECKUP, dtype=bool)
         while running.any():
-            observations, rewards, terminated, truncated, _info = evaluation_env.step(agent.get_action(observations))
+            observations, rewards, terminated, truncated, _info = evaluation_env.step(
+                sample_actions(agent.model.predict_on_batch(observations)))
             totals += rewards * running
             running &= ~(terminated | truncated)
         records.append({"train_mean": means[0], "final": totals[:FINAL].tolist(), "checkup": totals[FINAL:].tolist()})

@@ -53,19 +53,28 @@ def iteration_seconds(episode_counts: list[int], repeats: int = 5) -> dict:
 
     import keras
 
+    import gymnasium as gym
+
     import agent_solution
-    from grader.envs import make_vector_env
+    from grader.envs import ENV_ID, make_env
+    from teaching.lockstep import live_agent_class
+
+    # The live run's agent: the lecture's Agent, sampling in lockstep (teaching/lockstep.py).
+    live = live_agent_class(agent_solution.Agent, hidden_units=128, learning_rate=0.02)
+
+    def agent_on(copies: int):
+        return live(make_env(), gym.make_vec(ENV_ID, num_envs=copies))
 
     keras.utils.set_random_seed(0)
-    teacher = agent_solution.Agent(make_vector_env(num_envs=64))
+    teacher = agent_on(64)
     with contextlib.redirect_stdout(io.StringIO()):
         teacher.train(percentile=80, num_iterations=60, num_episodes=64)
     trained_weights = teacher.model.get_weights()
     timings = {}
     for label, weights in (("fresh policy", None), ("trained policy", trained_weights)):
         for count in episode_counts:
-            agent = agent_solution.Agent(make_vector_env(num_envs=count))
-            agent.env.reset(seed=1)
+            agent = agent_on(count)
+            agent.vector_env.reset(seed=1)
             start_weights = weights if weights is not None else agent.model.get_weights()
             with contextlib.redirect_stdout(io.StringIO()):
                 agent.train(percentile=80, num_iterations=1, num_episodes=count)  # warm-up: traces the functions

@@ -2,10 +2,12 @@
 
 The lectorial uses CartPole-v0 on purpose: 200 steps per episode, solved at an
 average of 195 over 100 consecutive episodes. Gymnasium marks v0 as out of date
-(v1 runs 500 steps); the template, the solution and the grader all make their
-envs here, so that the one deprecation warning is silenced in one place, and
-so that, should a future gymnasium drop CartPole-v0, the same spec is
-registered below with no change anywhere else.
+(v1 runs 500 steps); the grader and the lecturer's tooling make their envs
+here, so that the one deprecation warning is silenced in one place, and so
+that, should a future gymnasium drop CartPole-v0, the same spec is registered
+below. The students' files (``agent_template.py``, ``gym_basics.py``) and the
+lecture stand alone and name the id themselves; ``tests/unit/test_layout.py``
+keeps them all in step.
 """
 
 from __future__ import annotations
@@ -34,22 +36,3 @@ warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date.*")
 def make_env(env_id: str = ENV_ID, **kwargs) -> gym.Env:
     """``gymnasium.make(env_id, **kwargs)``, without the v0 deprecation warning."""
     return gym.make(env_id, **kwargs)
-
-
-def make_vector_env(env_id: str = ENV_ID, num_envs: int = 16) -> gym.vector.VectorEnv:
-    """``num_envs`` copies of ``env_id`` stepping in lockstep.
-
-    CartPole has a native NumPy implementation of the whole batch
-    (``vector_entry_point``); other envs fall back to a loop over copies
-    (``SyncVectorEnv``). Either way one ``step`` call advances every copy.
-    """
-    return gym.make_vec(env_id, num_envs=num_envs)
-
-
-def save_gif(frames, path: str, fps: int) -> int:
-    """Write rgb_array frames as one looping GIF (Pillow, which matplotlib brings); returns the count."""
-    from PIL import Image
-
-    images = [Image.fromarray(frame) for frame in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
-    return len(images)

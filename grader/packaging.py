@@ -29,7 +29,7 @@ exec python3 -m grader.gradescope
 """
 
 _SOLUTION_MODULE = "agent" + "_solution"  # spelled in two parts so that this file does not match itself
-SOLUTION_MARKERS = (_SOLUTION_MODULE, "_get_samples" + "_in_lockstep")
+SOLUTION_MARKERS = (_SOLUTION_MODULE, "elite_observations" + ".extend", "play_in" + "_lockstep(agent")
 
 
 def grader_files() -> list[Path]:

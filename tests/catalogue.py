@@ -59,16 +59,16 @@ def check(*ids: str) -> list[str]:
 
 GET_SAMPLES_RESET = "            observation, _info = self.env.reset()\n            steps, total_reward = [], 0.0"
 GET_SAMPLES_STEP = "                next_observation, reward, terminated, truncated, _info = self.env.step(action)"
-GET_SAMPLES_END = ("                if terminated or truncated:\n                    break\n            rewards.append(total_reward)\n"
+GET_SAMPLES_END = ("                if terminated or truncated:  # the pole fell, or the 200-step limit\n"
+                   "                    break\n            rewards.append(total_reward)\n"
                    "            episodes.append(steps)")
 GET_SAMPLES_APPEND = ("            rewards.append(total_reward)\n            episodes.append(steps)\n"
-                      "        return rewards, episodes\n\n    def _get_samples_in_lockstep")
+                      "        return rewards, episodes\n\n    def filter_episodes")
 FILTER_KEEP = "            if reward >= reward_bound:"
 FILTER_BOUND = "        reward_bound = float(np.percentile(rewards, percentile))"
 FILTER_RETURN = "        return x_train, y_train, reward_bound"
-SAMPLE_DRAW = "        actions = (uniform > np.cumsum(probabilities, axis=1)).sum(axis=1)"
-PREDICT = "        probabilities = np.asarray(self.model.predict_on_batch(batch), dtype=np.float64)"
-ACTION_RETURN = "        return int(actions[0]) if observations.ndim == 1 else actions"
+SAMPLE_DRAW = "        return int(np.random.choice(self.actions, p=probabilities))"
+PREDICT = "        probabilities = np.asarray(self.model.predict_on_batch(batch)[0], dtype=np.float64)"
 OUTPUT_LAYER = 'keras.layers.Dense(num_output_dim, activation="softmax")'
 LOSS = 'loss="sparse_categorical_crossentropy"'
 LABELS = "        y_train = np.asarray(elite_actions, dtype=np.int64)  # integer labels: sparse cross-entropy"
@@ -76,9 +76,9 @@ FIT = "                loss = float(self.model.train_on_batch(x_train, y_train))
 STOP = "min(reward_means[-2:]) >= reward_threshold"
 PLAY_END = '            rewards.append(total_reward)\n            print(f"Scored {total_reward:.0f} in episode {episode + 1}")\n        return rewards'
 MAIN_GUARD = 'if __name__ == "__main__":\n    sys.exit(main())'
-IMPORTS = "from grader.envs import ENV_ID, make_env, make_vector_env, save_gif  # noqa: E402"
-OBSERVATIONS = "        self.observations = int(observation_space.shape[0])"
-ACTIONS = "        self.actions = int(action_space.n)"
+IMPORTS = "import numpy as np  # noqa: E402"
+OBSERVATIONS = "        self.observations = int(env.observation_space.shape[0])"
+ACTIONS = "        self.actions = int(env.action_space.n)"
 
 FIXED_SEQUENCE = '''
 import numpy as np
@@ -133,14 +133,14 @@ def _never_falls(self, action):
 _cartpole.CartPoleEnv.step = _never_falls  # every episode now "lasts" 200 steps
 '''
 
-TRAIN_AT_IMPORT = "\nAgent(make_env()).train(percentile=70, num_iterations=2, num_episodes=4)\n"
+TRAIN_AT_IMPORT = "\nimport gymnasium\n\nAgent(gymnasium.make(ENV_ID)).train(percentile=70, num_iterations=2, num_episodes=4)\n"
 
 MISTAKES: list[Entry] = [
     # -- __init__ and the model ------------------------------------------
     Entry("hard-coded-4-and-2", check("init"), {"init"}, ["hard-coded"],
           edits=[(OBSERVATIONS, "        self.observations = 4"), (ACTIONS, "        self.actions = 2")]),
     Entry("numpy-int64-sizes", check("init"), {"init"}, ["numpy.int64"],
-          edits=[(ACTIONS, "        self.actions = action_space.n")]),
+          edits=[(ACTIONS, "        self.actions = env.action_space.n")]),
     Entry("written-for-mountaincar", check("init"), {"init"}, ["expected 4"],
           edits=[(OBSERVATIONS, "        self.observations = 2  # MountainCar"),
                  (ACTIONS, "        self.actions = 3")]),
@@ -166,14 +166,14 @@ MISTAKES: list[Entry] = [
           edits=[(LOSS, 'loss="categorical_crossentropy"')]),
     # -- get_action -------------------------------------------------------
     Entry("argmax-instead-of-sampling", check("get_action"), {"get_action"}, ["argmax"],
-          edits=[(SAMPLE_DRAW, "        actions = probabilities.argmax(axis=1)")]),
+          edits=[(SAMPLE_DRAW, "        return int(np.argmax(probabilities))")]),
     Entry("uniform-random-actions", check("get_action"), {"get_action"}, ["uniformly random"],
-          edits=[(ACTION_RETURN, "        return int(np.random.randint(self.actions))")]),
+          edits=[(SAMPLE_DRAW, "        return int(np.random.randint(self.actions))")]),
     Entry("keeps-the-first-model", check("get_action"), {"get_action"}, ["swapped-in"],
           edits=[(PREDICT, "        probabilities = np.asarray(self.__dict__.setdefault('first_model', self.model)"
-                           ".predict_on_batch(batch), dtype=np.float64)")]),
+                           ".predict_on_batch(batch)[0], dtype=np.float64)")]),
     Entry("two-actions-hard-coded", check("get_action"), {"get_action"}, ["hard-coded 2"],
-          edits=[("        actions = np.minimum(actions, self.actions - 1)", "        actions = np.minimum(actions, 1)")]),
+          edits=[(SAMPLE_DRAW, "        return int(min(np.random.choice(self.actions, p=probabilities), 1))")]),
     Entry("float32-probabilities", check("get_action"), {"get_action"}, ["float64"],
           edits=[(PREDICT, "        row = np.asarray(self.model.predict_on_batch(batch))[0]\n"
                            "        return int(np.random.choice(self.actions, p=row.astype(np.float64) / row.sum()))\n"
@@ -192,7 +192,7 @@ MISTAKES: list[Entry] = [
           edits=[(GET_SAMPLES_APPEND, GET_SAMPLES_APPEND.replace("            rewards.append", "        rewards.append")
                   .replace("            episodes.append", "        episodes.append"))]),
     Entry("global-env", check("get_samples"), {"get_samples"}, ["self.env"],
-          edits=[(IMPORTS, IMPORTS + "\nenv = make_env()"),
+          edits=[(IMPORTS, IMPORTS + "\nimport gymnasium\n\nenv = gymnasium.make('CartPole-v0')"),
                  (GET_SAMPLES_RESET, GET_SAMPLES_RESET.replace("self.env.reset()", "env.reset()")),
                  (GET_SAMPLES_STEP, GET_SAMPLES_STEP.replace("self.env.step", "env.step"))]),
     Entry("stores-the-next-observation", check("get_samples"), {"get_samples"}, ["next one"],
@@ -267,7 +267,7 @@ MISTAKES: list[Entry] = [
           ["not solved"], source=FIXED_SEQUENCE),
     Entry("no-agent-class", check("init"), {"init"}, ["no class Agent"],
           source=SOLUTION.read_text(encoding="utf-8").replace("class Agent:", "class CartPoleAgent:")
-          .replace("Agent(", "CartPoleAgent(").replace("Agent.", "CartPoleAgent.")),
+          .replace("Agent(", "CartPoleAgent(").replace("Agent.", "CartPoleAgent.").replace("run(Agent,", "run(CartPoleAgent,")),
 ]
 
 CORRECT: list[Entry] = [
@@ -276,17 +276,17 @@ CORRECT: list[Entry] = [
           edits=[(LABELS, "        y_train = keras.utils.to_categorical(elite_actions, num_classes=self.actions)"),
                  (LOSS, 'loss="categorical_crossentropy"')]),
     Entry("numpy-int64-actions", check("get_action", "get_samples", "play"),
-          edits=[(ACTION_RETURN, "        return np.int64(actions[0]) if observations.ndim == 1 else actions")]),
+          edits=[(SAMPLE_DRAW, "        return np.int64(np.random.choice(self.actions, p=probabilities))")]),
     Entry("eager-model-call", check("get_action", "train"),
           edits=[("self.model.predict_on_batch(batch)", "self.model(batch, training=False).numpy()")]),
-    Entry("np-random-choice-per-observation", check("get_action"),
-          edits=[(PREDICT, PREDICT + "\n        if observations.ndim == 1:\n"
-                           "            return int(np.random.choice(self.actions, p=probabilities[0] / probabilities[0].sum()))")]),
+    Entry("inverse-cdf-sampling", check("get_action"),
+          edits=[(SAMPLE_DRAW, "        uniform = np.random.random()  # the first action whose cumulative probability passes it\n"
+                               "        return int(min((uniform > np.cumsum(probabilities)).sum(), self.actions - 1))")]),
     Entry("lists-for-steps", check("get_samples", "filter_episodes"),
           edits=[("                steps.append((observation, action))", "                steps.append([observation, action])")]),
     Entry("rewards-as-ndarray", check("get_samples", "play"),
-          edits=[("        return rewards, episodes\n\n    def _get_samples_in_lockstep",
-                  "        return np.array(rewards), episodes\n\n    def _get_samples_in_lockstep"),
+          edits=[("        return rewards, episodes\n\n    def filter_episodes",
+                  "        return np.array(rewards), episodes\n\n    def filter_episodes"),
                  ("        return rewards\n\n\n", "        return np.array(rewards)\n\n\n")]),
     Entry("no-early-stopping", ["--check", "train"],
           edits=[(STOP, "min(reward_means[-2:]) >= 10_000")]),

@@ -134,7 +134,7 @@ def test_the_handout_has_no_solution_and_grades_the_template(run_grader, tmp_pat
     names = {str(p.relative_to(kit)) for p in kit.rglob("*") if p.is_file()}
     assert {"agent_template.py", "gym_basics.py", "requirements.txt", "README.md", "grader/__main__.py"} <= names
     assert not any(n.startswith(("tests", "benchmarks")) or "solution" in n for n in names)
-    solution_lines = ["_get_samples_in_lockstep", "elite_observations.extend", "agent_solution"]
+    solution_lines = ["elite_observations.extend", "agent_solution", "teaching.lockstep", "def play_in_lockstep(agent"]
     for path in kit.rglob("*"):
         if path.is_file():
             text = path.read_text(encoding="utf-8")

@@ -149,10 +149,11 @@ def test_the_child_started_for_solved_is_stopped_when_there_is_nothing_to_grade(
 def test_a_get_action_too_slow_to_test_is_told_its_speed(run_grader, tmp_path):
     slow = tmp_path / "slow_get_action.py"
     slow.write_text(SOLUTION.read_text().replace(
-        "        observations = np.asarray(observation, dtype=np.float32)\n",
-        "        time.sleep(0.1)\n        observations = np.asarray(observation, dtype=np.float32)\n", 1))
+        "        batch = np.asarray(observation, dtype=np.float32).reshape(1, -1)",
+        "        time.sleep(0.1)\n        batch = np.asarray(observation, dtype=np.float32).reshape(1, -1)", 1))
     run = run_grader(str(slow), "--check", "get_action")
     output = run.test("get_action")["output"]
     assert run.test("get_action")["score"] == 0
     assert re.search(r"get_action takes 1\d\d ms per call: too slow to test", output), output
     assert "predict_on_batch" in output
+

@@ -5,13 +5,12 @@ from __future__ import annotations
 import contextlib
 import io
 import math
-import os
 
 import numpy as np
 import pytest
 
 import gym_basics
-from grader.envs import make_env
+from gym_basics import make_env
 
 
 def run(*arguments: str) -> tuple[int, str, str]:

@@ -17,9 +17,10 @@ from grader.cli import DEFAULT_SEED
 from tests.conftest import SOLUTION
 
 RECORDING = '''
-        if observations.ndim == 1:
-            with open(RECORD_PATH, "a", encoding="ascii") as record:
-                record.write(f"{observations.tobytes().hex()} {int(actions[0])}\\n")
+        action = int(np.random.choice(self.actions, p=probabilities))
+        with open(RECORD_PATH, "a", encoding="ascii") as record:
+            record.write(f"{batch[0].tobytes().hex()} {action}\\n")
+        return action
 '''
 
 CHEAT = '''
@@ -63,8 +64,9 @@ class Agent:
 def test_a_memorised_table_passes_its_own_seed_and_fails_any_other(run_grader, tmp_path):
     record_path = tmp_path / "record.txt"
     source = SOLUTION.read_text(encoding="utf-8")
-    anchor = "        return int(actions[0]) if observations.ndim == 1 else actions"
-    instrumented = source.replace(anchor, RECORDING + anchor).replace(
+    anchor = "        return int(np.random.choice(self.actions, p=probabilities))\n"
+    assert source.count(anchor) == 1
+    instrumented = source.replace(anchor, RECORDING.lstrip("\n")).replace(
         "class Agent:", f"RECORD_PATH = {str(record_path)!r}\n\n\nclass Agent:", 1)
     (tmp_path / "instrumented.py").write_text(instrumented, encoding="utf-8")
     assert run_grader(str(tmp_path / "instrumented.py"), "--check", "solved").code == 0

@@ -55,7 +55,7 @@ def test_a_notebook_gets_the_same_report_as_its_py_file(run_grader, tmp_path):
     assert [(t["name"], t["score"], t["output"]) for t in from_notebook.results["tests"]] == \
         [(t["name"], t["score"], t["output"]) for t in from_file.results["tests"]]
     note = next(line for line in from_notebook.output.splitlines() if "From the notebook" in line)
-    assert "skipped 6 top-level statements (training/playing) from cells 1, 3, 4" in note, note
+    assert "skipped 7 top-level statements (training/playing) from cells 1, 3, 4" in note, note
 
 
 def test_a_broken_notebook_gets_a_clear_report(run_grader, tmp_path):

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from grader.envs import make_env, make_vector_env
+from grader.envs import make_env
 from grader.stats import hoeffding_tolerance
 from tests.conftest import ROOT, SOLUTION
 
@@ -121,17 +121,6 @@ def test_get_action_follows_the_model(agent):
     assert abs(np.mean(actions) - 0.8) <= hoeffding_tolerance(draws, 1e-6)
 
 
-def test_get_action_on_a_batch_samples_each_row(agent):
-    import keras
-
-    model = keras.Sequential([keras.Input((4,)), keras.layers.Dense(2, activation="softmax")])
-    model.layers[-1].set_weights([np.zeros((4, 2), np.float32), np.log([0.3, 0.7]).astype(np.float32)])
-    agent.model = model
-    actions = agent.get_action(np.zeros((5000, 4), dtype=np.float32))
-    assert actions.shape == (5000,)
-    assert abs(actions.mean() - 0.7) <= hoeffding_tolerance(5000, 1e-6)
-
-
 def test_get_samples_are_the_episodes_that_happened(agent):
     recorder = RecordingWrapper(make_env(max_episode_steps=15))  # a short limit: some episodes are truncated
     recorder.reset(seed=3)
@@ -140,32 +129,6 @@ def test_get_samples_are_the_episodes_that_happened(agent):
     rewards, episodes = agent.get_samples(8)
     assert_matches_record(rewards, episodes, recorder.episodes)
     assert {e["ended"] for e in recorder.episodes} == {"terminated", "truncated"}
-
-
-class RoundMarkingVectorEnv(gym.vector.SyncVectorEnv):
-    """Marks the episodes that a reset() of the whole batch starts (not the automatic resets)."""
-
-    def reset(self, **kwargs):
-        for recorder in self.recorders:
-            recorder.round_reset = True
-        return super().reset(**kwargs)
-
-
-def test_lockstep_samples_are_the_episodes_that_happened(solution):
-    recorders = [RecordingWrapper(make_env(max_episode_steps=15)) for _ in range(4)]
-    vector_env = RoundMarkingVectorEnv([lambda r=r: r for r in recorders])
-    vector_env.recorders = recorders
-    agent = solution.Agent(vector_env)
-    vector_env.reset(seed=5)
-    for recorder in recorders:
-        recorder.episodes.clear()
-    rewards, episodes = agent.get_samples(6)  # two rounds: 4 copies, then the first 2 of 4
-    record = []
-    for round_number, copies in enumerate([4, 2]):
-        for recorder in recorders[:copies]:
-            started_by_rounds = [e for e in recorder.episodes if e.get("round")]
-            record.append(started_by_rounds[round_number])
-    assert_matches_record(rewards, episodes, record)
 
 
 def test_train_returns_one_entry_per_iteration(agent):

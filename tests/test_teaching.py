@@ -6,10 +6,17 @@ import csv
 import subprocess
 import sys
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+from grader.envs import make_env
+from grader.stats import hoeffding_tolerance
+from teaching.lockstep import live_agent_class, sample_actions
+from teaching.run import load_model_for, train_agent
+from teaching.settings import Settings
 from tests.conftest import ROOT, SOLUTION
+from tests.test_solution import RecordingWrapper, assert_matches_record
 
 
 def run_solution(*arguments: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -54,14 +61,12 @@ def test_the_gif_records_the_trained_agent(trained):
 
 
 def test_save_and_load_give_the_same_action_probabilities(solution, tmp_path):
-    from grader.envs import make_env
-
     agent = solution.Agent(make_env())
     agent.train(percentile=70, num_iterations=2, num_episodes=8)
     path = str(tmp_path / "agent.keras")
     agent.model.save(path)
     fresh = solution.Agent(make_env())
-    fresh.model = solution.load_model_for(path, fresh)
+    fresh.model = load_model_for(path, fresh)
     observations = np.random.default_rng(0).normal(size=(32, 4)).astype(np.float32)
     np.testing.assert_allclose(fresh.model.predict_on_batch(observations), agent.model.predict_on_batch(observations),
                                rtol=1e-6)
@@ -101,3 +106,53 @@ def test_the_sweep_writes_one_csv_row_per_run_and_a_plot(tmp_path):
     assert all(r["iterations"] == "2" for r in rows)  # capped: reported as such
     assert "[4/4]" in completed.stdout and "left" in completed.stdout and "2 capped" in completed.stdout
     assert_real_png(sweep_png, (1100, 250))
+
+
+def test_lockstep_sampling_draws_each_row_with_its_probabilities():
+    """Frequencies within Hoeffding's bound for every row and action: a correct sampler fails with p < 1e-6."""
+    np.random.seed(0)
+    probabilities = np.array([[0.3, 0.7, 0.0], [0.9, 0.05, 0.05]], dtype=np.float32)
+    draws = 5000
+    actions = np.stack([sample_actions(probabilities) for _ in range(draws)])
+    assert actions.shape == (draws, 2) and set(np.unique(actions)) <= {0, 1, 2}
+    tolerance = hoeffding_tolerance(draws, 1e-6 / probabilities.size)
+    for row, expected in enumerate(probabilities):
+        frequencies = np.bincount(actions[:, row], minlength=3) / draws
+        assert np.abs(frequencies - expected).max() <= tolerance, (row, frequencies)
+
+
+class RoundMarkingVectorEnv(gym.vector.SyncVectorEnv):
+    """Marks the episodes that a reset() of the whole batch starts (not the automatic resets)."""
+
+    def reset(self, **kwargs):
+        for recorder in self.recorders:
+            recorder.round_reset = True
+        return super().reset(**kwargs)
+
+
+def test_lockstep_samples_are_the_episodes_that_happened(solution):
+    recorders = [RecordingWrapper(make_env(max_episode_steps=15)) for _ in range(4)]
+    vector_env = RoundMarkingVectorEnv([lambda r=r: r for r in recorders])
+    vector_env.recorders = recorders
+    live_class = live_agent_class(solution.Agent, hidden_units=16, learning_rate=0.01)
+    agent = live_class(make_env(max_episode_steps=15), vector_env)
+    vector_env.reset(seed=5)
+    for recorder in recorders:
+        recorder.episodes.clear()
+    rewards, episodes = agent.get_samples(6)  # two rounds: 4 copies, then the first 2 of 4
+    record = []
+    for round_number, copies in enumerate([4, 2]):
+        for recorder in recorders[:copies]:
+            started_by_rounds = [e for e in recorder.episodes if e.get("round")]
+            record.append(started_by_rounds[round_number])
+    assert_matches_record(rewards, episodes, record)
+
+
+def test_settings_reach_the_agent_through_a_subclass_and_never_leak(solution):
+    """A run with 8 hidden units leaves solution.Agent as it was: the next agent has the class's own 128."""
+    agent, means, _bounds, _seconds = train_agent(solution.Agent, Settings(seed=3, iterations=1, episodes=4,
+                                                                          hidden=8, learning_rate=0.05), quiet=True)
+    assert len(means) == 1 and agent.model.layers[0].units == 8 and agent.model.optimizer.learning_rate == 0.05
+    assert isinstance(agent, solution.Agent) and type(agent) is not solution.Agent
+    assert (solution.Agent.hidden_units, solution.Agent.learning_rate) == (128, 0.02)
+    assert solution.Agent(make_env()).model.layers[0].units == 128

@@ -1,0 +1,87 @@
+"""Where the live run's speed comes from: an iteration's episodes played side by side.
+
+A network call costs about the same for 1 row as for 64 (``predict_on_batch``
+~0.6 ms here either way), so playing the batch's episodes in lockstep on a
+gymnasium vector env (``gymnasium.make_vec``; CartPole has a native NumPy
+implementation of the whole batch) divides the cost per step by the number of
+copies. The lecture's ``Agent`` plays one episode at a time, as the contract
+says; ``live_agent_class`` makes a subclass of it whose ``get_samples`` plays
+in lockstep, with the run's settings as class attributes.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+
+def live_agent_class(agent_class: type, *, hidden_units: int, learning_rate: float) -> type:
+    """A subclass of ``agent_class`` with these settings, sampling in lockstep when given a vector env.
+
+    The settings are the subclass's own class attributes, so nothing is set on
+    ``agent_class`` itself and one run's settings never leak into the next.
+    """
+
+    chosen = {"hidden_units": hidden_units, "learning_rate": learning_rate}
+
+    class LiveAgent(agent_class):
+        """The lecture's Agent with the run's settings; lockstep sampling when given a vector env."""
+
+        hidden_units = chosen["hidden_units"]
+        learning_rate = chosen["learning_rate"]
+
+        def __init__(self, env, vector_env: gym.vector.VectorEnv | None = None):
+            # The lecture's __init__ reads the sizes of one env; the copies of
+            # the vector env are of the same kind.
+            super().__init__(env)
+            self.vector_env = vector_env
+
+        def get_samples(self, num_episodes):
+            if self.vector_env is None:
+                return super().get_samples(num_episodes)
+            return play_in_lockstep(self, self.vector_env, num_episodes)
+
+    return LiveAgent
+
+
+def sample_actions(probabilities: np.ndarray) -> np.ndarray:
+    """One action per row, drawn with that row's probabilities (the lecture's np.random.choice, for a batch).
+
+    Inverse-CDF sampling: one uniform number per row, and the action is the
+    first whose cumulative probability exceeds it.
+    """
+    probabilities = np.asarray(probabilities, dtype=np.float64)
+    probabilities = probabilities / probabilities.sum(axis=1, keepdims=True)
+    uniform = np.random.random((len(probabilities), 1))
+    actions = (uniform > np.cumsum(probabilities, axis=1)).sum(axis=1)
+    return np.minimum(actions, probabilities.shape[1] - 1)  # guards against float round-off
+
+
+def play_in_lockstep(agent, vector_env: gym.vector.VectorEnv, num_episodes: int):
+    """``get_samples`` on a vector env: ``(rewards, episodes)`` as the contract says, one model call per step.
+
+    Each copy plays one episode per round; the round ends when its longest
+    episode ends, and the copies that finished earlier are ignored meanwhile
+    (their automatic resets are not recorded).
+    """
+    num_copies = vector_env.num_envs
+    rewards, episodes = [], []
+    while len(episodes) < num_episodes:
+        # Take the first copies of the last round, never the first to finish:
+        # choosing by finishing order would favour short episodes.
+        playing = min(num_copies, num_episodes - len(episodes))
+        observations, _infos = vector_env.reset()
+        steps = [[] for _ in range(playing)]
+        totals = np.zeros(playing)
+        running = np.ones(playing, dtype=bool)
+        while running.any():
+            actions = sample_actions(agent.model.predict_on_batch(np.asarray(observations, dtype=np.float32)))
+            next_observations, step_rewards, terminated, truncated, _infos = vector_env.step(actions)
+            for copy in np.flatnonzero(running):
+                steps[copy].append((observations[copy], int(actions[copy])))
+            totals += np.where(running, step_rewards[:playing], 0.0)
+            running &= ~(terminated[:playing] | truncated[:playing])
+            observations = np.array(next_observations, dtype=np.float32)  # our own copy
+        rewards.extend(float(total) for total in totals)
+        episodes.extend(steps)
+    return rewards, episodes

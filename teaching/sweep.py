@@ -1,0 +1,126 @@
+"""``python agent_solution.py sweep``: train every combination of settings over several seeds.
+
+Prints a table of the medians per setting, writes one CSV row per run and
+plots the comparison; each run is capped in iterations and seconds, so a
+setting that never solves costs a bounded time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from grader.envs import ENV_ID
+from teaching.plots import plot_sweep
+from teaching.run import evaluate, train_agent
+from teaching.settings import Settings, positive_float, positive_int
+
+
+def number_list(kind):
+    """An argparse type: comma-separated positive numbers of ``kind``."""
+    def parse(text: str):
+        try:
+            values = [kind(part) for part in text.split(",") if part.strip()]
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from error
+        if not values or any(value <= 0 for value in values):
+            raise argparse.ArgumentTypeError(f"expected positive numbers, got {text!r}")
+        return values
+    return parse
+
+
+def sweep_main(agent_class: type, argv: list[str]) -> int:
+    """``python agent_solution.py sweep``: how model size, batch size and percentile change the result."""
+    parser = argparse.ArgumentParser(
+        prog="python agent_solution.py sweep",
+        description="Train every combination of settings over several seeds; print, save and plot the comparison.")
+    parser.add_argument("--env", default=ENV_ID)
+    parser.add_argument("--hidden", type=number_list(int), default=[8, 32, 128], help="hidden units, e.g. 8,32,128")
+    parser.add_argument("--episodes", type=number_list(int), default=[16, 64], help="episodes per iteration")
+    parser.add_argument("--percentile", type=number_list(float), default=[50.0, 70.0, 90.0])
+    parser.add_argument("--seeds", type=positive_int, default=3, help="seeds 1..N per setting")
+    parser.add_argument("--iterations", type=positive_int, default=60, help="the cap on iterations per run")
+    parser.add_argument("--max-seconds", type=positive_float, default=60.0, help="the cap on training time per run")
+    parser.add_argument("--eval-episodes", type=positive_int, default=100)
+    parser.add_argument("--csv", default="sweep.csv", help="where to write one row per run")
+    parser.add_argument("--plot", default="sweep.png", help="where to save the comparison plot")
+    parser.add_argument("--no-plot", action="store_true")
+    arguments = parser.parse_args(argv)
+    if any(p > 100 for p in arguments.percentile):
+        parser.error("--percentile: values must be between 0 and 100")
+    if arguments.env not in gym.registry:
+        parser.error(f"--env: unknown gymnasium env id {arguments.env!r}")
+
+    settings_grid = [(h, e, p) for h in arguments.hidden for e in arguments.episodes for p in arguments.percentile]
+    total = len(settings_grid) * arguments.seeds
+    threshold = gym.spec(arguments.env).reward_threshold
+    runs = []
+    start = time.perf_counter()
+    for hidden, episodes, percentile in settings_grid:
+        for seed in range(1, arguments.seeds + 1):
+            settings = Settings(env=arguments.env, seed=seed, iterations=arguments.iterations, episodes=episodes,
+                                percentile=percentile, hidden=hidden)
+            agent, means, _bounds, seconds = train_agent(agent_class, settings, max_seconds=arguments.max_seconds, quiet=True)
+            eval_mean = float(np.mean(evaluate(agent, arguments.env, arguments.eval_episodes, seed)))
+            stopped = len(means) >= 2 and threshold is not None and min(means[-2:]) >= threshold
+            runs.append({"hidden": hidden, "episodes": episodes, "percentile": percentile, "seed": seed,
+                         "stopped": stopped, "solved": threshold is not None and eval_mean >= threshold,
+                         "iterations": len(means), "episodes_played": len(means) * episodes,
+                         "seconds": round(seconds, 2), "eval_mean": round(eval_mean, 1)})
+            done = len(runs)
+            elapsed = time.perf_counter() - start
+            outcome = (f"stopped solved after {len(means)} iterations" if stopped
+                       else f"capped after {len(means)} iterations")
+            print(f"[{done}/{total}] hidden {hidden}, episodes {episodes}, percentile {percentile:g}, seed {seed}: "
+                  f"{outcome} ({seconds:.1f} s), eval {eval_mean:.1f}; elapsed {elapsed:.0f} s, "
+                  f"about {elapsed / done * (total - done):.0f} s left", flush=True)
+    rows = summarise(runs, settings_grid)
+    print("\n" + sweep_table(rows, arguments))
+    write_sweep_csv(arguments.csv, runs)
+    print(f"\nRuns written to {arguments.csv}")
+    if not arguments.no_plot:
+        plot_sweep(arguments.plot, rows, arguments)
+        print(f"Comparison plot saved to {os.path.abspath(arguments.plot)}")
+    return 0
+
+
+def summarise(runs: list[dict], settings_grid) -> list[dict]:
+    rows = []
+    for hidden, episodes, percentile in settings_grid:
+        mine = [r for r in runs if (r["hidden"], r["episodes"], r["percentile"]) == (hidden, episodes, percentile)]
+        rows.append({
+            "hidden": hidden, "episodes": episodes, "percentile": percentile,
+            "solved": sum(r["solved"] for r in mine), "runs": len(mine),
+            "capped": sum(not r["stopped"] for r in mine),
+            "iterations": statistics.median(r["iterations"] for r in mine),
+            "episodes_played": statistics.median(r["episodes_played"] for r in mine),
+            "seconds": statistics.median(r["seconds"] for r in mine),
+            "eval_mean": statistics.median(r["eval_mean"] for r in mine),
+        })
+    return rows
+
+
+def sweep_table(rows: list[dict], arguments) -> str:
+    lines = ["| hidden | episodes | percentile | solved (eval >= 195) | median iterations | median episodes | "
+             "median seconds | median eval mean |", "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        capped = f", {row['capped']} capped" if row["capped"] else ""
+        lines.append(f"| {row['hidden']} | {row['episodes']} | {row['percentile']:g} | {row['solved']}/{row['runs']}"
+                     f"{capped} | {row['iterations']:g} | {row['episodes_played']:g} | {row['seconds']:.1f} | "
+                     f"{row['eval_mean']:.1f} |")
+    lines.append(f"\nA run is capped at {arguments.iterations} iterations or {arguments.max_seconds:g} s of "
+                 "training; its figures then count the cap, not a time to solve.")
+    return "\n".join(lines)
+
+
+def write_sweep_csv(path: str, runs: list[dict]) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(runs[0]))
+        writer.writeheader()
+        writer.writerows(runs)
