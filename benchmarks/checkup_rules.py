@@ -39,7 +39,8 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
-from grader.checks import SOLVED_BAR, SOLVED_CHECKUP, TRAIN_SETTINGS  # noqa: E402
+from grader.checks.solved import SOLVED_CHECKUP  # noqa: E402
+from grader.checks.training import SOLVED_BAR, TRAIN_SETTINGS  # noqa: E402
 
 # The grader's rounds: train(percentile=70, num_iterations=5, num_episodes=16).
 ROUND, EPISODES, PERCENTILE = (TRAIN_SETTINGS[key] for key in ("num_iterations", "num_episodes", "percentile"))

@@ -1,5 +1,10 @@
 """The kit's grader: ``python -m grader [PATH ...]`` grades agents method by method.
 
 It knows the contract (README, "The contract") and checks behaviour; it holds
-no solution. Student code runs only in a child process (``grader.worker``).
+no solution. The rooms: ``cli`` (arguments, printing), ``engine`` (one
+submission: the loop over the checks), ``registry`` (the one list of checks),
+``checks/`` (one module per check, both its sides), ``check`` and ``child``
+(what a check's two sides are made of), ``sandbox`` and ``worker`` (the
+child process, from either end), ``batch``, ``gradescope`` and ``packaging``
+(grading a class). Student code runs only in the child process.
 """

@@ -19,7 +19,8 @@ import threading
 import time
 from pathlib import Path
 
-from grader import sandbox
+from grader import engine, sandbox
+from grader.check import Result
 from grader.report import gradescope, write_json
 
 CANDIDATE_SUFFIXES = (".py", ".ipynb")
@@ -31,9 +32,11 @@ class Submission:
     name: str
     path: str | None
     problem: str | None = None
+    file_stem: str = ""
+    """What its results.json and report are called: from the name, and unique (also where case does not count)."""
 
 
-def _safe_name(name: str) -> str:
+def safe_name(name: str) -> str:
     return re.sub(r"[^\w.-]+", "_", name, flags=re.UNICODE).strip("_") or "submission"
 
 
@@ -51,13 +54,45 @@ def find_submissions(paths: list[str]) -> list[Submission]:
                 submissions.append(Submission(entry.stem, str(entry)))
             elif entry.is_dir():
                 submissions.append(_from_folder(entry))
-    names: dict[str, int] = {}
+    names: set[str] = set()
     for submission in submissions:  # two students' files of the same name get distinct rows
-        count = names.get(submission.name, 0)
-        names[submission.name] = count + 1
-        if count:
-            submission.name = f"{submission.name}-{count + 1}"
+        submission.name = _unused(submission.name, names, str)
+        names.add(submission.name)
+    stems: set[str] = set()
+    for submission in submissions:  # "Anne Marie" and "Anne_Marie" are two students: two files
+        submission.file_stem = _unused(safe_name(submission.name), stems, str.lower)
+        stems.add(submission.file_stem.lower())
     return submissions
+
+
+def _unused(name: str, taken: set[str], key) -> str:
+    """name, or name-2, name-3... : the first that is not taken (compared by key)."""
+    candidate, number = name, 1
+    while key(candidate) in taken:
+        number += 1
+        candidate = f"{name}-{number}"
+    return candidate
+
+
+def default_jobs() -> int:
+    """Submissions graded at once: one per core, and no more than the memory holds at each child's limit."""
+    cores = os.cpu_count() or 1
+    available = available_memory()
+    if available is None:
+        return cores
+    return max(1, min(cores, available // sandbox.memory_limit()))
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available for new processes, where the OS tells it (Linux's /proc/meminfo); else None."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 def _from_folder(folder: Path) -> Submission:
@@ -76,8 +111,6 @@ def _from_folder(folder: Path) -> Submission:
 
 
 def problem_results(checks, problem: str) -> list:
-    from grader.checks import Result
-
     results = []
     for check in checks:
         result = Result(check.id, check.points)
@@ -115,8 +148,6 @@ class Progress:
 def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, csv_path: str | None,
                 json_dir: str | None, resume: bool, out) -> int:
     """Grade every submission found; returns the exit code (0: all full marks)."""
-    from grader.cli import grade
-
     submissions = find_submissions(paths)
     if json_dir:
         os.makedirs(json_dir, exist_ok=True)
@@ -124,7 +155,7 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     skipped = []
     todo = []
     for submission in submissions:
-        json_path = os.path.join(json_dir, _safe_name(submission.name) + ".json") if json_dir else None
+        json_path = os.path.join(json_dir, submission.file_stem + ".json") if json_dir else None
         if resume and json_path and os.path.exists(json_path):
             rows[submission.name] = _row_from_json(submission.name, json_path, checks)
             skipped.append(submission.name)
@@ -140,13 +171,19 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
             results, elapsed = problem_results(checks, submission.problem), 0.0
         else:
             report = io.StringIO()
-            # With several jobs the cores are busy already: no second child for solved.
-            results, elapsed = grade(submission.path, checks, seed, budget, False, out=report, alongside=jobs == 1)
+            try:
+                # With several jobs the cores are busy already: no second child for solved.
+                results, elapsed = engine.grade(submission.path, checks, seed, budget, False, out=report,
+                                                alongside=jobs == 1)
+            except Exception as error:  # the grader's own failure costs this row, never the batch or its CSV
+                results, elapsed = problem_results(checks, f"the grader failed on this submission "
+                                                           f"({type(error).__name__}: {error}); please tell your "
+                                                           "lecturer"), time.monotonic() - start
             if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
                 return {"name": submission.name, "interrupted": True}
             if json_dir:
-                with open(os.path.join(json_dir, _safe_name(submission.name) + ".txt"), "w", encoding="utf-8") as f:
-                    f.write(report.getvalue())
+                with open(os.path.join(json_dir, submission.file_stem + ".txt"), "w", encoding="utf-8") as handle:
+                    handle.write(report.getvalue())
         data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
         if json_path:
             write_json(json_path, data)

@@ -14,8 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+from grader import engine, registry
 from grader.batch import PREFERRED_NAME
-from grader.checks import CHECKS
 from grader.report import gradescope
 
 VISIBILITY = "visible"
@@ -45,17 +45,15 @@ def find_candidate(folder: Path) -> tuple[Path | None, str | None]:
 
 def results_for_problem(problem: str) -> dict:
     tests = [{"name": check.id, "score": 0.0, "max_score": check.points, "status": "failed",
-              "output": problem, "execution_time": 0.0, "visibility": VISIBILITY} for check in CHECKS]
-    return {"score": 0.0, "max_score": sum(c.points for c in CHECKS), "execution_time": 0.0,
+              "output": problem, "execution_time": 0.0, "visibility": VISIBILITY} for check in registry.CHECKS]
+    return {"score": 0.0, "max_score": sum(c.points for c in registry.CHECKS), "execution_time": 0.0,
             "output": problem, "visibility": VISIBILITY, "stdout_visibility": STDOUT_VISIBILITY, "tests": tests}
 
 
 def run(root: Path) -> int:
-    from grader.cli import grade
-
     config_path = root / "source" / "config.json"
     config = json.loads(config_path.read_text(encoding="utf-8")) if config_path.exists() else {}
-    seed = int(os.environ.get("GRADER_SEED") or config.get("seed", 2026))
+    seed = int(os.environ.get(engine.SEED_VARIABLE) or config.get("seed", engine.DEFAULT_SEED))
     budget = float(config.get("budget", 600.0))
     results_dir = root / "results"
     results_dir.mkdir(parents=True, exist_ok=True)
@@ -64,7 +62,7 @@ def run(root: Path) -> int:
     if candidate is None:
         data = results_for_problem(problem)
     else:
-        results, elapsed = grade(str(candidate), CHECKS, seed, budget, False, out=sys.stdout)
+        results, elapsed = engine.grade(str(candidate), registry.CHECKS, seed, budget, False, out=sys.stdout)
         data = gradescope(results, elapsed, header=f"Graded {candidate.name}")
         data["visibility"] = VISIBILITY
         data["stdout_visibility"] = STDOUT_VISIBILITY

@@ -11,6 +11,8 @@ import zipfile
 from pathlib import Path
 
 KIT = Path(__file__).resolve().parent.parent
+COMMANDS = ("bundle", "handout")
+"""``python -m grader bundle ...`` and ``python -m grader handout ...``."""
 GRADER = KIT / "grader"
 
 SETUP_SH = """#!/usr/bin/env bash

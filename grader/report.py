@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import textwrap
 
-from grader.checks import Result
+from grader.check import Result
 
 
 def _points(value: float) -> str:

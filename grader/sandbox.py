@@ -14,13 +14,9 @@ import multiprocessing
 import os
 import threading
 import time
-import warnings
 from typing import Any
 
-import numpy as np
-
-from grader import wire
-from grader.envs import make_env
+from grader import registry, wire, worker
 
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 IMPORT_TIMEOUT = 90.0
@@ -64,93 +60,6 @@ class Outcome:
         return self.error is None
 
 
-class RecordedEnv:
-    """A grader-side env and the record of every reset and step made on it."""
-
-    def __init__(self, env_id: str, seed: int, max_episode_steps: int | None = None):
-        keywords = {"max_episode_steps": max_episode_steps} if max_episode_steps else {}
-        self.env = make_env(env_id, **keywords)
-        self.env_id = env_id
-        self.max_episode_steps = max_episode_steps or self.env.spec.max_episode_steps
-        self.seed = seed
-        self.resets = 0
-        self.events: list[dict] = []
-        self.problems: list[str] = []
-        self.episode_over = True
-
-    def description(self) -> dict:
-        space = self.env.observation_space
-        return {"id": self.env_id, "low": space.low, "high": space.high, "n": int(self.env.action_space.n),
-                "max_episode_steps": self.max_episode_steps}
-
-    def handle(self, method: str, arguments: list) -> tuple[str, Any]:
-        if method == "reset":
-            # Seeded once, then the env's own generator: every episode differs.
-            seed = self.seed if self.resets == 0 else None
-            self.resets += 1
-            observation, info = self.env.reset(seed=seed)
-            self.events.append({"kind": "reset", "observation": observation})
-            self.episode_over = False
-            return "env_reply", (observation, {})
-        if method == "step":
-            action = arguments[0] if arguments else None
-            valid = _as_action(action, int(self.env.action_space.n))
-            if valid is None:
-                problem = (f"env.step() got {_action_text(action)}; an action is one int in "
-                           f"range({int(self.env.action_space.n)})")
-                self.problems.append(problem)
-                return "env_error", problem
-            if not self.events:
-                self.problems.append("env.step() was called before env.reset()")
-                return "env_error", "Cannot call env.step() before calling env.reset()"
-            with warnings.catch_warnings():  # stepping past the end is recorded, not warned about
-                warnings.simplefilter("ignore")
-                observation, reward, terminated, truncated, _info = self.env.step(valid)
-            self.events.append({"kind": "step", "action": valid, "observation": observation, "reward": float(reward),
-                                "terminated": bool(terminated), "truncated": bool(truncated),
-                                "after_end": self.episode_over})
-            if terminated or truncated:
-                self.episode_over = True
-            return "env_reply", (observation, float(reward), bool(terminated), bool(truncated), {})
-        return "env_error", f"the grader's env has no method {method!r}"
-
-    def episodes(self) -> list[dict]:
-        """The record cut into episodes: observations seen, actions, rewards, how each ended."""
-        episodes: list[dict] = []
-        for event in self.events:
-            if event["kind"] == "reset":
-                episodes.append({"observations": [event["observation"]], "actions": [], "rewards": [],
-                                 "terminated": False, "truncated": False, "steps_after_end": 0})
-                continue
-            episode = episodes[-1]
-            if event["after_end"]:
-                episode["steps_after_end"] += 1
-            episode["actions"].append(event["action"])
-            episode["rewards"].append(event["reward"])
-            episode["observations"].append(event["observation"])
-            episode["terminated"] = episode["terminated"] or event["terminated"]
-            episode["truncated"] = episode["truncated"] or event["truncated"]
-        return episodes
-
-
-def _as_action(action: Any, num_actions: int) -> int | None:
-    if isinstance(action, (bool, np.bool_)):
-        return None
-    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
-        action = action[()]
-    if isinstance(action, (int, np.integer)) and 0 <= int(action) < num_actions:
-        return int(action)
-    return None
-
-
-def _action_text(action: Any) -> str:
-    if isinstance(action, np.ndarray):
-        return f"a numpy array of shape {action.shape}"
-    if isinstance(action, wire.Opaque):
-        return f"a {action.type_name} ({action.text[:60]})"
-    return f"{type(action).__name__} {action!r}"[:100]
-
-
 class Sandbox:
     """The child process of one submission, restarted when an operation kills it."""
 
@@ -171,8 +80,6 @@ class Sandbox:
         self.close()
         context = multiprocessing.get_context("spawn")
         parent_end, child_end = context.Pipe(duplex=True)
-        from grader import worker
-
         self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT),
                                        daemon=True, name="grader-submission")
         self.process.start()
@@ -222,9 +129,15 @@ class Sandbox:
 
     # -- operations ----------------------------------------------------------
 
-    def call(self, name: str, arguments: dict | None = None, timeout: float = 30.0,
-             envs: dict[int, RecordedEnv] | None = None) -> Outcome:
-        """Run operation ``name`` in the child, serving its env calls, within ``timeout`` seconds."""
+    def call(self, operation, arguments: dict | None = None, timeout: float = 30.0,
+             envs: dict | None = None) -> Outcome:
+        """Run ``operation`` in the child, serving its env calls (``envs``: handle -> RecordedEnv), within ``timeout`` s.
+
+        ``operation`` is the function itself, one that a registered check
+        names: anything else is the grader's own bug (``registry.Unregistered``),
+        raised here, before the child is asked.
+        """
+        name = registry.operation_key(operation)
         if not self.alive:
             load = self.start()
             if "error" in load:
@@ -292,65 +205,3 @@ def _exit_hint(code: int | None) -> str:
     if code < 0:
         return f" (killed by signal {-code}: a crash in native code, or out of memory)"
     return " (os._exit() or a crash)"
-
-
-def play_in_lockstep(sandbox: Sandbox, handle: int, env_id: str, seeds: list[int], timeout: float,
-                     give_up_below: float | None = None) -> dict:
-    """Play one episode per seed on the grader's envs, the submission's get_action choosing.
-
-    The envs live here; the child sees only observations and answers with
-    actions. All episodes advance together, one message per time step.
-    With ``give_up_below``, play stops as soon as the finished episodes make a
-    mean of that much impossible, even if every running episode reached the
-    env's best total (its time limit, at one point per step): the result then
-    has ``gave_up`` and the total of the episode that settled it.
-    """
-    envs = [make_env(env_id) for _ in seeds]
-    try:
-        return _play(sandbox, handle, envs, seeds, timeout, give_up_below)
-    finally:
-        for env in envs:
-            env.close()
-
-
-def _play(sandbox: Sandbox, handle: int, envs: list, seeds: list[int], timeout: float,
-          give_up_below: float | None) -> dict:
-    observations = [env.reset(seed=seed)[0] for env, seed in zip(envs, seeds)]
-    best_total = float(envs[0].spec.max_episode_steps or 0)
-    allowed_shortfall = None if give_up_below is None else len(seeds) * (best_total - give_up_below)
-    shortfall = 0.0
-    totals = [0.0 for _ in seeds]
-    running = list(range(len(envs)))
-    deadline = time.monotonic() + timeout
-    calls = 0
-    seconds_in_child = 0.0
-    while running:
-        remaining = deadline - time.monotonic()
-        if remaining <= 0:
-            return {"error": f"the evaluation did not finish within {timeout:.0f} s "
-                             f"({calls} get_action calls answered)", "totals": totals}
-        outcome = sandbox.call("act", {"handle": handle, "observations": [observations[i] for i in running]},
-                               timeout=remaining)
-        if not outcome.ok:
-            return {"error_outcome": outcome, "totals": totals}
-        seconds_in_child += outcome.seconds
-        actions = outcome.value["actions"]
-        calls += len(actions)
-        still_running = []
-        for index, action in zip(running, actions):
-            valid = _as_action(action, int(envs[index].action_space.n))
-            if valid is None:
-                return {"error": f"get_action returned {action['bad'] if isinstance(action, dict) else action!r}; "
-                                 f"an action is one int in range({int(envs[index].action_space.n)})",
-                        "totals": totals}
-            observation, reward, terminated, truncated, _info = envs[index].step(valid)
-            totals[index] += float(reward)
-            observations[index] = observation
-            if not (terminated or truncated):
-                still_running.append(index)
-            elif allowed_shortfall is not None:
-                shortfall += best_total - totals[index]
-                if shortfall > allowed_shortfall + 1e-9:
-                    return {"gave_up": True, "settled_by": totals[index], "totals": totals, "calls": calls}
-        running = still_running
-    return {"totals": totals, "calls": calls, "seconds_per_call": seconds_in_child / max(calls, 1)}

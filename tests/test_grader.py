@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from grader.checks import CHECK_IDS, CHECKS
+from grader.registry import CHECKS, check_ids
 from tests.conftest import SOLUTION, TEMPLATE
 
 
@@ -14,7 +14,7 @@ def test_the_solution_gets_full_marks(run_grader):
     run = run_grader(str(SOLUTION))
     assert run.code == 0, run.output
     assert run.results["score"] == run.results["max_score"] == 100
-    assert [t["name"] for t in run.results["tests"]] == CHECK_IDS
+    assert [t["name"] for t in run.results["tests"]] == check_ids()
     assert re.search(r"solved round 1: 5 iterations", run.output)
     assert "started alongside the checks above" in run.output
     assert re.search(r"then 80 episodes average (199\.\d|200\.0) \(needs 199\): solved", run.output)
@@ -106,7 +106,7 @@ class ScriptedChild:
 
 
 def test_lockstep_play_gives_up_once_the_mean_is_out_of_reach():
-    from grader.sandbox import play_in_lockstep
+    from grader.checks.training import play_in_lockstep
 
     seeds = list(range(10))
     played = play_in_lockstep(ScriptedChild(), 0, "CartPole-v0", seeds, timeout=30)
@@ -157,3 +157,19 @@ def test_a_get_action_too_slow_to_test_is_told_its_speed(run_grader, tmp_path):
     assert re.search(r"get_action takes 1\d\d ms per call: too slow to test", output), output
     assert "predict_on_batch" in output
 
+
+def test_a_check_added_to_the_registry_alone_is_graded_and_reported(run_grader, monkeypatch):
+    """One line in grader.registry, and --check, the run, the report and the JSON all have it."""
+    from grader import registry
+    from grader.check import Check
+
+    def check_docstrings(ctx, result):
+        """Every method of the contract has a docstring (read from what the child described)."""
+        result.score = result.max_score if ctx.description.get("has_agent") else 0
+
+    monkeypatch.setattr(registry, "CHECKS", [*registry.CHECKS, Check("docstrings", 5, "docstrings", None,
+                                                                     check_docstrings)])
+    run = run_grader(str(SOLUTION), "--check", "play", "--check", "docstrings")
+    assert run.code == 0, run.output
+    assert [(t["name"], t["score"]) for t in run.results["tests"]] == [("play", 5), ("docstrings", 5)]
+    assert re.search(r"PASS\s+docstrings\s+5/5", run.output)

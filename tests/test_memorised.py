@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pytest
 
-from grader.cli import DEFAULT_SEED
+from grader.engine import DEFAULT_SEED
 from tests.conftest import SOLUTION
 
 RECORDING = '''

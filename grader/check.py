@@ -1,0 +1,169 @@
+"""What every check is made of, on the grader's side: its result, its context, its messages.
+
+A check (one module in ``grader/checks/``) is a ``Check``: an id, points, a
+one-line summary, the method it grades, the function that grades it in the
+grader's process, and the operations that function asks the submission's
+child process to run (see ``grader.child``). The function asks for plain
+data with ``call`` and computes every expected value itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+from typing import Callable
+
+OUTPUT_LIMIT = 1_000_000
+"""Characters one method may print before it costs its check."""
+
+
+@dataclasses.dataclass
+class Result:
+    id: str
+    max_score: float
+    score: float = 0.0
+    lines: list[str] = dataclasses.field(default_factory=list)
+    details: list[str] = dataclasses.field(default_factory=list)
+    output: str = ""
+    seconds: float = 0.0
+
+    @property
+    def passed(self) -> bool:
+        return self.score >= self.max_score
+
+    def fail(self, line: str) -> "Result":
+        self.lines.append(line)
+        return self
+
+
+class Context:
+    """What the checks of one submission share: its child process, the seed and what was found so far."""
+
+    def __init__(self, sandbox, seed: int, budget: float, verbose: bool, progress: Callable[[str], None]):
+        self.sandbox = sandbox
+        self.seed = seed
+        self.budget = budget
+        self.verbose = verbose
+        self.progress = progress
+        self.description: dict = {}
+        self.results: dict[str, Result] = {}
+
+    def derived_seed(self, purpose: str) -> int:
+        """A seed for one purpose, fixed by the grader's seed: same seed, same report."""
+        digest = hashlib.sha256(f"{self.seed}:{purpose}".encode()).digest()
+        return int.from_bytes(digest[:4], "little")
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """One entry of the report; registered once, in ``grader.registry.CHECKS``."""
+
+    id: str
+    points: float
+    summary: str
+    method: str | None
+    """The contract's method it grades (None: it grades the file as a whole)."""
+    function: Callable[[Context, Result], None]
+    operations: tuple[Callable, ...] = ()
+    """What ``function`` may ask the child to run: the registry's table of operations is made of these."""
+    slow: bool = False
+    """Left out by --quick; run in a second child, alongside the others, when the cores allow."""
+    precondition: Callable[[Context], str | None] | None = None
+    """Why the check cannot run for what earlier checks found (then it is not attempted), or None."""
+
+
+# -- messages -------------------------------------------------------------
+
+HINTS = [
+    ("too many values to unpack (expected 4)",
+     "old gym API: gymnasium's env.step() returns 5 values: observation, reward, terminated, truncated, info"),
+    ("not enough values to unpack (expected 5",
+     "env.step() returns 5 values (observation, reward, terminated, truncated, info); env.reset() returns 2"),
+    ("'tuple' object has no attribute",
+     "old gym API: gymnasium's env.reset() returns (observation, info); write observation, info = env.reset()"),
+    ("probabilities do not sum to 1",
+     "np.random.choice rejects float32 probabilities: cast to float64 first, then divide by their sum"),
+    ("invalid value for `units`",
+     "Dense(units=...) got a numpy.int64 (env.action_space.n is one): pass int(...)"),
+    ("Received an invalid value for",
+     "Keras wants plain Python ints for sizes: wrap env.action_space.n and shape[0] in int()"),
+    ("missing 1 required positional argument",
+     "the contract's signatures are fixed: Agent(env) and the methods' arguments as in the template"),
+    ("must have the same rank",
+     "the loss and the labels do not match: sparse_categorical_crossentropy takes integer labels (M,), "
+     "categorical_crossentropy one-hot labels (M, actions); filter_episodes' y_train must suit the model's loss"),
+    ("before calling env.reset()",
+     "reset the env at the start of every episode: observation, info = self.env.reset()"),
+    ("Cannot call env.step() before calling env.reset()",
+     "reset the env at the start of every episode: observation, info = self.env.reset()"),
+]
+
+
+def has_todo(ctx: Context, method: str) -> bool:
+    return bool(ctx.description.get("methods", {}).get(method, {}).get("todo"))
+
+
+def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> list[str]:
+    """Lines that say what the call did instead of returning, with a hint for the known mistakes."""
+    error = outcome.error or {}
+    kind = error.get("kind")
+    message = error.get("message", "")
+    if kind == "not_implemented":
+        return [f"{call_text}: not implemented yet (it raises NotImplementedError): fill in its TODO(student)."]
+    if kind == "grader":
+        return [f"{call_text}: the grader could not run this check ({message}); please tell your lecturer."]
+    if kind == "import":
+        load_error = (ctx.sandbox.load or {}).get("error", {})
+        return [f"{call_text}: not graded, the file could not be imported: {load_error.get('message', '')}"]
+    if kind == "timeout":
+        lines = [f"{call_text} {message}: an endless loop, or far too slow? A while loop must end when "
+                 "step() returns terminated or truncated."]
+    elif kind in ("died", "memory"):
+        lines = [f"{call_text}: {message}"]
+    elif kind == "interrupted":
+        lines = [f"{call_text}: not finished, grading was interrupted"]
+    elif kind == "exit":
+        lines = [f"{call_text} called {message}: a method returns its result; it must never end the program."]
+    elif kind == "input":
+        lines = [f"{call_text} called input(): there is no keyboard when grading; remove the input() call."]
+    elif kind == "env":
+        lines = [f"{call_text}: the env refused a call: {message}"]
+    else:
+        lines = [f"{call_text} raised {error.get('type', 'an error')}: {message}"]
+    for needle, hint in HINTS:
+        if needle in message:
+            lines.append("Hint: " + hint)
+            break
+    if error.get("traceback"):
+        lines.append("Your code, where it happened:\n" + error["traceback"].rstrip())
+    if method and has_todo(ctx, method):
+        lines.append(f"(Agent.{method} still has its TODO(student) marker.)")
+    return lines
+
+
+def call(ctx: Context, result: Result, operation: Callable, arguments: dict, timeout: float, what: str,
+         method: str | None, envs: dict | None = None):
+    """Run ``operation`` in the child; on failure write why into result and return None, else the Outcome."""
+    outcome = ctx.sandbox.call(operation, arguments, timeout=timeout, envs=envs)
+    if outcome.output:
+        result.output += outcome.output
+    if outcome.output_chars > OUTPUT_LIMIT:
+        result.fail(f"{what} printed {outcome.output_chars:,} characters (the limit is {OUTPUT_LIMIT:,}): "
+                    "print a summary line, not every step.")
+        return None
+    if not outcome.ok:
+        for line in explain_error(outcome, what, ctx, method):
+            result.fail(line)
+        return None
+    return outcome
+
+
+def suggest(ctx: Context, name: str) -> str:
+    """" Did you name it X?" for a method the contract names but the Agent lacks, and the methods it has."""
+    defined = ctx.description.get("defined", [])
+    close = difflib.get_close_matches(name, defined, n=1, cutoff=0.4)
+    if not close:  # build_network for generate_model is no close match, but it ends in the same word
+        close = [m for m in defined if name.rsplit("_", 1)[-1] in m][:1]
+    found = ", ".join(defined) if defined else "none"
+    return (f" Did you name it {close[0]}? " if close else " ") + f"(Agent's methods: {found}.)"

@@ -1,0 +1,111 @@
+"""``solved``: after training as long as the budget allows, 100 episodes on the grader's envs average >= 195."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from grader.check import Check, Context, Result
+from grader.checks import train, training
+from grader.checks.training import SOLVED_BAR, grader_episodes, train_in_rounds
+
+SOLVED_EPISODES = 100
+PARTIAL_SHARE = 0.7
+"""Below 195, at most this share of the points, rising linearly from a mean of 25."""
+
+
+def solved_score(mean: float, points: float) -> float:
+    if mean >= SOLVED_BAR:
+        return points
+    share = PARTIAL_SHARE * min(max((mean - 25.0) / (SOLVED_BAR - 25.0), 0.0), 1.0)
+    return math.floor(points * share * 10) / 10
+
+
+SOLVED_CHECKUP = [(10, 198.0), (30, 199.0), (40, 199.0)]
+"""The check-up after each round of the solved check, in stages: 10 episodes averaging 198, then 30 more with
+the 40 averaging 199, then 40 more with the 80 averaging 199. A stage stops at the episode that makes its bar
+unreachable, so a policy that is not ready costs a few episodes, not 80.
+
+Stricter than 195 on purpose: a policy that learned by sampling still drops an episode now and then, and one
+whose check-up averages 195 often averages less over the 100 final episodes. With the old rule (10 episodes
+at 195, twice in a row) the solution lost 7.8 points on seed 3 after two check-ups at 200.
+``python benchmarks/checkup_rules.py`` replays rules on recorded training runs (the README has its table).
+"""
+
+
+def not_attempted(ctx: Context) -> str | None:
+    """Why solved is not attempted: the train check found that train() raises, is not implemented or hangs."""
+    train_result = ctx.results.get(train.CHECK.id)
+    if train_result is not None and train_result.score == 0 and any(
+            "raised" in line or "not implemented" in line or "did not finish" in line for line in train_result.lines):
+        return "not attempted: train() does not run (see the train check); fix it first."
+    return None
+
+
+def check_solved(ctx: Context, result: Result) -> None:
+    """Training as long as the budget allows, then 100 consecutive episodes on the grader's envs average >= 195.
+
+    The agent is trained by its own train() in rounds of 5 iterations of 16
+    episodes (percentile 70). After each round the grader plays a check-up on
+    its own envs (SOLVED_CHECKUP); once one passes, or the budget is spent, it
+    plays 100 fresh consecutive episodes, seeded from the grader's seed, in its
+    own process. The submission only answers get_action for each observation.
+    """
+    budget = ctx.budget
+    ctx.progress(f"  training in rounds (budget {budget:.0f} s)")
+
+    def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
+        played: list[float] = []
+        parts = []
+        passed = True
+        for stage, (episodes, bar) in enumerate(SOLVED_CHECKUP):
+            seeds = [ctx.derived_seed(f"solved:round{round_number}:{stage}:{i}") for i in range(episodes)]
+            count = len(played) + episodes
+            # The episodes of this stage must bring the mean of all so far to the bar.
+            needed = (bar * count - sum(played)) / episodes
+            evaluation = grader_episodes(ctx, result, 2, seeds, timeout, "the grader's check-up", needed)
+            if evaluation is None:
+                return None
+            if evaluation.get("gave_up"):
+                parts.append(f"an episode of {evaluation['settled_by']:.0f} steps: {count} can no longer "
+                             f"average {bar:g}")
+                passed = False
+                break
+            played += evaluation["totals"]
+            mean = float(np.mean(played))
+            parts.append(f"{count} episodes average {mean:.1f} (needs {bar:g})")
+            if mean < bar:
+                passed = False
+                break
+        return passed, "check-up: " + ", then ".join(parts) + (": solved" if passed else "")
+
+    outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, "solved", checkup)
+    if outcome is None or outcome["crashed"]:
+        return
+    seeds = [ctx.derived_seed(f"solved:final:{i}") for i in range(SOLVED_EPISODES)]
+    evaluation = grader_episodes(ctx, result, 2, seeds, 300.0, "the evaluation")
+    if evaluation is None:
+        return
+    totals = np.asarray(evaluation["totals"])
+    mean = float(totals.mean())
+    summary = (f"{SOLVED_EPISODES} evaluation episodes after {outcome['iterations']} iterations "
+               f"({outcome['seconds']:.0f} s of training): mean {mean:.1f}, min {totals.min():.0f}, "
+               f"std {totals.std():.1f}")
+    scheme = (f"Scheme: a mean of {SOLVED_BAR:.0f} or more earns {result.max_score:g} points; below, up to "
+              f"{PARTIAL_SHARE:.0%} of them, rising linearly from a mean of 25.")
+    result.score = solved_score(mean, result.max_score)
+    if mean >= SOLVED_BAR:
+        result.details.append(summary + ": solved")
+        result.details.append(scheme)
+    else:
+        result.fail(summary + f": not solved (needs {SOLVED_BAR:.0f}).")
+        result.lines.append(scheme)
+        if not outcome["passed"]:
+            result.lines.append(f"The training budget of {budget:.0f} s ran out before a check-up passed: learn "
+                                "faster (a higher learning rate, a few gradient steps per iteration) or give it "
+                                "--budget.")
+
+
+CHECK = Check("solved", 25, "after training, 100 evaluation episodes on the grader's envs average >= 195", "train",
+              check_solved, operations=training.OPERATIONS, slow=True, precondition=not_attempted)

@@ -1,0 +1,54 @@
+"""``train``: a short train() from a fresh agent clearly beats random actions on the grader's own episodes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grader.check import Check, Context, Result
+from grader.checks import training
+from grader.checks.training import grader_episodes, train_in_rounds
+
+RANDOM_POLICY_MEAN = 22.4
+"""Mean reward of uniformly random actions on CartPole-v0 (measured over 10,000 episodes)."""
+TRAIN_ROUNDS = 6
+TRAIN_EVAL_EPISODES = 20
+TRAIN_BAR = 50.0
+"""The mean a short training must reach over the grader's 20 episodes. A random
+policy averages 22.4 (standard deviation 12 per episode, 2.7 for a mean of 20):
+50 is ten standard deviations above it."""
+
+
+def check_train(ctx: Context, result: Result) -> None:
+    """A short train() from a fresh agent clearly beats random actions on the grader's own episodes.
+
+    train(percentile=70, num_iterations=5, num_episodes=16) in up to six
+    rounds; after each, 20 episodes on the grader's envs, the agent's
+    get_action choosing. Passing needs a mean of 50 (random actions: 22.4).
+    """
+    means: list[float] = []
+
+    def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
+        seeds = [ctx.derived_seed(f"train:round{round_number}:{i}") for i in range(TRAIN_EVAL_EPISODES)]
+        evaluation = grader_episodes(ctx, result, 1, seeds, timeout, "the grader's episodes")
+        if evaluation is None:
+            return None
+        means.append(float(np.mean(evaluation["totals"])))
+        return means[-1] >= TRAIN_BAR, f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}"
+
+    outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, 150.0, "train", checkup)
+    if outcome is None or outcome["crashed"]:
+        return
+    if outcome["passed"]:
+        result.score = result.max_score
+        result.details.append(f"after {outcome['iterations']} iterations the agent averages {means[-1]:.1f} over the "
+                              f"grader's {TRAIN_EVAL_EPISODES} episodes (random actions: {RANDOM_POLICY_MEAN})")
+        return
+    result.fail(f"after {outcome['iterations']} iterations ({outcome['seconds']:.0f} s) the agent averages "
+                f"{means[-1] if means else 0:.1f} over the grader's {TRAIN_EVAL_EPISODES} episodes; random actions "
+                f"average {RANDOM_POLICY_MEAN}, and a learning agent passes {TRAIN_BAR:.0f}.")
+    result.fail("Hint: each iteration must fit self.model on the elite that filter_episodes returns (x_train, y_train), "
+                "and keep the same model between calls. A learning rate of 0.01 learns CartPole in a few dozen steps.")
+
+
+CHECK = Check("train", 10, "a short training clearly beats random actions on the grader's episodes", "train", check_train,
+              operations=training.OPERATIONS)

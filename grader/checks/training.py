@@ -1,0 +1,202 @@
+"""Training a submission's agent in rounds, and its get_action playing the grader's episodes.
+
+What the ``train`` and ``solved`` checks share: a fresh ``Agent`` kept in the
+child between operations, rounds of its own ``train()``, and episodes on envs
+that live in the grader's process (``play_in_lockstep``), where the child
+only answers ``get_action`` for each observation.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from typing import Callable
+
+from grader.check import Context, Result, call, explain_error
+from grader.child import Child, describe_action, operation, type_text
+from grader.envs import ENV_ID, make_env
+from grader.recorded_env import as_action
+
+TRAIN_SETTINGS = {"percentile": 70, "num_iterations": 5, "num_episodes": 16}
+"""One round: train(percentile=70, num_iterations=5, num_episodes=16)."""
+SOLVED_BAR = 195.0
+"""CartPole-v0's threshold (env.spec.reward_threshold): an average of 195 over 100 consecutive episodes."""
+
+
+def check_train_return(returned: dict, settings: dict) -> str | None:
+    if "error" in returned:
+        return "train " + returned["error"]
+    means, bounds = returned["means"], returned["bounds"]
+    iterations = settings["num_iterations"]
+    if len(means) != len(bounds):
+        return f"train returned {len(means)} reward means but {len(bounds)} reward bounds: one of each per iteration."
+    if not 1 <= len(means) <= iterations:
+        return f"train(num_iterations={iterations}) returned {len(means)} entries, expected one per iteration run."
+    if len(means) < iterations and means[-1] < SOLVED_BAR:
+        return (f"train(num_iterations={iterations}) stopped after {len(means)} iterations at a mean of "
+                f"{means[-1]:.1f}, below the threshold {SOLVED_BAR:g}: stop early only when solved (read "
+                "env.spec.reward_threshold; 500 is v1's and can never be reached in v0).")
+    return None
+
+
+Checkup = Callable[[int, float], "tuple[bool, str] | None"]
+"""After training round N, within a timeout, plays the grader's episodes: (passed, a line for the progress),
+or None when get_action failed (the reason is in the result)."""
+
+
+def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rounds: int | None, time_limit: float,
+                    label: str, checkup: Checkup) -> dict | None:
+    """Train a fresh agent in rounds of train(), with a check-up on the grader's envs after each.
+
+    Stops once a check-up passes, or the time limit or the rounds run out
+    (``rounds=None``: only the time limit). None: the agent could not be built.
+    """
+    outcome = call(ctx, result, new_agent, {"handle": handle, "env_id": ENV_ID, "seed": ctx.derived_seed(purpose)},
+                   60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
+    if outcome is None:
+        return None
+    start = time.monotonic()
+    iterations = 0
+    passed = False
+    for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
+        remaining = time_limit - (time.monotonic() - start)
+        if remaining <= 1:
+            break
+        what = "train(percentile={percentile}, num_iterations={num_iterations}, num_episodes={num_episodes})".format(
+            **TRAIN_SETTINGS)
+        # The time limit decides whether a round starts; a started round may
+        # run over it by a grace period, so the training so far is not lost.
+        grace = max(60.0, 0.25 * time_limit)
+        outcome = call(ctx, result, train_round, {"handle": handle, **TRAIN_SETTINGS}, remaining + grace, what,
+                       "train")
+        if outcome is None:
+            return {"crashed": True}
+        problem = check_train_return(outcome.value["returned"], TRAIN_SETTINGS)
+        if problem:
+            result.fail(problem)
+            return {"crashed": True}
+        iterations += len(outcome.value["returned"]["means"])
+        checked = checkup(round_number, max(60.0, time_limit - (time.monotonic() - start)))
+        if checked is None:
+            return {"crashed": True}
+        passed, line = checked
+        ctx.progress(f"  {label} round {round_number}: {iterations} iterations, "
+                     f"{time.monotonic() - start:5.1f} s; {line}")
+        if passed:
+            break
+    return {"crashed": False, "passed": passed, "iterations": iterations, "seconds": time.monotonic() - start}
+
+
+def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int], timeout: float, during: str,
+                    give_up_below: float | None = None) -> dict | None:
+    """The submission's get_action plays the grader's episodes; None (and the reason in result) if it fails."""
+    evaluation = play_in_lockstep(ctx.sandbox, handle, ENV_ID, seeds, timeout=timeout, give_up_below=give_up_below)
+    if "error_outcome" in evaluation:
+        for line in explain_error(evaluation["error_outcome"], f"get_action during {during}", ctx, "get_action"):
+            result.fail(line)
+        return None
+    if "error" in evaluation:
+        result.fail(evaluation["error"])
+        return None
+    return evaluation
+
+
+def play_in_lockstep(sandbox, handle: int, env_id: str, seeds: list[int], timeout: float,
+                     give_up_below: float | None = None) -> dict:
+    """Play one episode per seed on the grader's envs, the submission's get_action choosing.
+
+    The envs live here; the child sees only observations and answers with
+    actions. All episodes advance together, one message per time step.
+    With ``give_up_below``, play stops as soon as the finished episodes make a
+    mean of that much impossible, even if every running episode reached the
+    env's best total (its time limit, at one point per step): the result then
+    has ``gave_up`` and the total of the episode that settled it.
+    """
+    envs = [make_env(env_id) for _ in seeds]
+    try:
+        return _play(sandbox, handle, envs, seeds, timeout, give_up_below)
+    finally:
+        for env in envs:
+            env.close()
+
+
+def _play(sandbox, handle: int, envs: list, seeds: list[int], timeout: float,
+          give_up_below: float | None) -> dict:
+    observations = [env.reset(seed=seed)[0] for env, seed in zip(envs, seeds)]
+    best_total = float(envs[0].spec.max_episode_steps or 0)
+    allowed_shortfall = None if give_up_below is None else len(seeds) * (best_total - give_up_below)
+    shortfall = 0.0
+    totals = [0.0 for _ in seeds]
+    running = list(range(len(envs)))
+    deadline = time.monotonic() + timeout
+    calls = 0
+    seconds_in_child = 0.0
+    while running:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return {"error": f"the evaluation did not finish within {timeout:.0f} s "
+                             f"({calls} get_action calls answered)", "totals": totals}
+        outcome = sandbox.call(act, {"handle": handle, "observations": [observations[i] for i in running]},
+                               timeout=remaining)
+        if not outcome.ok:
+            return {"error_outcome": outcome, "totals": totals}
+        seconds_in_child += outcome.seconds
+        actions = outcome.value["actions"]
+        calls += len(actions)
+        still_running = []
+        for index, action in zip(running, actions):
+            valid = as_action(action, int(envs[index].action_space.n))
+            if valid is None:
+                return {"error": f"get_action returned {action['bad'] if isinstance(action, dict) else action!r}; "
+                                 f"an action is one int in range({int(envs[index].action_space.n)})",
+                        "totals": totals}
+            observation, reward, terminated, truncated, _info = envs[index].step(valid)
+            totals[index] += float(reward)
+            observations[index] = observation
+            if not (terminated or truncated):
+                still_running.append(index)
+            elif allowed_shortfall is not None:
+                shortfall += best_total - totals[index]
+                if shortfall > allowed_shortfall + 1e-9:
+                    return {"gave_up": True, "settled_by": totals[index], "totals": totals, "calls": calls}
+        running = still_running
+    return {"totals": totals, "calls": calls, "seconds_per_call": seconds_in_child / max(calls, 1)}
+
+
+@operation(reseed=False)
+def new_agent(child: Child, handle: int, env_id: str, seed: int) -> dict:
+    """A fresh Agent(env) on a local env, kept for train rounds and evaluation."""
+    child.seed_everything(seed)
+    env = make_env(env_id)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    child.agents[handle] = child.agent_class()(env)
+    return {"model": type(getattr(child.agents[handle], "model", None)).__name__}
+
+@operation(reseed=False)
+def train_round(child: Child, handle: int, percentile: float, num_iterations: int, num_episodes: int) -> dict:
+    """One call of the agent's own train(), continuing from where the last one left it."""
+    agent = child.agents[handle]
+    start = time.perf_counter()
+    returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
+    seconds = time.perf_counter() - start
+    return {"returned": describe_train_result(returned), "seconds": seconds}
+
+@operation(reseed=False)
+def act(child: Child, handle: int, observations) -> dict:
+    """get_action for each observation of a batch of the grader's episodes."""
+    agent = child.agents[handle]
+    return {"actions": [describe_action(agent.get_action(observation)) for observation in observations]}
+
+
+def describe_train_result(returned) -> dict:
+    if not isinstance(returned, (tuple, list)) or len(returned) != 2:
+        return {"error": f"returned {type_text(returned)}, not a tuple (reward_means, reward_bounds)"}
+    try:
+        return {"means": [float(v) for v in returned[0]], "bounds": [float(v) for v in returned[1]]}
+    except (TypeError, ValueError):
+        return {"error": "reward_means and reward_bounds must be sequences of numbers"}
+
+
+OPERATIONS = (new_agent, train_round, act)
+"""What train_in_rounds and grader_episodes ask the child to run."""

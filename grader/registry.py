@@ -1,0 +1,60 @@
+"""The grader's checks, in report order: the one list.
+
+``--list``, the report, the JSON (Gradescope's ``results.json``), the batch
+CSV's columns, the points and the child's table of operations are all drawn
+from ``CHECKS``. Adding a check is writing one module in ``grader/checks/``
+(its ``CHECK``: the grader's side and the child's operations) and one line
+here; ``tests/unit/test_registry.py`` proves nothing else has to change.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from grader.check import Check
+from grader.checks import filter_episodes, generate_model, get_action, get_samples, init, play, solved, train
+from grader.child import describe_submission
+
+CHECKS: list[Check] = [
+    init.CHECK,
+    generate_model.CHECK,
+    get_action.CHECK,
+    get_samples.CHECK,
+    filter_episodes.CHECK,
+    train.CHECK,
+    play.CHECK,
+    solved.CHECK,
+]
+
+ENGINE_OPERATIONS: tuple[Callable, ...] = (describe_submission,)
+"""Operations of the grading engine itself, not of one check."""
+
+
+class Unregistered(Exception):
+    """The grader asked the child for an operation that no registered check names: the grader's own bug."""
+
+
+def check_ids(checks: list[Check] | None = None) -> list[str]:
+    return [check.id for check in (CHECKS if checks is None else checks)]
+
+
+def methods(checks: list[Check] | None = None) -> list[str]:
+    """The contract's methods that the checks grade, in report order."""
+    named = [check.method for check in (CHECKS if checks is None else checks) if check.method]
+    return list(dict.fromkeys(named))
+
+
+def operations() -> dict[str, Callable]:
+    """Every operation the child may run, by its key: the engine's and those of the registered checks."""
+    table: dict[str, Callable] = {}
+    for operation in ENGINE_OPERATIONS + tuple(op for check in CHECKS for op in check.operations):
+        table[f"{operation.__module__}.{operation.__qualname__}"] = operation
+    return table
+
+
+def operation_key(operation: Callable) -> str:
+    """The key the child finds ``operation`` by; Unregistered if no registered check names it."""
+    key = f"{getattr(operation, '__module__', '?')}.{getattr(operation, '__qualname__', repr(operation))}"
+    if operations().get(key) is not operation:
+        raise Unregistered(f"the operation {key} is not named by any registered check (grader.registry.CHECKS)")
+    return key
