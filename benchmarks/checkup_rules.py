@@ -65,7 +65,7 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
 
     from agent_solution import Agent
     from grader.envs import ENV_ID, make_env
-    from teaching.lockstep import live_agent_class, sample_actions
+    from teaching.lockstep import live_agent_class, policy_of, sample_actions
 
     Solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
 
@@ -94,7 +94,7 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
         running = np.ones(FINAL + CHECKUP, dtype=bool)
         while running.any():
             observations, rewards, terminated, truncated, _info = evaluation_env.step(
-                sample_actions(agent.model.predict_on_batch(observations)))
+                sample_actions(policy_of(agent.model)(observations)))
             totals += rewards * running
             running &= ~(terminated | truncated)
         records.append({"train_mean": means[0], "final": totals[:FINAL].tolist(), "checkup": totals[FINAL:].tolist()})

@@ -4,15 +4,37 @@ A network call costs about the same for 1 row as for 64 (``predict_on_batch``
 ~0.6 ms here either way), so playing the batch's episodes in lockstep on a
 gymnasium vector env (``gymnasium.make_vec``; CartPole has a native NumPy
 implementation of the whole batch) divides the cost per step by the number of
-copies. The lecture's ``Agent`` plays one episode at a time, as the contract
-says; ``live_agent_class`` makes a subclass of it whose ``get_samples`` plays
-in lockstep, with the run's settings as class attributes.
+copies. And a network of ``Dense`` layers is a few matrix products: computed
+with NumPy from its current weights (read once per batch: they change only
+when the agent fits), one step of 64 episodes costs ~0.02 ms instead of a
+TensorFlow call; any other network is asked with ``predict_on_batch``.
+
+The lecture's ``Agent`` plays one episode at a time, as the contract says;
+``live_agent_class`` makes a subclass of it whose ``get_samples`` plays in
+lockstep, with the run's settings as class attributes.
 """
 
 from __future__ import annotations
 
+from typing import Callable
+
 import gymnasium as gym
+import keras
 import numpy as np
+
+ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "linear": lambda x: x,
+    "relu": lambda x: np.maximum(x, 0.0),
+    "tanh": np.tanh,
+    "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
+    "softmax": lambda x: _softmax(x),
+}
+"""The activations the NumPy forward pass knows; a layer with any other is asked through TensorFlow."""
+
+
+def _softmax(x: np.ndarray) -> np.ndarray:
+    exponentials = np.exp(x - x.max(axis=1, keepdims=True))  # shifted: no overflow for large scores
+    return exponentials / exponentials.sum(axis=1, keepdims=True)
 
 
 def live_agent_class(agent_class: type, *, hidden_units: int, learning_rate: float) -> type:
@@ -57,6 +79,30 @@ def sample_actions(probabilities: np.ndarray) -> np.ndarray:
     return np.minimum(actions, probabilities.shape[1] - 1)  # guards against float round-off
 
 
+def policy_of(model: keras.Model) -> Callable[[np.ndarray], np.ndarray]:
+    """observations (n, d) -> action probabilities (n, a), as ``model`` computes them with its current weights.
+
+    A stack of Dense layers with known activations is computed with NumPy
+    (the same numbers as ``predict_on_batch`` to float32 round-off); any
+    other model is called through ``predict_on_batch``.
+    """
+    layers = list(model.layers)
+    dense = layers and all(type(layer) is keras.layers.Dense and layer.activation.__name__ in ACTIVATIONS
+                           for layer in layers)
+    if not dense:
+        return lambda observations: np.asarray(model.predict_on_batch(observations))
+    steps = [(layer.get_weights(), ACTIVATIONS[layer.activation.__name__]) for layer in layers]
+
+    def probabilities(observations: np.ndarray) -> np.ndarray:
+        values = np.asarray(observations, dtype=np.float32)
+        for (kernel, *bias), activation in steps:
+            values = values @ kernel + (bias[0] if bias else 0.0)
+            values = activation(values)
+        return values
+
+    return probabilities
+
+
 def play_in_lockstep(agent, vector_env: gym.vector.VectorEnv, num_episodes: int):
     """``get_samples`` on a vector env: ``(rewards, episodes)`` as the contract says, one model call per step.
 
@@ -65,6 +111,7 @@ def play_in_lockstep(agent, vector_env: gym.vector.VectorEnv, num_episodes: int)
     (their automatic resets are not recorded).
     """
     num_copies = vector_env.num_envs
+    policy = policy_of(agent.model)  # the model does not change while it plays
     rewards, episodes = [], []
     while len(episodes) < num_episodes:
         # Take the first copies of the last round, never the first to finish:
@@ -75,7 +122,7 @@ def play_in_lockstep(agent, vector_env: gym.vector.VectorEnv, num_episodes: int)
         totals = np.zeros(playing)
         running = np.ones(playing, dtype=bool)
         while running.any():
-            actions = sample_actions(agent.model.predict_on_batch(np.asarray(observations, dtype=np.float32)))
+            actions = sample_actions(policy(observations))
             next_observations, step_rewards, terminated, truncated, _infos = vector_env.step(actions)
             for copy in np.flatnonzero(running):
                 steps[copy].append((observations[copy], int(actions[copy])))

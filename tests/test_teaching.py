@@ -12,7 +12,7 @@ import pytest
 
 from grader.envs import make_env
 from grader.stats import hoeffding_tolerance
-from teaching.lockstep import live_agent_class, sample_actions
+from teaching.lockstep import live_agent_class, policy_of, sample_actions
 from teaching.run import load_model_for, train_agent
 from teaching.settings import Settings
 from tests.conftest import ROOT, SOLUTION
@@ -156,3 +156,28 @@ def test_settings_reach_the_agent_through_a_subclass_and_never_leak(solution):
     assert isinstance(agent, solution.Agent) and type(agent) is not solution.Agent
     assert (solution.Agent.hidden_units, solution.Agent.learning_rate) == (128, 0.02)
     assert solution.Agent(make_env()).model.layers[0].units == 128
+
+
+def test_the_numpy_forward_pass_computes_what_keras_computes():
+    """Dense stacks of any known activation (the solution's, a functional one, no bias); anything else via Keras."""
+    import keras
+
+    keras.utils.set_random_seed(0)
+    inputs = keras.Input((6,))
+    hidden = keras.layers.Dense(16, activation="tanh")(inputs)
+    hidden = keras.layers.Dense(8, activation="sigmoid", use_bias=False)(hidden)
+    models = [
+        keras.Sequential([keras.Input((4,)), keras.layers.Dense(128, activation="relu"),
+                          keras.layers.Dense(2, activation="softmax")]),
+        keras.Model(inputs, keras.layers.Dense(3, activation="softmax")(hidden)),
+        keras.Sequential([keras.Input((4,)), keras.layers.Dense(32, activation="relu"), keras.layers.Dropout(0.5),
+                          keras.layers.Dense(2, activation="softmax")]),
+    ]
+    rng = np.random.default_rng(0)
+    for model in models:
+        observations = rng.normal(size=(64, model.input_shape[-1])).astype(np.float32) * 3
+        np.testing.assert_allclose(policy_of(model)(observations), model.predict_on_batch(observations),
+                                   rtol=1e-5, atol=1e-6)
+        model.layers[-1].set_weights([w + 1 for w in model.layers[-1].get_weights()])  # retrained: read anew
+        np.testing.assert_allclose(policy_of(model)(observations), model.predict_on_batch(observations),
+                                   rtol=1e-5, atol=1e-6)
