@@ -1,0 +1,75 @@
+"""Grading a class, without grading: who the submissions are, what their files are called, the jobs, the CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+from grader import batch, registry
+from grader.check import Result
+
+
+def make_files(folder, names):
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        (folder / name).write_text("class Agent:\n    pass\n", encoding="utf-8")
+    return folder
+
+
+def test_two_students_whose_names_differ_only_in_punctuation_get_two_results(tmp_path):
+    folder = make_files(tmp_path / "class", ["Anne Marie.py", "Anne_Marie.py", "anne marie.ipynb"])
+    submissions = batch.find_submissions([str(folder)])
+    assert sorted(s.name for s in submissions) == ["Anne Marie", "Anne_Marie", "anne marie"]
+    stems = [s.file_stem for s in submissions]
+    assert len({stem.lower() for stem in stems}) == 3, stems  # distinct also where case does not count
+    assert all(stem.startswith(("Anne_Marie", "anne_marie")) for stem in stems)
+
+
+def test_the_same_file_name_in_two_folders_gets_two_rows(tmp_path):
+    first = make_files(tmp_path / "a", ["agent.py"])
+    second = make_files(tmp_path / "b", ["agent.py"])
+    names = [s.name for s in batch.find_submissions([str(first), str(second)])]
+    assert names == ["agent", "agent-2"]
+
+
+def test_a_student_folder_is_graded_by_its_one_file_or_said_why_not(tmp_path):
+    make_files(tmp_path / "class" / "carol", ["mine.py", "also_mine.py"])
+    make_files(tmp_path / "class" / "dave", ["agent_template.py", "notes.py"])
+    make_files(tmp_path / "class" / "erin", ["solution.ipynb"])
+    (tmp_path / "class" / "frank").mkdir()
+    found = {s.name: s for s in batch.find_submissions([str(tmp_path / "class")])}
+    assert "2 candidate files" in found["carol"].problem and found["carol"].path is None
+    assert found["dave"].path.endswith("agent_template.py")
+    assert found["erin"].path.endswith("solution.ipynb")
+    assert "no .py or .ipynb file" in found["frank"].problem
+
+
+def test_jobs_follow_the_memory_as_well_as_the_cores(monkeypatch):
+    monkeypatch.setattr(batch.os, "cpu_count", lambda: 8)
+    monkeypatch.setenv("GRADER_MEMORY_LIMIT_MB", "4096")
+    monkeypatch.setattr(batch, "available_memory", lambda: 9 * 2**30)
+    assert batch.default_jobs() == 2  # 9 GB hold two children at their 4 GB limit, not eight
+    monkeypatch.setattr(batch, "available_memory", lambda: 2**30)
+    assert batch.default_jobs() == 1
+    monkeypatch.setattr(batch, "available_memory", lambda: None)  # the OS does not tell: the cores decide
+    assert batch.default_jobs() == 8
+
+
+def test_a_grade_that_raises_costs_only_its_row(tmp_path, monkeypatch):
+    folder = make_files(tmp_path / "class", ["alice.py", "bob.py"])
+
+    def grade(path, checks, *arguments, **keywords):
+        if path.endswith("bob.py"):
+            raise RuntimeError("a bug of the grader's")
+        results = [Result(check.id, check.points, score=check.points) for check in checks]
+        return results, 0.5
+
+    monkeypatch.setattr(batch.engine, "grade", grade)
+    summary = tmp_path / "summary.csv"
+    code = batch.grade_batch([str(folder)], registry.CHECKS, 1, 10.0, 2, str(summary), str(tmp_path / "json"),
+                             False, io.StringIO())
+    rows = {row["name"]: row for row in csv.DictReader(summary.open(encoding="utf-8"))}
+    assert code == 1 and set(rows) == {"alice", "bob"}
+    assert rows["alice"]["total"] == "100" and rows["bob"]["total"] == "0"
+    assert "the grader failed on this submission (RuntimeError: a bug of the grader's)" in rows["bob"]["lost"]
+    assert (tmp_path / "json" / "bob.json").exists()

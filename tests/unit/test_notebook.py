@@ -1,0 +1,65 @@
+"""The notebook converter: the cells that define the agent, as a .py file, and a note of what was left out."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from grader import notebook
+
+
+def write_notebook(path, cells, **extra):
+    path.write_text(json.dumps({"nbformat": 4, "nbformat_minor": 5, "metadata": {}, "cells": [
+        {"cell_type": kind, "metadata": {}, "source": source, **extra} for kind, source in cells]}), encoding="utf-8")
+    return path
+
+
+def test_definitions_are_kept_and_calls_are_left_out(tmp_path):
+    path = write_notebook(tmp_path / "agent.ipynb", [
+        ("markdown", "# Title"),
+        ("code", "import numpy as np\nSIZE = 4\n"),
+        ("code", ["class Agent:\n", "    pass\n"]),
+        ("code", "agent = Agent()\nagent.train(70, 5, 16)\n"),
+        ("code", "for i in range(3):\n    print(i)\n"),
+    ])
+    source, note = notebook.convert(path)
+    assert "import numpy as np" in source and "SIZE = 4" in source and "class Agent:" in source
+    assert "train(" not in source and "print" not in source
+    assert note == "skipped 3 top-level statements (training/playing) from cells 3, 4"
+    compile(source, "converted.py", "exec")
+
+
+def test_magics_and_shell_lines_are_dropped(tmp_path):
+    path = write_notebook(tmp_path / "magic.ipynb", [
+        ("code", "%matplotlib inline\n!pip install gymnasium\nimport os\n"),
+        ("code", "%%time\ndef f():\n    return 1\n"),
+    ])
+    source, note = notebook.convert(path)
+    assert "%" not in source and "!" not in source and "def f():" in source and "import os" in source
+    assert note == ""
+
+
+def test_a_decorated_function_keeps_its_decorator(tmp_path):
+    path = write_notebook(tmp_path / "deco.ipynb", [("code", "import functools\n@functools.cache\ndef f():\n    return 1\n")])
+    source, _note = notebook.convert(path)
+    assert "@functools.cache\ndef f():" in source
+
+
+@pytest.mark.parametrize("content, message", [
+    ("{ not json", "is not a readable notebook"),
+    ('{"cells": 3}', "has no list of cells"),
+    (json.dumps({"cells": [{"cell_type": "code", "source": "def broken(:\n"}]}), "code cell 1 has a syntax error on line 1"),
+], ids=["not-json", "no-cells", "syntax-error"])
+def test_an_unreadable_notebook_says_why(tmp_path, content, message):
+    path = tmp_path / "broken.ipynb"
+    path.write_text(content, encoding="utf-8")
+    with pytest.raises(notebook.NotebookError, match=message):
+        notebook.convert(path)
+
+
+def test_a_utf8_bom_is_read(tmp_path):
+    path = tmp_path / "bom.ipynb"
+    path.write_bytes(b"\xef\xbb\xbf" + json.dumps({"cells": [{"cell_type": "code", "source": "X = 'ü'"}]}).encode())
+    source, _note = notebook.convert(path)
+    assert "X = 'ü'" in source
