@@ -16,6 +16,8 @@ from typing import Callable
 
 OUTPUT_LIMIT = 1_000_000
 """Characters one method may print before it costs its check."""
+BUILT_BARE = "Note"
+"""The start of the line that says a check's agent had to be built without the student's __init__."""
 
 
 @dataclasses.dataclass
@@ -48,6 +50,8 @@ class Context:
         self.progress = progress
         self.description: dict = {}
         self.results: dict[str, Result] = {}
+        self.checks: list[Check] = []
+        """Every registered check, so that a check can name another one (the engine sets it)."""
 
     def derived_seed(self, purpose: str) -> int:
         """A seed for one purpose, fixed by the grader's seed: same seed, same report."""
@@ -71,6 +75,9 @@ class Check:
     """Left out by --quick; run in a second child, alongside the others, when the cores allow."""
     precondition: Callable[[Context], str | None] | None = None
     """Why the check cannot run for what earlier checks found (then it is not attempted), or None."""
+    depends_on: tuple[str, ...] = ()
+    """The contract's methods it runs through: when it falls short and one of them fails its own check, the
+    report says to fix that one first."""
 
 
 # -- messages -------------------------------------------------------------
@@ -97,6 +104,12 @@ HINTS = [
      "reset the env at the start of every episode: observation, info = self.env.reset()"),
     ("Cannot call env.step() before calling env.reset()",
      "reset the env at the start of every episode: observation, info = self.env.reset()"),
+    ("Argument(s) not recognized: {'lr'",
+     "Keras 3 calls it learning_rate: keras.optimizers.Adam(learning_rate=0.01); lr= is the name of older "
+     "tutorials"),
+    ("name 'env' is not defined",
+     "use self.env, the env your agent was given: the grader gives every agent its own env through Agent(env), "
+     "and a global env exists only when your file runs as a script"),
 ]
 
 
@@ -131,15 +144,57 @@ def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> 
         lines = [f"{call_text}: the env refused a call: {message}"]
     else:
         lines = [f"{call_text} raised {error.get('type', 'an error')}: {message}"]
-    for needle, hint in HINTS:
-        if needle in message:
-            lines.append("Hint: " + hint)
-            break
+    hint = next((hint for needle, hint in HINTS if needle in message), None) or attribute_hint(error)
+    if hint:
+        lines.append("Hint: " + hint)
     if error.get("traceback"):
         lines.append("Your code, where it happened:\n" + error["traceback"].rstrip())
+    first = fix_first(ctx, error, method)
+    if first:
+        lines.append(first)
     if method and has_todo(ctx, method):
         lines.append(f"(Agent.{method} still has its TODO(student) marker.)")
     return lines
+
+
+CONTRACT_ATTRIBUTES = ("env", "observations", "actions", "model")
+"""What the contract says an agent has (besides its methods): the grader sets these on the agent it checks."""
+
+
+def attribute_hint(error: dict) -> str | None:
+    """For an AttributeError on the agent for a name the contract does not define: why, and what to do."""
+    attribute = error.get("attribute") or {}
+    name = attribute.get("name", "")
+    if "Agent" not in attribute.get("of", []) or not name or name in CONTRACT_ATTRIBUTES:
+        return None
+    return (f"self.{name} is not one of the contract's names (self.env, self.observations, self.actions, "
+            "self.model). Each method is checked on the agent your own __init__ built, with the grader's env, "
+            f"sizes and model put in place: set self.{name} in __init__ (or use the contract's name), not in "
+            "another method.")
+
+
+def failing_before(ctx: Context, check: Check) -> str | None:
+    """'... fix X first' for the first method ``check`` depends on (the template's order) whose own check fails."""
+    for function in check.depends_on:
+        for other in ctx.checks:
+            result = ctx.results.get(other.id)
+            if other is not check and other.method == function and result is not None and not result.passed:
+                return (f"{function} fails its own check ({other.id}, above), and {check.id} runs through it: "
+                        f"fix {function} first.")
+    return None
+
+
+def fix_first(ctx: Context, error: dict, method: str | None) -> str | None:
+    """When the error happened inside another method of the contract whose own check fails: fix that one first."""
+    for function in reversed(error.get("functions", [])):  # the innermost frame first
+        if function == method:
+            continue
+        for check in ctx.checks:
+            result = ctx.results.get(check.id)
+            if check.method == function and result is not None and not result.passed:
+                return (f"It went wrong inside {function}, which fails its own check ({check.id}, above): "
+                        f"fix {function} first.")
+    return None
 
 
 def call(ctx: Context, result: Result, operation: Callable, arguments: dict, timeout: float, what: str,
@@ -148,6 +203,10 @@ def call(ctx: Context, result: Result, operation: Callable, arguments: dict, tim
     outcome = ctx.sandbox.call(operation, arguments, timeout=timeout, envs=envs)
     if outcome.output:
         result.output += outcome.output
+    if outcome.init_failure and not any(line.startswith(BUILT_BARE) for line in result.lines):
+        failure = outcome.init_failure
+        result.lines.append(f"{BUILT_BARE}: Agent(env) raised {failure.get('type')}: {failure.get('message')}, so "
+                            "this check ran on an agent built without your __init__ (the init check says more).")
     if outcome.output_chars > OUTPUT_LIMIT:
         result.fail(f"{what} printed {outcome.output_chars:,} characters (the limit is {OUTPUT_LIMIT:,}): "
                     "print a summary line, not every step.")
@@ -162,8 +221,8 @@ def call(ctx: Context, result: Result, operation: Callable, arguments: dict, tim
 def suggest(ctx: Context, name: str) -> str:
     """" Did you name it X?" for a method the contract names but the Agent lacks, and the methods it has."""
     defined = ctx.description.get("defined", [])
-    close = difflib.get_close_matches(name, defined, n=1, cutoff=0.4)
-    if not close:  # build_network for generate_model is no close match, but it ends in the same word
-        close = [m for m in defined if name.rsplit("_", 1)[-1] in m][:1]
+    # build_model for generate_model: the same last word says more than difflib's letters (get_samples)
+    close = [m for m in defined if name.rsplit("_", 1)[-1] in m][:1] or difflib.get_close_matches(
+        name, defined, n=1, cutoff=0.4)
     found = ", ".join(defined) if defined else "none"
     return (f" Did you name it {close[0]}? " if close else " ") + f"(Agent's methods: {found}.)"

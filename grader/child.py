@@ -18,6 +18,7 @@ import traceback
 from typing import Any, Callable
 
 from grader import wire
+from grader.envs import make_env
 
 OUTPUT_KEPT = 4000
 """Characters of a submission's printed output kept per operation."""
@@ -137,14 +138,30 @@ class Child:
         self.seed = seed
         self.module = None
         self.agents: dict[int, Any] = {}
+        self.init_failure: dict | None = None
+        """Why the student's __init__ could not build the agent of the current operation (then it was built bare)."""
 
     def agent_class(self):
         return getattr(self.module, "Agent")
 
-    def bare_agent(self, env, observations: int, actions: int, model=None):
-        """An Agent whose __init__ did not run: a check of one method needs no other."""
-        agent = object.__new__(self.agent_class())
-        agent.env = env
+    def prepared_agent(self, observations: int, actions: int, model=None, env=None):
+        """The agent a check of one method runs on: as the student's own __init__ builds it, then the grader's
+        env, sizes and model put in place.
+
+        Whatever else __init__ sets (a random generator, hyperparameters, extra
+        names for the sizes) stays, so a correct agent in any style works. It
+        is built on a local env of the same sizes, never on ``env`` (the
+        grader's recorded env, which must see only the method's own resets).
+        Only when __init__ itself fails is the agent built without it; the
+        failure is kept in ``init_failure`` and the check says so.
+        """
+        agent_class = self.agent_class()
+        try:
+            agent = agent_class(env_of_size(observations, actions))
+        except (Exception, SystemExit) as error:  # noqa: BLE001 - the init check reports it in full
+            self.init_failure = self.init_failure or describe_error(error, self.path)
+            agent = object.__new__(agent_class)
+        agent.env = env if env is not None else env_of_size(observations, actions)
         agent.observations = observations
         agent.actions = actions
         agent.model = model
@@ -171,6 +188,50 @@ class Child:
         import numpy as np
 
         return np.asarray(model.predict_on_batch(np.asarray(observations, dtype=np.float32)), dtype=np.float64)
+
+
+SIZED_ENVS = {(4, 2): "CartPole-v0", (6, 3): "Acrobot-v1", (2, 3): "MountainCar-v0"}
+"""gymnasium's envs of the sizes the checks use; any other size gets a SizedEnv."""
+
+
+def env_of_size(observations: int, actions: int):
+    """An env with a (observations,) Box observation and ``actions`` Discrete actions, to build an Agent on."""
+    if (observations, actions) in SIZED_ENVS:
+        return make_env(SIZED_ENVS[(observations, actions)])
+    return SizedEnv(observations, actions)
+
+
+class SizedEnv:
+    """A stand-in env of given sizes (no gymnasium env has them): random observations, ten steps an episode."""
+
+    def __init__(self, observations: int, actions: int):
+        import gymnasium as gym
+        import numpy as np
+
+        self.observation_space = gym.spaces.Box(low=-1.0, high=1.0, shape=(observations,), dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(actions)
+        self.spec = None
+        self.render_mode = None
+        self.metadata = {"render_modes": []}
+        self.steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self.steps = 0
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        self.steps += 1
+        return self.observation_space.sample(), 1.0, False, self.steps >= 10, {}
+
+    def render(self):
+        return None
+
+    def close(self) -> None:
+        pass
+
+    @property
+    def unwrapped(self):
+        return self
 
 
 def operation(function: Callable | None = None, *, reseed: bool = True):
@@ -270,7 +331,12 @@ def describe_error(error: BaseException, path: str) -> dict:
         kind = "env"
     elif isinstance(error, KeyboardInterrupt):
         kind = "interrupt"
-    return {"type": type(error).__name__, "message": message[:1000], "traceback": lines, "kind": kind,
-            "in_student_code": bool(frames)}
+    described = {"type": type(error).__name__, "message": message[:1000], "traceback": lines, "kind": kind,
+                 "in_student_code": bool(frames), "functions": [frame.name for frame in frames]}
+    if isinstance(error, AttributeError) and getattr(error, "obj", None) is not None:
+        # 'Agent' object has no attribute 'rng': the name, and whether it was asked of the agent
+        described["attribute"] = {"name": str(getattr(error, "name", "") or ""),
+                                  "of": [cls.__name__ for cls in type(error.obj).__mro__]}
+    return described
 
 

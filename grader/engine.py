@@ -20,9 +20,9 @@ import time
 import traceback
 
 from grader import notebook, registry
-from grader.check import Check, Context, Result, suggest
+from grader.check import Check, Context, Result, failing_before, suggest
 from grader.child import describe_submission
-from grader.report import check_block, summary_table
+from grader.report import check_block, next_step, summary_table, wrapped
 from grader.sandbox import Sandbox
 
 DEFAULT_SEED = 2026
@@ -30,31 +30,52 @@ SEED_VARIABLE = "GRADER_SEED"
 """An instructor's seed for hosted graders, so that students never see it on a command line."""
 
 
-def load_problem(load: dict) -> str | None:
-    """Why the file could not be imported, in one or two lines."""
+class FileProblem:
+    """Why the file as a whole cannot be graded: told once at the top, one line in each check."""
+
+    def __init__(self, block: str, short: str):
+        self.block = block
+        self.line = f"not graded: {short} (see the top of the report)"
+        fix = next((line for line in block.splitlines() if line.startswith("Fix: ")), None)
+        self.next_step = "Next step: " + (fix[len("Fix: "):] if fix else f"see the top of the report: {short}.")
+
+
+def missing_module_fix(message: str) -> str:
+    """The fix for 'No module named X': gym is the slides' package; anything else is not part of the kit."""
+    name = message.split("No module named", 1)[-1].strip(" '\"").split(".")[0]
+    if name == "gym":
+        return ("Fix: gym is the slides' old package; write import gymnasium as gym (its maintained successor). "
+                "The README's table \"Old gym (the slides) versus gymnasium (this kit)\" lists what else changed: "
+                "reset() returns (observation, info), step() returns five values.")
+    return (f"Fix: {name} is not part of the kit, which has gymnasium, keras (TensorFlow), numpy and matplotlib: "
+            "remove the import, or write what you need with those.")
+
+
+def load_problem(load: dict) -> FileProblem | None:
+    """Why the file could not be imported: the error, the student's line and the fix."""
     error = load.get("error")
     if not error:
         return None
     kind = error.get("kind")
+    where = ("\n" + error["traceback"].rstrip()) if error.get("traceback") else ""
     if "syntax" in error:
         syntax = error["syntax"]
-        return (f"the file has a syntax error on line {syntax['line']}: {syntax['msg']}\n"
-                f"  {syntax['text']}")
-    if error.get("type") == "ModuleNotFoundError":
-        return (f"importing the file failed: {error['message']}. The kit's environment has gymnasium, keras "
-                "(TensorFlow), numpy and matplotlib; import only those.")
-    if kind == "exit":
-        return (f"the file called {error['message']} while being imported: put the code that runs the agent under "
-                "if __name__ == \"__main__\":")
-    if kind == "input":
-        return "the file called input() while being imported: there is no keyboard when grading; remove it."
-    if kind == "import_timeout":
-        return (f"{error['message']}: the file trains or plays at import time. Put that under "
-                "if __name__ == \"__main__\": so that importing the file runs nothing.")
-    text = f"importing the file failed: {error.get('type')}: {error.get('message')}"
-    if error.get("traceback"):
-        text += "\n" + error["traceback"].rstrip()
-    return text
+        block = (f"The file has a syntax error on line {syntax['line']}: {syntax['msg']}\n"
+                 f"  {syntax['text']}")
+    elif error.get("type") == "ModuleNotFoundError":
+        block = f"Importing the file failed: {error['message']}{where}\n{missing_module_fix(error['message'])}"
+    elif kind == "exit":
+        block = (f"The file called {error['message']} while being imported{where}\nFix: put the code that runs the "
+                 "agent under if __name__ == \"__main__\":")
+    elif kind == "input":
+        block = (f"The file called input() while being imported{where}\nFix: there is no keyboard when grading; "
+                 "remove it.")
+    elif kind == "import_timeout":
+        block = (f"{error['message']}: the file trains or plays at import time.\nFix: put that under "
+                 "if __name__ == \"__main__\": so that importing the file runs nothing.")
+    else:
+        block = f"Importing the file failed: {error.get('type')}: {error.get('message')}{where}"
+    return FileProblem(block, "the file could not be imported")
 
 
 def run_check(check: Check, context: Context, result: Result) -> None:
@@ -85,6 +106,7 @@ class Alongside:
         self.sandbox = Sandbox(path, seed)
         self.lines: queue.Queue[str] = queue.Queue()
         self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put)
+        self.context.checks = registry.CHECKS
         self.result = Result(check.id, check.points)
         self.started = time.monotonic()
         self.decided = threading.Event()
@@ -122,7 +144,7 @@ class Alongside:
         self.thread.join(timeout=10.0)
 
 
-def _notebook_as_file(path: str, progress) -> tuple[str, str | None, tempfile.TemporaryDirectory | None]:
+def _notebook_as_file(path: str, progress) -> tuple[str, FileProblem | None, tempfile.TemporaryDirectory | None]:
     """A notebook's agent code written to a .py file: (path to grade, why it cannot be graded, its folder)."""
     if not path.endswith(".ipynb"):
         return path, None, None
@@ -130,7 +152,7 @@ def _notebook_as_file(path: str, progress) -> tuple[str, str | None, tempfile.Te
     try:
         source, note = notebook.convert(path)
     except notebook.NotebookError as error:
-        return path, str(error), scratch
+        return path, FileProblem(str(error), "the notebook could not be read"), scratch
     converted = os.path.join(scratch.name, os.path.splitext(os.path.basename(path))[0] + ".py")
     with open(converted, "w", encoding="utf-8") as handle:
         handle.write(source)
@@ -139,15 +161,17 @@ def _notebook_as_file(path: str, progress) -> tuple[str, str | None, tempfile.Te
     return converted, None, scratch
 
 
-def _describe(sandbox: Sandbox, context: Context, checks: list[Check]) -> str | None:
+def _describe(sandbox: Sandbox, context: Context, checks: list[Check]) -> FileProblem | None:
     """Ask the child what the file defines (into context.description); why it cannot be graded, or None."""
     outcome = sandbox.call(describe_submission, {"methods": registry.methods(checks)}, timeout=30)
     if not outcome.ok:
-        return f"the file could not be inspected: {outcome.error.get('message')}"
+        return FileProblem(f"The file could not be inspected: {outcome.error.get('message')}",
+                           "the file could not be inspected")
     context.description = outcome.value
     if not outcome.value["has_agent"]:
         found = ", ".join(outcome.value["classes"]) or "none"
-        return f"the file defines no class Agent (classes found: {found}); the contract names it Agent."
+        return FileProblem(f"The file defines no class Agent (classes found: {found}); the contract names it Agent.",
+                           "the file defines no class Agent")
     return None
 
 
@@ -174,11 +198,14 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
         if alongside and problem is None and slow is not None and len(checks) > 1:
             background = Alongside(slow, path, seed, budget, verbose)
         context = Context(sandbox, seed, budget, verbose, progress)
+        context.checks = registry.CHECKS
         if problem is None:
             load = sandbox.start()
             problem = load_problem(load) or _describe(sandbox, context, checks)
             if load.get("output_chars", 0) > 0 and verbose:
                 progress(f"  (importing the file printed {load['output_chars']} characters)")
+        if problem is not None:
+            progress(wrapped(problem.block))
         methods = context.description.get("methods", {})
         if background is not None:
             if problem is None and (slow.method is None or slow.method in methods):
@@ -191,7 +218,9 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
             check_start = time.monotonic()
             not_attempted = check.precondition(context) if check.precondition and not problem else None
             if problem:
-                result.fail(problem)
+                result.fail(problem.line)
+                if not results:  # the whole story once, with the first check (its JSON and -v)
+                    result.details.append(problem.block)
             elif check.method is not None and check.method not in methods:
                 result.fail(f"Agent has no method {check.method}; the contract names it {check.method}."
                             + suggest(context, check.method))
@@ -208,6 +237,9 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
                 run_check(check, context, result)
             if not (check is slow and background):
                 result.seconds = time.monotonic() - check_start
+            first = failing_before(context, check) if not (result.passed or problem or not_attempted) else None
+            if first and not any(line.startswith("It went wrong inside") for line in result.lines):
+                result.lines.append(first)
             context.results[check.id] = result
             results.append(result)
             print(f"[{number}/{len(checks)}] " + check_block(result, verbose), file=out, flush=True)
@@ -219,5 +251,6 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
             scratch.cleanup()
     elapsed = time.monotonic() - start
     print("\n" + summary_table(results), file=out)
-    print(f"({elapsed:.1f} s)", file=out, flush=True)
+    print(f"({elapsed:.1f} s)", file=out)
+    print(wrapped(problem.next_step if problem is not None else next_step(results)), file=out, flush=True)
     return results, elapsed

@@ -38,6 +38,17 @@ def _indent(text: str) -> str:
     return "\n".join(wrapped)
 
 
+def wrapped(text: str) -> str:
+    """A message at the report's width; lines that start with spaces (the student's code) keep their layout."""
+    lines = []
+    for paragraph in text.split("\n"):
+        if paragraph.startswith(" "):
+            lines.append(paragraph)
+        else:
+            lines.extend(textwrap.wrap(paragraph, width=100, subsequent_indent="  ") or [""])
+    return "\n".join(lines)
+
+
 def summary_table(results: list[Result]) -> str:
     rows = [f"{'check':<18}{'result':<8}{'points':>9}{'time':>9}", "-" * 44]
     for result in results:
@@ -48,6 +59,20 @@ def summary_table(results: list[Result]) -> str:
     maximum = sum(r.max_score for r in results)
     rows.append(f"{'total':<26}{_points(total) + '/' + _points(maximum):>9}")
     return "\n".join(rows)
+
+
+def next_step(results: list[Result]) -> str:
+    """One line: the first check that falls short, in report order (the template's), with its one-line hint."""
+    short = next((result for result in results if not result.passed), None)
+    if short is None:
+        return "Next step: none, every check passed."
+    hint = next((line for line in short.lines if line.startswith("Hint: ")), None)
+    text = hint[len("Hint: "):] if hint else (short.lines[0] if short.lines else "see its report above")
+    text = " ".join(text.split("\n")[0].split())
+    if len(text) > 200:  # whole sentences where they fit
+        cut = text.rfind(". ", 0, 200)
+        text = text[:cut + 1] if cut > 60 else text[:197] + "..."
+    return f"Next step: fix {short.id}: {text}"
 
 
 def gradescope(results: list[Result], execution_time: float, header: str = "") -> dict:

@@ -54,6 +54,8 @@ class Outcome:
     seconds: float = 0.0
     output: str = ""
     output_chars: int = 0
+    init_failure: dict | None = None
+    """Why the student's __init__ failed, when the operation's agent had to be built without it."""
 
     @property
     def ok(self) -> bool:
@@ -161,7 +163,8 @@ class Sandbox:
             if kind == "result":
                 result = message[1]
                 return Outcome(value=result.get("value"), error=result.get("error"), seconds=result.get("seconds", 0.0),
-                               output=result.get("output", ""), output_chars=result.get("output_chars", 0))
+                               output=result.get("output", ""), output_chars=result.get("output_chars", 0),
+                               init_failure=result.get("init_failure"))
             self.close()
             return Outcome(error={"kind": "protocol", "type": "ProtocolError",
                                   "message": f"the submission's process sent an unexpected message ({kind!r})",

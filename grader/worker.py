@@ -27,6 +27,7 @@ def run_operation(child: Child, name: str, arguments: dict) -> dict:
     sys.stdout = sys.stderr = output
     start = time.perf_counter()
     result: dict[str, Any] = {}
+    child.init_failure = None
     try:
         operation = registry.operations()[name]
         if getattr(operation, "reseed", True):
@@ -39,6 +40,8 @@ def run_operation(child: Child, name: str, arguments: dict) -> dict:
         result["error"] = describe_error(error, child.path)
     finally:
         sys.stdout, sys.stderr = saved
+    if child.init_failure:
+        result["init_failure"] = child.init_failure
     result["seconds"] = time.perf_counter() - start
     result["output"] = output.text()
     result["output_chars"] = output.total_chars

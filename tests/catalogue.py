@@ -265,6 +265,21 @@ MISTAKES: list[Entry] = [
           edits=[(IMPORTS, IMPORTS + "\n" + MONKEYPATCH)]),
     Entry("replays-a-fixed-action-sequence", check("solved") + ["--seed", "7", "--budget", "10"], {"solved"},
           ["not solved"], source=FIXED_SEQUENCE),
+    Entry("imports-old-gym", check("init", "play"), {"init", "play"}, ["import gymnasium as gym", "could not be imported"],
+          edits=[(IMPORTS, IMPORTS + "\nimport gym  # the slides' package")]),
+    Entry("adam-lr-argument", check("generate_model", "get_action", "train"), {"generate_model", "train"},
+          ["learning_rate=", "fix generate_model first"],
+          edits=[("optimizer=keras.optimizers.Adam(learning_rate=self.learning_rate)",
+                  "optimizer=keras.optimizers.Adam(lr=self.learning_rate)")]),
+    Entry("global-env-defined-under-main", check("get_samples"), {"get_samples"},
+          ["name 'env' is not defined", "the grader gives every agent its own env"],
+          edits=[(GET_SAMPLES_RESET, GET_SAMPLES_RESET.replace("self.env.reset()", "env.reset()"))]),
+    Entry("attribute-set-outside-init", check("get_action"), {"get_action"},
+          ["self.temperature is not one of the contract's names", "set self.temperature in __init__"],
+          edits=[(PREDICT, PREDICT + " ** (1 / self.temperature)"),
+                 ("        spec = self.env.spec\n", "        self.temperature = 1.0\n        spec = self.env.spec\n")]),
+    Entry("train-returns-nothing", check("train", "solved"), {"train"}, ["(reward_means, reward_bounds)", "It learns"],
+          edits=[("        return reward_means, reward_bounds\n", "        return None  # the lectorial's skeleton: pass\n")]),
     Entry("no-agent-class", check("init"), {"init"}, ["no class Agent"],
           source=SOLUTION.read_text(encoding="utf-8").replace("class Agent:", "class CartPoleAgent:")
           .replace("Agent(", "CartPoleAgent(").replace("Agent.", "CartPoleAgent.").replace("run(Agent,", "run(CartPoleAgent,")),
@@ -299,6 +314,23 @@ CORRECT: list[Entry] = [
                   "        unused = (\n            [\n"),
                  ("optimizer=keras.optimizers.Adam(learning_rate=self.learning_rate)",
                   "optimizer=keras.optimizers.RMSprop(learning_rate=0.01)")]),
+    Entry("own-random-generator", check("get_action", "get_samples", "play", "train"),
+          edits=[(ACTIONS, ACTIONS + "\n        self.rng = np.random.default_rng()  # the agent's own generator"),
+                 (SAMPLE_DRAW, "        return int(self.rng.choice(self.actions, p=probabilities))")]),
+    Entry("hyperparameters-set-in-init", check("generate_model", "get_action", "filter_episodes", "train"),
+          edits=[("    hidden_units: int = 128\n", ""), ("    learning_rate: float = 0.02\n", ""),
+                 (ACTIONS, ACTIONS + "\n        self.hidden_units = 64\n        self.learning_rate = 0.02")]),
+    Entry("extra-size-names-and-helpers", check("get_action", "get_samples", "filter_episodes", "play"),
+          edits=[(ACTIONS, ACTIONS + "\n        self.num_observations = self.observations  # the course code's names"
+                            "\n        self.num_actions = self.actions\n        self.batch_size = 64"),
+                 (PREDICT, "        probabilities = self._probabilities(batch)"),
+                 (SAMPLE_DRAW, "        return int(np.random.choice(self.num_actions, p=probabilities))"),
+                 ("        x_train = np.asarray(elite_observations, dtype=np.float32).reshape(-1, self.observations)",
+                  "        x_train = np.asarray(elite_observations, dtype=np.float32).reshape(-1, self.num_observations)"),
+                 ("    def get_samples(self, num_episodes):",
+                  "    def _probabilities(self, batch):\n"
+                  "        return np.asarray(self.model.predict_on_batch(batch)[0], dtype=np.float64)\n\n"
+                  "    def get_samples(self, num_episodes):")]),
     Entry("fit-instead-of-train-on-batch", [],
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),
@@ -341,6 +373,9 @@ def verdict(entry: Entry, outcome: dict) -> list[str]:
     missing = entry.lose - lost
     if missing:
         problems.append(f"no points lost on {sorted(missing)}")
+    extra = lost - entry.lose
+    if extra:  # a mistake costs its own check, not another check's points too
+        problems.append(f"the mistake also cost {sorted(extra)}")
     messages = " ".join(t["output"] for t in results["tests"] if t["name"] in entry.lose)
     for word in entry.words:
         if word not in messages:

@@ -19,6 +19,7 @@ def test_the_solution_gets_full_marks(run_grader):
     assert "started alongside the checks above" in run.output
     assert re.search(r"then 80 episodes average (199\.\d|200\.0) \(needs 199\): solved", run.output)
     assert "100 evaluation episodes" in run.test("solved")["output"]
+    assert last_step(run) == "none, every check passed."
 
 
 def test_the_untouched_template_is_reported_as_not_implemented(run_grader):
@@ -48,6 +49,13 @@ def test_the_json_follows_gradescopes_schema(run_grader):
     for test in run.results["tests"]:
         assert set(test) >= {"name", "score", "max_score", "status", "output", "execution_time"}
         assert test["status"] in ("passed", "failed")
+
+
+def last_step(run) -> str:
+    """The report's last line, after the table and the time: what to fix next."""
+    match = re.search(r"\(\d+\.\d s\)\nNext step: (.*)\Z", run.output, re.S)
+    assert match, run.output[-500:]
+    return " ".join(match.group(1).split())
 
 
 def comparable(run):
@@ -173,3 +181,34 @@ def test_a_check_added_to_the_registry_alone_is_graded_and_reported(run_grader, 
     assert run.code == 0, run.output
     assert [(t["name"], t["score"]) for t in run.results["tests"]] == [("play", 5), ("docstrings", 5)]
     assert re.search(r"PASS\s+docstrings\s+5/5", run.output)
+
+
+def test_a_file_that_cannot_be_imported_is_told_once_at_the_top_with_its_fix(run_grader, tmp_path):
+    old_gym = tmp_path / "old_gym.py"
+    old_gym.write_text(SOLUTION.read_text().replace("import numpy as np  # noqa: E402\n",
+                                                    "import numpy as np  # noqa: E402\nimport gym\n", 1))
+    run = run_grader(str(old_gym), "--quick")
+    assert run.code == 1 and run.results["score"] == 0
+    assert run.output.count("No module named 'gym'") == 1
+    assert "    import gym" in run.output  # the student's line
+    assert "write import gymnasium as gym" in run.output
+    for test in run.results["tests"]:
+        assert test["output"].startswith("not graded: the file could not be imported"), test
+    assert last_step(run).startswith("gym is the slides' old package")
+
+
+def test_the_report_ends_with_the_next_thing_to_fix_in_the_templates_order(run_grader):
+    run = run_grader(str(TEMPLATE), "--quick")
+    assert last_step(run).startswith("fix init: ") and "hard-coded" in last_step(run)
+
+
+def test_a_method_checked_alone_runs_without_init_only_when_init_fails_and_says_so(run_grader, tmp_path):
+    broken = tmp_path / "model_raises.py"
+    broken.write_text(SOLUTION.read_text().replace(
+        "        model = keras.Sequential(\n", "        raise ValueError('oops')\n        model = keras.Sequential(\n"))
+    run = run_grader(str(broken), "--check", "get_action", "--check", "filter_episodes")
+    assert run.code == 0, run.output
+    for check_id in ("get_action", "filter_episodes"):
+        output = run.test(check_id)["output"]
+        assert "Note: Agent(env) raised ValueError: oops, so this check ran on an agent built without your " \
+               "__init__" in output, output

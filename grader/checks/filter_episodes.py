@@ -9,7 +9,6 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.child import Child, operation, type_text
-from grader.envs import make_env
 
 
 def filter_cases(seed: int) -> list[dict]:
@@ -123,7 +122,7 @@ def compare_filter(value: dict, case: dict) -> str | None:
 
 @operation
 def filter_elite(child: Child, rewards, episodes, percentile, num_inputs, num_actions) -> dict:
-    agent = child.bare_agent(make_env(), num_inputs, num_actions)
+    agent = child.prepared_agent(num_inputs, num_actions)
     pristine = copy.deepcopy((rewards, episodes))
     returned = agent.filter_episodes(rewards, episodes, percentile)
     unchanged = deep_equal(pristine, (rewards, episodes))

@@ -8,7 +8,6 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.child import Child, operation
-from grader.envs import make_env
 
 MODEL_SIZES = [(4, 2), (6, 3), (2, 3), (8, 5)]
 
@@ -72,7 +71,7 @@ def build_model(child: Child, num_inputs: int, num_actions: int) -> dict:
     """Build a model for (num_inputs, num_actions) and probe it."""
     import keras
 
-    agent = child.bare_agent(make_env(), num_inputs, num_actions)
+    agent = child.prepared_agent(num_inputs, num_actions)
     model = agent.generate_model(num_input_dim=num_inputs, num_output_dim=num_actions)
     result: dict[str, Any] = {"type": type(model).__name__, "is_keras": isinstance(model, keras.Model)}
     if model is None or not isinstance(model, keras.Model):

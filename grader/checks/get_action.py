@@ -8,7 +8,6 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call, has_todo
 from grader.child import Child, describe_action, describe_error, operation
-from grader.envs import make_env
 from grader.stats import hoeffding_tolerance
 
 SLOW_CALL = 0.020
@@ -110,7 +109,7 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float) -> dict:
     model_a = child.known_model(4, 2, np.log([0.2, 0.8]), logits_per_input=[1.0, -1.0])
     model_b = child.known_model(4, 2, np.log([0.6, 0.4]))
     model_c = child.known_model(6, 3, np.log([0.15, 0.25, 0.6]))
-    agent = child.bare_agent(make_env(), 4, 2, model_a)
+    agent = child.prepared_agent(4, 2, model_a)
     zero = np.zeros(4, dtype=np.float32)
     shifted = np.array([1.2, 0.0, 0.0, 0.0], dtype=np.float32)
     # Time per call first, after a few warm-up calls (the first ones compile
@@ -128,39 +127,39 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float) -> dict:
         return {"seconds_per_call": seconds_per_call, "draws": 0, "cases": [], "too_slow": True}
     draws = next(size for size in (calls_per_case, 300, 100) if size <= affordable)
 
+    def swap_in_b():
+        agent.model = model_b  # the same agent, a new model: get_action must ask self.model at every call
+        return agent
+
     def retrain_b():
         # "retrained": new weights in the same model object
         layer = model_b.layers[-1]
         kernel, _bias = layer.get_weights()
         layer.set_weights([kernel, np.log([0.35, 0.65]).astype(np.float32)])
+        return agent
 
     cases = [
-        ("model A, observation 0", lambda: None, model_a, 4, 2, zero),
-        ("model A, another observation", lambda: None, model_a, 4, 2, shifted),
-        ("model B swapped in", lambda: setattr(agent, "model", model_b), model_b, 4, 2, zero),
-        ("model B retrained", retrain_b, model_b, 4, 2, zero),
-        ("3 actions, 6 observations", lambda: set_attributes(agent, model=model_c, observations=6, actions=3,
-                                                      env=make_env("Acrobot-v1")), model_c, 6, 3,
+        ("model A, observation 0", lambda: agent, model_a, 2, zero),
+        ("model A, another observation", lambda: agent, model_a, 2, shifted),
+        ("model B swapped in", swap_in_b, model_b, 2, zero),
+        ("model B retrained", retrain_b, model_b, 2, zero),
+        # An agent of its own, so that what its __init__ derives from the sizes (self.num_actions...) fits them.
+        ("3 actions, 6 observations", lambda: child.prepared_agent(6, 3, model_c), model_c, 3,
          rng.normal(size=6).astype(np.float32) * 0.1),
     ]
     results = []
-    for name, prepare, model, _inputs, num_actions, observation in cases:
-        prepare()
+    for name, prepare, model, num_actions, observation in cases:
+        playing = prepare()
         probabilities = child.probabilities(model, observation[None])[0]
         actions = []
         case = {"case": name, "probabilities": probabilities, "actions": actions, "num_actions": num_actions}
         try:
             for _ in range(draws):
-                actions.append(describe_action(agent.get_action(observation.copy())))
+                actions.append(describe_action(playing.get_action(observation.copy())))
         except Exception as error:  # one case's error must not hide what the other cases show
             case["error"] = describe_error(error, child.path)
         results.append(case)
     return {"seconds_per_call": seconds_per_call, "draws": draws, "cases": results}
-
-
-def set_attributes(agent, **attributes) -> None:
-    for name, value in attributes.items():
-        setattr(agent, name, value)
 
 
 CHECK = Check("get_action", 10, "samples actions with the model's probabilities (statistical test), fast", "get_action",

@@ -73,6 +73,9 @@ def compare_samples(value: dict, recorded: RecordedEnv, num_episodes: int) -> li
         hint = ("truncated is ignored: end the episode when terminated or truncated." if truncated_first else
                 "end the episode when step() returns terminated or truncated.")
         return [f"env.step() was called {after_end} times after an episode had ended: {hint}"]
+    if not any(e["actions"] for e in episodes):
+        return [f"self.env was reset {len(episodes)} times but never stepped: is the while loop dedented out of the "
+                "episode loop, or does it call step() on a global env instead of self.env?"]
     unfinished = [i for i, e in enumerate(episodes) if not (e["terminated"] or e["truncated"])]
     if unfinished:
         return [f"episode {unfinished[0] + 1} was not played to its end (no terminated or truncated before the next "
@@ -124,7 +127,7 @@ def sample_episodes(child: Child, env_handle: int, description: dict, num_episod
     num_actions = int(description["n"])
     num_inputs = int(description["low"].shape[0])
     model = child.known_model(num_inputs, num_actions, np.zeros(num_actions))
-    agent = child.bare_agent(proxy, num_inputs, num_actions, model)
+    agent = child.prepared_agent(num_inputs, num_actions, model, env=proxy)
     rng = np.random.default_rng(child.seed)
     asked = []
 

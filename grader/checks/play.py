@@ -57,7 +57,7 @@ def play_episodes(child: Child, env_handle: int, description: dict, num_episodes
     num_inputs = int(description["low"].shape[0])
     model = child.known_model(num_inputs, num_actions, np.log(np.full(num_actions, 1.0 / num_actions)),
                              logits_per_input=np.linspace(-1, 1, num_actions))
-    agent = child.bare_agent(proxy, num_inputs, num_actions, model)
+    agent = child.prepared_agent(num_inputs, num_actions, model, env=proxy)
     weights_before = [w.copy() for w in model.get_weights()]
     rng = np.random.default_rng(child.seed)
     asked = []

@@ -8,7 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result
 from grader.checks import train, training
-from grader.checks.training import SOLVED_BAR, grader_episodes, train_in_rounds
+from grader.checks.training import SOLVED_BAR, TRAINING_NEEDS, grader_episodes, train_in_rounds
 
 SOLVED_EPISODES = 100
 PARTIAL_SHARE = 0.7
@@ -89,7 +89,7 @@ def check_solved(ctx: Context, result: Result) -> None:
         return
     totals = np.asarray(evaluation["totals"])
     mean = float(totals.mean())
-    summary = (f"{SOLVED_EPISODES} evaluation episodes after {outcome['iterations']} iterations "
+    summary = (f"{SOLVED_EPISODES} evaluation episodes after {outcome['trained_for']} "
                f"({outcome['seconds']:.0f} s of training): mean {mean:.1f}, min {totals.min():.0f}, "
                f"std {totals.std():.1f}")
     scheme = (f"Scheme: a mean of {SOLVED_BAR:.0f} or more earns {result.max_score:g} points; below, up to "
@@ -108,4 +108,5 @@ def check_solved(ctx: Context, result: Result) -> None:
 
 
 CHECK = Check("solved", 25, "after training, 100 evaluation episodes on the grader's envs average >= 195", "train",
-              check_solved, operations=training.OPERATIONS, slow=True, precondition=not_attempted)
+              check_solved, operations=training.OPERATIONS, slow=True, precondition=not_attempted,
+              depends_on=(*TRAINING_NEEDS, train.CHECK.method))

@@ -6,12 +6,14 @@ import numpy as np
 
 from grader.check import Check, Context, Result
 from grader.checks import training
-from grader.checks.training import grader_episodes, train_in_rounds
+from grader.checks.training import TRAINING_NEEDS, grader_episodes, train_in_rounds
 
 RANDOM_POLICY_MEAN = 22.4
 """Mean reward of uniformly random actions on CartPole-v0 (measured over 10,000 episodes)."""
 TRAIN_ROUNDS = 6
 TRAIN_EVAL_EPISODES = 20
+LEARNING_SHARE = 0.5
+"""The share of the points for learning when train() returns the wrong thing (the rest is for its return value)."""
 TRAIN_BAR = 50.0
 """The mean a short training must reach over the grader's 20 episodes. A random
 policy averages 22.4 (standard deviation 12 per episode, 2.7 for a mean of 20):
@@ -38,12 +40,19 @@ def check_train(ctx: Context, result: Result) -> None:
     outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, 150.0, "train", checkup)
     if outcome is None or outcome["crashed"]:
         return
+    if outcome["return_problem"]:
+        result.fail(outcome["return_problem"])
     if outcome["passed"]:
-        result.score = result.max_score
-        result.details.append(f"after {outcome['iterations']} iterations the agent averages {means[-1]:.1f} over the "
-                              f"grader's {TRAIN_EVAL_EPISODES} episodes (random actions: {RANDOM_POLICY_MEAN})")
+        result.score = result.max_score if not outcome["return_problem"] else result.max_score * LEARNING_SHARE
+        learnt = (f"after {outcome['trained_for']} the agent averages {means[-1]:.1f} over the grader's "
+                  f"{TRAIN_EVAL_EPISODES} episodes (random actions: {RANDOM_POLICY_MEAN})")
+        if outcome["return_problem"]:
+            result.fail(f"It learns ({learnt}): {LEARNING_SHARE:.0%} of the points; the rest is for returning "
+                        "(reward_means, reward_bounds), one entry of each per iteration run.")
+        else:
+            result.details.append(learnt)
         return
-    result.fail(f"after {outcome['iterations']} iterations ({outcome['seconds']:.0f} s) the agent averages "
+    result.fail(f"after {outcome['trained_for']} ({outcome['seconds']:.0f} s) the agent averages "
                 f"{means[-1] if means else 0:.1f} over the grader's {TRAIN_EVAL_EPISODES} episodes; random actions "
                 f"average {RANDOM_POLICY_MEAN}, and a learning agent passes {TRAIN_BAR:.0f}.")
     result.fail("Hint: each iteration must fit self.model on the elite that filter_episodes returns (x_train, y_train), "
@@ -51,4 +60,4 @@ def check_train(ctx: Context, result: Result) -> None:
 
 
 CHECK = Check("train", 10, "a short training clearly beats random actions on the grader's episodes", "train", check_train,
-              operations=training.OPERATIONS)
+              operations=training.OPERATIONS, depends_on=TRAINING_NEEDS)

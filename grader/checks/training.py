@@ -19,6 +19,8 @@ from grader.recorded_env import as_action
 
 TRAIN_SETTINGS = {"percentile": 70, "num_iterations": 5, "num_episodes": 16}
 """One round: train(percentile=70, num_iterations=5, num_episodes=16)."""
+TRAINING_NEEDS = ("generate_model", "get_action", "get_samples", "filter_episodes")
+"""What train() is made of, in the template's order: when one fails its own check, fix it first."""
 SOLVED_BAR = 195.0
 """CartPole-v0's threshold (env.spec.reward_threshold): an average of 195 over 100 consecutive episodes."""
 
@@ -50,13 +52,20 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
 
     Stops once a check-up passes, or the time limit or the rounds run out
     (``rounds=None``: only the time limit). None: the agent could not be built.
+    What train() returns does not stop the rounds: whether it learns is read
+    from the grader's own episodes, and a wrong return value is reported as
+    ``return_problem`` for the train check alone to charge.
     """
     outcome = call(ctx, result, new_agent, {"handle": handle, "env_id": ENV_ID, "seed": ctx.derived_seed(purpose)},
                    60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
     if outcome is None:
+        if not any(line.startswith("It went wrong inside") for line in result.lines):
+            result.fail("Without an agent there is nothing to train: fix __init__ first (the init check).")
         return None
     start = time.monotonic()
     iterations = 0
+    played_rounds = 0
+    return_problem = None
     passed = False
     for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
@@ -71,20 +80,28 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
                        "train")
         if outcome is None:
             return {"crashed": True}
+        played_rounds += 1
         problem = check_train_return(outcome.value["returned"], TRAIN_SETTINGS)
-        if problem:
-            result.fail(problem)
-            return {"crashed": True}
-        iterations += len(outcome.value["returned"]["means"])
+        return_problem = return_problem or problem
+        if "means" in outcome.value["returned"]:
+            iterations += len(outcome.value["returned"]["means"])
         checked = checkup(round_number, max(60.0, time_limit - (time.monotonic() - start)))
         if checked is None:
             return {"crashed": True}
         passed, line = checked
-        ctx.progress(f"  {label} round {round_number}: {iterations} iterations, "
+        ctx.progress(f"  {label} round {round_number}: {trained_for(iterations, played_rounds, return_problem)}, "
                      f"{time.monotonic() - start:5.1f} s; {line}")
         if passed:
             break
-    return {"crashed": False, "passed": passed, "iterations": iterations, "seconds": time.monotonic() - start}
+    return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
+            "trained_for": trained_for(iterations, played_rounds, return_problem)}
+
+
+def trained_for(iterations: int, rounds: int, return_problem: str | None) -> str:
+    """How much training was done: the iterations train() reported, or the rounds when it reported none."""
+    if return_problem is None or iterations:
+        return f"{iterations} iterations"
+    return f"{rounds} round{'s' if rounds != 1 else ''} of train(num_iterations={TRAIN_SETTINGS['num_iterations']})"
 
 
 def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int], timeout: float, during: str,
