@@ -17,6 +17,9 @@ import os
 import traceback
 from typing import Any, Callable
 
+import gymnasium as gym
+import numpy as np
+
 from grader import wire
 from grader.envs import make_env
 
@@ -82,8 +85,6 @@ class ProxyEnv:
     """
 
     def __init__(self, channel: Channel, handle: int, description: dict):
-        import gymnasium as gym
-
         self._channel = channel
         self._handle = handle
         self.observation_space = gym.spaces.Box(
@@ -175,7 +176,6 @@ class Child:
     def known_model(self, num_inputs: int, num_actions: int, logits_bias, logits_per_input=None):
         """A softmax model whose probabilities the grader sets: the yardstick for get_action."""
         import keras
-        import numpy as np
 
         model = keras.Sequential([keras.Input((num_inputs,)), keras.layers.Dense(num_actions, activation="softmax")])
         kernel = np.zeros((num_inputs, num_actions), dtype=np.float32)
@@ -185,8 +185,6 @@ class Child:
         return model
 
     def probabilities(self, model, observations):
-        import numpy as np
-
         return np.asarray(model.predict_on_batch(np.asarray(observations, dtype=np.float32)), dtype=np.float64)
 
 
@@ -201,37 +199,22 @@ def env_of_size(observations: int, actions: int):
     return SizedEnv(observations, actions)
 
 
-class SizedEnv:
+class SizedEnv(gym.Env):
     """A stand-in env of given sizes (no gymnasium env has them): random observations, ten steps an episode."""
 
     def __init__(self, observations: int, actions: int):
-        import gymnasium as gym
-        import numpy as np
-
         self.observation_space = gym.spaces.Box(low=-1.0, high=1.0, shape=(observations,), dtype=np.float32)
         self.action_space = gym.spaces.Discrete(actions)
-        self.spec = None
-        self.render_mode = None
-        self.metadata = {"render_modes": []}
         self.steps = 0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
         self.steps = 0
         return self.observation_space.sample(), {}
 
     def step(self, action):
         self.steps += 1
         return self.observation_space.sample(), 1.0, False, self.steps >= 10, {}
-
-    def render(self):
-        return None
-
-    def close(self) -> None:
-        pass
-
-    @property
-    def unwrapped(self):
-        return self
 
 
 def operation(function: Callable | None = None, *, reseed: bool = True):
@@ -292,8 +275,6 @@ def try_int(value):
 
 def describe_action(action) -> dict | int:
     """An action as data: a plain int when it is one, else what it was."""
-    import numpy as np
-
     if isinstance(action, (bool, np.bool_)):
         return {"bad": f"a bool ({action!r})"}
     if isinstance(action, (int, np.integer)):
