@@ -40,7 +40,7 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
 from grader.checks.solved import SOLVED_CHECKUP  # noqa: E402
-from grader.checks.training import SOLVED_BAR, TRAIN_SETTINGS  # noqa: E402
+from grader.checks.training import SOLVED_BAR, STALL_ROUNDS, TRAIN_SETTINGS  # noqa: E402
 
 # The grader's rounds: train(percentile=70, num_iterations=5, num_episodes=16).
 ROUND, EPISODES, PERCENTILE = (TRAIN_SETTINGS[key] for key in ("num_iterations", "num_episodes", "percentile"))
@@ -52,10 +52,12 @@ RULES = {
     "20 at 199": [[(20, 199.0)]],
     "10 at 198, then the 40 at 199": [[(10, 198.0), (30, 199.0)]],
     "10 at 198, then the 40 at 199; twice in a row": [[(10, 198.0), (30, 199.0)]] * 2,
-    "10 at 198, then the 40 at 199, then the 80 at 199 (the grader)": [SOLVED_CHECKUP],
+    "10 at 198, then the 40 at 199, then the 80 at 199": [SOLVED_CHECKUP],
     "10 at 198, then the 40 at 199, then the 100 at 199": [[(10, 198.0), (30, 199.0), (60, 199.0)]],
 }
 """A rule: the check-ups that must pass in consecutive rounds; each is stages of (episodes, bar on the mean so far)."""
+GRADER_RULE = "10 at 198, then the 40 at 199, then the 80 at 199"
+"""The grader's check-up (grader/checks/solved.py), which it plays with its stall stop."""
 
 
 def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
@@ -65,7 +67,8 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
 
     from agent_solution import Agent
     from grader.envs import ENV_ID, make_env
-    from teaching.lockstep import live_agent_class, policy_of, sample_actions
+    from grader.policy import policy_of, sample_actions
+    from teaching.lockstep import live_agent_class
 
     Solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
 
@@ -110,15 +113,23 @@ def checkup_cost(lengths: np.ndarray, allowed_shortfall: float) -> tuple[float, 
     return float(np.minimum(lengths, ordered[doomed[0]]).sum()), False
 
 
-def replay(records: list[dict], rule: list[list[tuple[int, float]]]) -> dict | None:
-    """The grader's loop on a recorded run; None if the run never passes."""
+def replay(records: list[dict], rule: list[list[tuple[int, float]]], stall: int | None = None) -> dict | None:
+    """The grader's loop on a recorded run; None if the run never passes (nor stalls, with ``stall``).
+
+    ``stall``: like the grader, stop after that many rounds in a row whose
+    training batches average no better than the best round before; the
+    final 100 episodes are then played at that point.
+    """
     iteration, train_steps, checkup_steps, streak = 0, 0.0, 0.0, 0
+    best_mean, stalled = float("-inf"), 0
     while iteration < len(records):
         own_streak = 0
+        means = []
         for _ in range(ROUND):  # the agent's own early stop: two batch means of 195 in a row
             if iteration >= len(records):
                 return None
             mean = records[iteration]["train_mean"]
+            means.append(mean)
             train_steps += mean * EPISODES
             iteration += 1
             own_streak = own_streak + 1 if mean >= 195 else 0
@@ -139,6 +150,12 @@ def replay(records: list[dict], rule: list[list[tuple[int, float]]]) -> dict | N
         if streak == len(rule):
             return {"iteration": iteration, "train_steps": train_steps, "checkup_steps": checkup_steps,
                     "final": np.asarray(record["final"])}
+        round_mean = float(np.mean(means))
+        stalled = 0 if round_mean > best_mean else stalled + 1
+        best_mean = max(best_mean, round_mean)
+        if stall is not None and stalled >= stall:
+            return {"iteration": iteration, "train_steps": train_steps, "checkup_steps": checkup_steps,
+                    "final": np.asarray(record["final"]), "stalled": True}
     return None
 
 
@@ -152,8 +169,10 @@ def table(runs: dict[str, list[list[dict]]]) -> str:
     lines = ["| agent | rule | runs solved | steps, median (k) | steps, mean (k) | P(final < 195), mean | worst run |",
              "|---|---|---|---|---|---|---|"]
     for agent_name, agent_runs in runs.items():
-        for name, rule in RULES.items():
-            outcomes = [o for o in (replay(r, rule) for r in agent_runs) if o is not None]
+        for name, rule, stall in [*((name, rule, None) for name, rule in RULES.items()),
+                                  (GRADER_RULE + f", and a stop after {STALL_ROUNDS} stalled rounds (the grader)",
+                                   RULES[GRADER_RULE], STALL_ROUNDS)]:
+            outcomes = [o for o in (replay(r, rule, stall) for r in agent_runs) if o is not None]
             steps = [(o["train_steps"] + o["checkup_steps"] + 100 * o["final"].mean()) / 1000 for o in outcomes]
             chances = [fail_chance(o["final"], rng) for o in outcomes]
             lines.append(f"| {agent_name} | {name} | {len(outcomes)}/{len(agent_runs)} | {np.median(steps):.1f} | "

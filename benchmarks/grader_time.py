@@ -1,9 +1,17 @@
-"""Wall time of ``python -m grader``: the template, ``--quick`` and full runs of the solution over several seeds.
+"""Wall time of ``python -m grader``: the template, ``--quick``, and four submissions over several seeds.
 
-    python benchmarks/grader_time.py                      # seeds 2026 (the default) and 1-5
-    python benchmarks/grader_time.py --seeds 2026 7       # other seeds
+    python benchmarks/grader_time.py                      # the table of the README
+    python benchmarks/grader_time.py --seeds 2026 7       # the solution on other seeds
     git worktree add /tmp/before afc19f0                  # an older version of the kit, then
     python benchmarks/grader_time.py --compare /tmp/before --pairs 3
+
+The four submissions: the solution (full runs, seeds 1-6 and the default),
+a correct student-style agent (``benchmarks/student_style_agent.py``: one
+eager ``model(x)`` per step, one ``fit`` per iteration; seeds 1-3), an agent
+whose ``train`` never fits and one whose ``get_samples`` never ends (both
+from the catalogue, ``tests/catalogue.py``). Each row shows beside it the
+figure issue 16 measured before the grader sampled with the agent's network
+itself (at 1.3 ms per ``predict_on_batch`` call).
 
 With ``--compare DIR`` it times the template, ``--quick`` and the default
 full run in this checkout and in DIR, alternately (the order swapped every
@@ -99,9 +107,36 @@ def compare(other: Path, pairs: int) -> None:
     print(f"\nMean of {pairs} alternating pairs. " + speed_line(before))
 
 
+BEFORE = {
+    "the solution": "default seed 123 s; seeds 1-3: median 130 s, max 251 s",
+    "a student-style agent": "403 s and 451 s",
+    "an agent that never fits": "617-622 s",
+    "a get_samples that never ends": "271-272 s",
+}
+"""Issue 16's figures for the same submissions, before the grader's own sampler (1.3 ms per call)."""
+
+
+def submissions(folder: Path) -> dict[str, tuple[Path, tuple[str, ...], list[int]]]:
+    """name: (file, grader flags, seeds) for the four submissions; the broken two are written into folder."""
+    sys.path.insert(0, str(ROOT))
+    from tests.catalogue import ENTRIES
+
+    entries = {entry.id: entry for entry in ENTRIES}
+    files = {}
+    for name, entry_id in (("never_fits.py", "never-fits"), ("never_ends.py", "endless-loop")):
+        files[name] = folder / name
+        files[name].write_text(entries[entry_id].text(), encoding="utf-8")
+    return {
+        "the solution": (ROOT / "agent_solution.py", (), [1, 2, 3, 4, 5, 6, 2026]),
+        "a student-style agent": (ROOT / "benchmarks" / "student_style_agent.py", (), [1, 2, 3]),
+        "an agent that never fits": (files["never_fits.py"], (), [2026]),
+        "a get_samples that never ends": (files["never_ends.py"], ("--quick",), [2026]),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[2026, 1, 2, 3, 4, 5])
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="seeds for the solution's full runs")
     parser.add_argument("--compare", type=Path, metavar="DIR", help="another checkout of the kit to time against")
     parser.add_argument("--pairs", type=int, default=3, help="alternating pairs of runs with --compare (default: 3)")
     arguments = parser.parse_args()
@@ -116,18 +151,27 @@ def main() -> None:
         row = timed_grader(*run_arguments)
         print(f"| {run} | {row['seconds']:.1f} s | {row['score']:g} |", flush=True)
     print()
-    print("| the solution, in full | wall time | of which solved | iterations | final mean | score |")
-    print("|---|---|---|---|---|---|")
-    rows = []
-    for seed in arguments.seeds:
-        row = timed_grader("agent_solution.py", "--seed", str(seed))
-        rows.append(row)
-        print(f"| `--seed {seed}` | {row['seconds']:.1f} s | {row.get('solved_seconds', 0):.1f} s | "
-              f"{row.get('iterations', '-')} | {row.get('final_mean', float('nan')):.1f} | {row['score']:g} |",
-              flush=True)
-    walls = [row["seconds"] for row in rows]
-    print(f"| median (max) of {len(rows)} | {statistics.median(walls):.1f} s ({max(walls):.1f} s) | | | | "
-          f"{sum(row['score'] == 100 for row in rows)}/{len(rows)} at 100 |")
+    print("| submission | run | seed | wall time | of which solved | iterations | final mean | score |")
+    print("|---|---|---|---|---|---|---|---|")
+    summaries = []
+    with tempfile.TemporaryDirectory() as folder:
+        for name, (path, flags, seeds) in submissions(Path(folder)).items():
+            if name == "the solution" and arguments.seeds:
+                seeds = arguments.seeds
+            rows = []
+            for seed in seeds:
+                row = timed_grader(str(path), *flags, "--seed", str(seed))
+                rows.append(row)
+                print(f"| {name} | {'--quick' if flags else 'full'} | {seed} | {row['seconds']:.1f} s | "
+                      f"{row.get('solved_seconds', 0):.1f} s | {row.get('iterations', '-')} | "
+                      f"{row.get('final_mean', float('nan')):.1f} | {row['score']:g} |", flush=True)
+            walls = [row["seconds"] for row in rows]
+            summaries.append(f"| {name} | {'`--quick`' if flags else 'full'} | {BEFORE[name]} | "
+                             f"median {statistics.median(walls):.1f} s, max {max(walls):.1f} s over {len(walls)} "
+                             f"seed{'s' if len(walls) > 1 else ''} | "
+                             f"{', '.join(format(row['score'], 'g') for row in rows)} |")
+    print("\n| submission | run | before (issue 16, 1.3 ms per call) | now | scores |\n|---|---|---|---|---|")
+    print("\n".join(summaries))
     print("\n" + speed_line(before))
 
 

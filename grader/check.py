@@ -29,6 +29,8 @@ class Result:
     details: list[str] = dataclasses.field(default_factory=list)
     output: str = ""
     seconds: float = 0.0
+    facts: dict = dataclasses.field(default_factory=dict)
+    """What the check measured, for the checks after it (not shown in the report)."""
 
     @property
     def passed(self) -> bool:
@@ -181,6 +183,17 @@ def failing_before(ctx: Context, check: Check) -> str | None:
             if other is not check and other.method == function and result is not None and not result.passed:
                 return (f"{function} fails its own check ({other.id}, above), and {check.id} runs through it: "
                         f"fix {function} first.")
+    return None
+
+
+def hangs(ctx: Context, check: Check) -> str | None:
+    """The first method ``check`` runs through whose own check found an endless loop (it timed out)."""
+    for function in check.depends_on:
+        for other in ctx.checks:
+            result = ctx.results.get(other.id)
+            if other is not check and other.method == function and result is not None and any(
+                    "did not finish within" in line for line in result.lines):
+                return function
     return None
 
 

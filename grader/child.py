@@ -139,6 +139,9 @@ class Child:
         self.seed = seed
         self.module = None
         self.agents: dict[int, Any] = {}
+        self.samplers: dict[int, Any] = {}
+        self.recorders: dict[int, Any] = {}
+        """Per agent kept between operations: the grader's sampler and the env that counts its episodes."""
         self.init_failure: dict | None = None
         """Why the student's __init__ could not build the agent of the current operation (then it was built bare)."""
 

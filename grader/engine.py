@@ -242,6 +242,9 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
                 result.lines.append(first)
             context.results[check.id] = result
             results.append(result)
+            if background is not None and check is not slow and slow.precondition and slow.precondition(context):
+                background.cancel()  # it can no longer be earned: do not wait for it
+                background = None
             print(f"[{number}/{len(checks)}] " + check_block(result, verbose), file=out, flush=True)
     finally:
         if background is not None:

@@ -16,26 +16,10 @@ lockstep, with the run's settings as class attributes.
 
 from __future__ import annotations
 
-from typing import Callable
-
 import gymnasium as gym
-import keras
 import numpy as np
 
-ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
-    "linear": lambda x: x,
-    "relu": lambda x: np.maximum(x, 0.0),
-    "tanh": np.tanh,
-    "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
-    "softmax": lambda x: _softmax(x),
-}
-"""The activations the NumPy forward pass knows; a layer with any other is asked through TensorFlow."""
-
-
-def _softmax(x: np.ndarray) -> np.ndarray:
-    exponentials = np.exp(x - x.max(axis=1, keepdims=True))  # shifted: no overflow for large scores
-    return exponentials / exponentials.sum(axis=1, keepdims=True)
-
+from grader.policy import policy_of, sample_actions
 
 def live_agent_class(agent_class: type, *, hidden_units: int, learning_rate: float) -> type:
     """A subclass of ``agent_class`` with these settings, sampling in lockstep when given a vector env.
@@ -64,43 +48,6 @@ def live_agent_class(agent_class: type, *, hidden_units: int, learning_rate: flo
             return play_in_lockstep(self, self.vector_env, num_episodes)
 
     return LiveAgent
-
-
-def sample_actions(probabilities: np.ndarray) -> np.ndarray:
-    """One action per row, drawn with that row's probabilities (the lecture's np.random.choice, for a batch).
-
-    Inverse-CDF sampling: one uniform number per row, and the action is the
-    first whose cumulative probability exceeds it.
-    """
-    probabilities = np.asarray(probabilities, dtype=np.float64)
-    probabilities = probabilities / probabilities.sum(axis=1, keepdims=True)
-    uniform = np.random.random((len(probabilities), 1))
-    actions = (uniform > np.cumsum(probabilities, axis=1)).sum(axis=1)
-    return np.minimum(actions, probabilities.shape[1] - 1)  # guards against float round-off
-
-
-def policy_of(model: keras.Model) -> Callable[[np.ndarray], np.ndarray]:
-    """observations (n, d) -> action probabilities (n, a), as ``model`` computes them with its current weights.
-
-    A stack of Dense layers with known activations is computed with NumPy
-    (the same numbers as ``predict_on_batch`` to float32 round-off); any
-    other model is called through ``predict_on_batch``.
-    """
-    layers = list(model.layers)
-    dense = layers and all(type(layer) is keras.layers.Dense and layer.activation.__name__ in ACTIVATIONS
-                           for layer in layers)
-    if not dense:
-        return lambda observations: np.asarray(model.predict_on_batch(observations))
-    steps = [(layer.get_weights(), ACTIVATIONS[layer.activation.__name__]) for layer in layers]
-
-    def probabilities(observations: np.ndarray) -> np.ndarray:
-        values = np.asarray(observations, dtype=np.float32)
-        for (kernel, *bias), activation in steps:
-            values = values @ kernel + (bias[0] if bias else 0.0)
-            values = activation(values)
-        return values
-
-    return probabilities
 
 
 def play_in_lockstep(agent, vector_env: gym.vector.VectorEnv, num_episodes: int):

@@ -128,15 +128,32 @@ def test_lockstep_play_gives_up_once_the_mean_is_out_of_reach():
     assert child.calls < sum(played["totals"])
 
 
-def test_train_raising_leaves_solved_not_attempted_when_run_alongside(run_grader, tmp_path):
+def test_solved_run_alongside_is_stopped_as_soon_as_train_shows_it_cannot_be_earned(run_grader, tmp_path):
+    import multiprocessing
+
     broken = tmp_path / "train_raises.py"
     broken.write_text(SOLUTION.read_text().replace(
         "        spec = self.env.spec\n", "        raise RuntimeError('train is broken')\n", 1))
     run = run_grader(str(broken), "--check", "train", "--check", "solved")
-    assert "started alongside" in run.output
     assert "RuntimeError: train is broken" in run.test("train")["output"]
     assert run.test("solved")["output"].startswith("not attempted: train() does not run")
     assert run.test("solved")["score"] == 0
+    # Not waited for: its child was stopped when train's verdict came, before a round or its report started.
+    assert "started alongside" not in run.output and multiprocessing.active_children() == []
+
+
+def test_a_get_samples_that_never_ends_costs_its_time_limit_once(run_grader, tmp_path):
+    endless = tmp_path / "endless.py"
+    endless.write_text(SOLUTION.read_text().replace(
+        "                if terminated or truncated:  # the pole fell, or the 200-step limit\n                    break",
+        "                if terminated or truncated:  # the pole fell, or the 200-step limit\n                    continue"))
+    run = run_grader(str(endless), "--check", "get_samples", "--check", "train", "--check", "solved")
+    assert "did not finish within 30 s" in run.test("get_samples")["output"]
+    for check_id in ("train", "solved"):
+        assert run.test(check_id)["output"].startswith("not attempted"), run.test(check_id)["output"]
+    # The endless loop was waited for once, in its own check, not once per check that runs through it.
+    assert [test["name"] for test in run.results["tests"] if "did not finish" in test["output"]] == ["get_samples"]
+    assert "solved round" not in run.output
 
 
 def test_the_child_started_for_solved_is_stopped_when_there_is_nothing_to_grade(run_grader, tmp_path):

@@ -12,7 +12,8 @@ import pytest
 
 from grader.envs import make_env
 from grader.stats import hoeffding_tolerance
-from teaching.lockstep import live_agent_class, policy_of, sample_actions
+from grader.policy import policy_of, sample_actions
+from teaching.lockstep import live_agent_class
 from teaching.run import load_model_for, train_agent
 from teaching.settings import Settings
 from tests.conftest import ROOT, SOLUTION

@@ -8,7 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result
 from grader.checks import train, training
-from grader.checks.training import SOLVED_BAR, TRAINING_NEEDS, grader_episodes, train_in_rounds
+from grader.checks.training import SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, grader_episodes, train_in_rounds
 
 SOLVED_EPISODES = 100
 PARTIAL_SHARE = 0.7
@@ -35,11 +35,19 @@ at 195, twice in a row) the solution lost 7.8 points on seed 3 after two check-u
 
 
 def not_attempted(ctx: Context) -> str | None:
-    """Why solved is not attempted: the train check found that train() raises, is not implemented or hangs."""
+    """Why solved can no longer be earned, from what the train check found: then it is not attempted."""
     train_result = ctx.results.get(train.CHECK.id)
-    if train_result is not None and train_result.score == 0 and any(
-            "raised" in line or "not implemented" in line or "did not finish" in line for line in train_result.lines):
+    if train_result is None:
+        return None
+    if train_result.score == 0 and any(
+            "raised" in line or "not implemented" in line or "did not finish" in line or "not attempted" in line
+            for line in train_result.lines):
         return "not attempted: train() does not run (see the train check); fix it first."
+    best = train_result.facts.get("best_mean")
+    if train_result.score == 0 and best is not None and best < train.RANDOM_BOUND:
+        return (f"not attempted: train() does not beat random play (the train check's best round averaged "
+                f"{best:.1f} over the grader's episodes; random actions average {train.RANDOM_POLICY_MEAN}); "
+                "make it learn first.")
     return None
 
 
@@ -101,7 +109,10 @@ def check_solved(ctx: Context, result: Result) -> None:
     else:
         result.fail(summary + f": not solved (needs {SOLVED_BAR:.0f}).")
         result.lines.append(scheme)
-        if not outcome["passed"]:
+        if outcome["stalled"]:
+            result.lines.append(f"Training stopped early: {STALL_ROUNDS} rounds in a row without a better training "
+                                f"average than {outcome['best_mean']:.1f}, so the budget was not waited out.")
+        elif not outcome["passed"]:
             result.lines.append(f"The training budget of {budget:.0f} s ran out before a check-up passed: learn "
                                 "faster (a higher learning rate, a few gradient steps per iteration) or give it "
                                 "--budget.")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from grader.check import Check, Context, Result
+from grader.check import Check, Context, Result, hangs
 from grader.checks import training
 from grader.checks.training import TRAINING_NEEDS, grader_episodes, train_in_rounds
 
@@ -14,6 +14,10 @@ TRAIN_ROUNDS = 6
 TRAIN_EVAL_EPISODES = 20
 LEARNING_SHARE = 0.5
 """The share of the points for learning when train() returns the wrong thing (the rest is for its return value)."""
+RANDOM_BOUND = 30.5
+"""Above random play, by the grader's 20 episodes: random actions average 22.4 with a standard deviation of 2.7
+for a mean of 20 episodes, so 30.5 is three of them above. A train check whose best round stays below it did
+not beat random play, and solved is not attempted."""
 TRAIN_BAR = 50.0
 """The mean a short training must reach over the grader's 20 episodes. A random
 policy averages 22.4 (standard deviation 12 per episode, 2.7 for a mean of 20):
@@ -40,6 +44,7 @@ def check_train(ctx: Context, result: Result) -> None:
     outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, 150.0, "train", checkup)
     if outcome is None or outcome["crashed"]:
         return
+    result.facts["best_mean"] = max(means) if means else 0.0
     if outcome["return_problem"]:
         result.fail(outcome["return_problem"])
     if outcome["passed"]:
@@ -59,5 +64,15 @@ def check_train(ctx: Context, result: Result) -> None:
                 "and keep the same model between calls. A learning rate of 0.01 learns CartPole in a few dozen steps.")
 
 
+def not_attempted(ctx: Context) -> str | None:
+    """Why train is not attempted: a method it runs through never returns (its own check timed out)."""
+    endless = hangs(ctx, CHECK)
+    if endless:
+        return (f"not attempted: {endless} does not finish (see its check above), and train runs through it; "
+                f"fix {endless} first.")
+    return None
+
+
 CHECK = Check("train", 10, "a short training clearly beats random actions on the grader's episodes", "train", check_train,
-              operations=training.OPERATIONS, depends_on=TRAINING_NEEDS)
+              operations=training.OPERATIONS, depends_on=TRAINING_NEEDS,
+              precondition=not_attempted)

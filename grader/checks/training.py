@@ -3,7 +3,10 @@
 What the ``train`` and ``solved`` checks share: a fresh ``Agent`` kept in the
 child between operations, rounds of its own ``train()``, and episodes on envs
 that live in the grader's process (``play_in_lockstep``), where the child
-only answers ``get_action`` for each observation.
+only answers with actions. While it trains and while the grader's episodes
+are played, the agent's actions are drawn by the grader's own sampler from
+the agent's network (``GraderSampler``): what is counted is what the network
+learnt, and its get_action (which has its own check) costs nothing here.
 """
 
 from __future__ import annotations
@@ -12,15 +15,22 @@ import itertools
 import time
 from typing import Callable
 
+import gymnasium as gym
+import numpy as np
+
 from grader.check import Context, Result, call, explain_error
 from grader.child import Child, describe_action, operation, type_text
 from grader.envs import ENV_ID, make_env
+from grader.policy import policy_of, sample_actions
 from grader.recorded_env import as_action
 
 TRAIN_SETTINGS = {"percentile": 70, "num_iterations": 5, "num_episodes": 16}
 """One round: train(percentile=70, num_iterations=5, num_episodes=16)."""
-TRAINING_NEEDS = ("generate_model", "get_action", "get_samples", "filter_episodes")
-"""What train() is made of, in the template's order: when one fails its own check, fix it first."""
+TRAINING_NEEDS = ("generate_model", "get_samples", "filter_episodes")
+"""What train() is made of, in the template's order (get_action is the grader's own while it trains): when one
+fails its own check, fix it first."""
+STALL_ROUNDS = 10
+"""Rounds in a row whose training episodes average no better than the best round before: solved stops there."""
 SOLVED_BAR = 195.0
 """CartPole-v0's threshold (env.spec.reward_threshold): an average of 195 over 100 consecutive episodes."""
 
@@ -67,6 +77,8 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
     played_rounds = 0
     return_problem = None
     passed = False
+    best_mean, stalled = float("-inf"), 0
+    round_means: list[float] = []
     for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
         if remaining <= 1:
@@ -85,16 +97,25 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         return_problem = return_problem or problem
         if "means" in outcome.value["returned"]:
             iterations += len(outcome.value["returned"]["means"])
+        returns = outcome.value["episode_returns"]
+        round_mean = float(np.mean(returns)) if returns else 0.0
+        round_means.append(round_mean)
         checked = checkup(round_number, max(60.0, time_limit - (time.monotonic() - start)))
         if checked is None:
             return {"crashed": True}
         passed, line = checked
         ctx.progress(f"  {label} round {round_number}: {trained_for(iterations, played_rounds, return_problem)}, "
-                     f"{time.monotonic() - start:5.1f} s; {line}")
+                     f"{time.monotonic() - start:5.1f} s; its {len(returns)} training episodes average "
+                     f"{round_mean:.1f}; {line}")
         if passed:
             break
+        stalled = 0 if round_mean > best_mean else stalled + 1
+        best_mean = max(best_mean, round_mean)
+        if rounds is None and stalled >= STALL_ROUNDS:
+            break
     return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
-            "trained_for": trained_for(iterations, played_rounds, return_problem)}
+            "trained_for": trained_for(iterations, played_rounds, return_problem), "round_means": round_means,
+            "stalled": not passed and stalled >= STALL_ROUNDS and rounds is None, "best_mean": best_mean}
 
 
 def trained_for(iterations: int, rounds: int, return_problem: str | None) -> str:
@@ -180,30 +201,91 @@ def _play(sandbox, handle: int, envs: list, seeds: list[int], timeout: float,
     return {"totals": totals, "calls": calls, "seconds_per_call": seconds_in_child / max(calls, 1)}
 
 
+class GraderSampler:
+    """The grader's get_action for train and solved: an action drawn from ``agent.model``'s probabilities.
+
+    It stands in for the agent's own get_action (which has its own check)
+    while train() runs and while the grader's episodes are played, so that
+    the network itself plays what is counted, whatever get_action does, and
+    at the cost of a NumPy forward pass for a network of Dense layers
+    (grader.policy). A model that is not a Keras model is left to the
+    agent's own get_action.
+    """
+
+    def __init__(self, agent, rng: np.random.Generator):
+        self.agent = agent
+        self.rng = rng
+        self.kept: tuple | None = None
+        """(model, optimizer steps, policy): the weights read at that step of the optimizer."""
+
+    def probabilities(self, observations, fresh: bool) -> np.ndarray | None:
+        """The agent's network on these observations; ``fresh``: read its weights now, whatever was kept."""
+        import keras
+
+        model = getattr(self.agent, "model", None)
+        if not isinstance(model, keras.Model):
+            return None
+        # Reading the weights costs ~0.12 ms, ten times the forward pass. Within train() they change when the
+        # optimizer steps, so they are kept until its step count moves or the model is swapped.
+        optimizer = getattr(model, "optimizer", None)
+        steps = int(optimizer.iterations.numpy()) if optimizer is not None and not fresh else None
+        if fresh or steps is None or self.kept is None or self.kept[:2] != (model, steps):
+            self.kept = (model, steps, policy_of(model))
+        return self.kept[2](np.asarray(observations, dtype=np.float32).reshape(len(observations), -1))
+
+    def __call__(self, observation):
+        probabilities = self.probabilities([observation], fresh=False)
+        if probabilities is None:
+            return type(self.agent).get_action(self.agent, observation)
+        return int(sample_actions(probabilities, self.rng)[0])
+
+    def act(self, observations) -> list:
+        probabilities = self.probabilities(observations, fresh=True)
+        if probabilities is None:
+            return [describe_action(type(self.agent).get_action(self.agent, o)) for o in observations]
+        return [int(action) for action in sample_actions(probabilities, self.rng)]
+
+
 @operation(reseed=False)
 def new_agent(child: Child, handle: int, env_id: str, seed: int) -> dict:
-    """A fresh Agent(env) on a local env, kept for train rounds and evaluation."""
+    """A fresh Agent(env) on a local env, kept for train rounds and evaluation.
+
+    The env counts every episode's return itself (RecordEpisodeStatistics),
+    so the grader knows what the training episodes scored whatever train()
+    returns.
+    """
     child.seed_everything(seed)
-    env = make_env(env_id)
+    env = gym.wrappers.RecordEpisodeStatistics(make_env(env_id), buffer_length=100_000)
     env.reset(seed=seed)
     env.action_space.seed(seed)
-    child.agents[handle] = child.agent_class()(env)
-    return {"model": type(getattr(child.agents[handle], "model", None)).__name__}
+    child.agents[handle] = agent = child.agent_class()(env)
+    child.samplers[handle] = GraderSampler(agent, np.random.default_rng(seed))
+    child.recorders[handle] = env
+    return {"model": type(getattr(agent, "model", None)).__name__}
+
 
 @operation(reseed=False)
 def train_round(child: Child, handle: int, percentile: float, num_iterations: int, num_episodes: int) -> dict:
-    """One call of the agent's own train(), continuing from where the last one left it."""
-    agent = child.agents[handle]
+    """One call of the agent's own train(), continuing from where the last one left it, the grader sampling."""
+    agent, sampler, recorder = child.agents[handle], child.samplers[handle], child.recorders[handle]
+    episodes_before = recorder.episode_count
+    agent.get_action = sampler  # an instance attribute: it shadows the class's get_action for this agent only
     start = time.perf_counter()
-    returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
+    try:
+        returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
+    finally:
+        if agent.__dict__.get("get_action") is sampler:
+            del agent.__dict__["get_action"]
     seconds = time.perf_counter() - start
-    return {"returned": describe_train_result(returned), "seconds": seconds}
+    played = recorder.episode_count - episodes_before
+    returns = [float(value) for value in list(recorder.return_queue)[-played:]] if played else []
+    return {"returned": describe_train_result(returned), "seconds": seconds, "episode_returns": returns}
+
 
 @operation(reseed=False)
 def act(child: Child, handle: int, observations) -> dict:
-    """get_action for each observation of a batch of the grader's episodes."""
-    agent = child.agents[handle]
-    return {"actions": [describe_action(agent.get_action(observation)) for observation in observations]}
+    """An action for each observation of a batch of the grader's episodes, drawn from the agent's network."""
+    return {"actions": child.samplers[handle].act(observations)}
 
 
 def describe_train_result(returned) -> dict:
