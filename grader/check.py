@@ -57,8 +57,13 @@ class Context:
 
     def derived_seed(self, purpose: str) -> int:
         """A seed for one purpose, fixed by the grader's seed: same seed, same report."""
-        digest = hashlib.sha256(f"{self.seed}:{purpose}".encode()).digest()
-        return int.from_bytes(digest[:4], "little")
+        return derive_seed(self.seed, purpose)
+
+
+def derive_seed(seed: int, purpose: str) -> int:
+    """A seed for one purpose from the grader's seed; it tells nothing of the grader's seed (SHA-256)."""
+    digest = hashlib.sha256(f"{seed}:{purpose}".encode()).digest()
+    return int.from_bytes(digest[:4], "little")
 
 
 @dataclasses.dataclass(frozen=True)

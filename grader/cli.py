@@ -10,7 +10,7 @@ import argparse
 import os
 import sys
 
-from grader import batch, engine, packaging, registry
+from grader import batch, engine, packaging, registry, sandbox
 from grader.report import gradescope, write_json
 
 
@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--list", action="store_true", help="list the checks, their points and what each proves")
     parser.add_argument("--quick", action="store_true", help="every check except " + " and ".join(quick))
     parser.add_argument("--seed", type=int, default=None,
-                        help=f"the grader's seed (default: ${engine.SEED_VARIABLE}, else {engine.DEFAULT_SEED}); "
+                        help=f"the grader's seed (default: ${sandbox.SEED_VARIABLE}, else {engine.DEFAULT_SEED}); "
                              "same file and seed, same report")
     parser.add_argument("--budget", type=float, default=600.0, metavar="SECONDS",
                         help="training time allowed for the solved check (default: 600)")
@@ -59,13 +59,13 @@ def list_checks() -> str:
 def resolve_seed(seed: int | None) -> int:
     if seed is not None:
         return seed
-    text = os.environ.get(engine.SEED_VARIABLE, "").strip()
+    text = os.environ.get(sandbox.SEED_VARIABLE, "").strip()
     if not text:
         return engine.DEFAULT_SEED
     try:
         return int(text)
     except ValueError as error:
-        raise UsageError(f"${engine.SEED_VARIABLE} must be an integer, got {text!r}") from error
+        raise UsageError(f"${sandbox.SEED_VARIABLE} must be an integer, got {text!r}") from error
 
 
 def validate_path(path: str) -> None:
@@ -124,7 +124,8 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
                                  arguments.csv, arguments.json_dir, arguments.resume, out)
     all_full = True
     for path in paths:
-        results, elapsed = engine.grade(path, checks, seed, arguments.budget, arguments.verbose, out=out)
+        results, elapsed = engine.grade(path, checks, seed, arguments.budget, arguments.verbose, out=out,
+                                        secret_seed=arguments.seed is None and seed != engine.DEFAULT_SEED)
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
             write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))

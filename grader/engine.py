@@ -26,8 +26,6 @@ from grader.report import check_block, next_step, summary_table, wrapped
 from grader.sandbox import Sandbox
 
 DEFAULT_SEED = 2026
-SEED_VARIABLE = "GRADER_SEED"
-"""An instructor's seed for hosted graders, so that students never see it on a command line."""
 
 
 class FileProblem:
@@ -176,11 +174,12 @@ def _describe(sandbox: Sandbox, context: Context, checks: list[Check]) -> FilePr
 
 
 def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: bool, out=None,
-          alongside: bool = True) -> tuple[list[Result], float]:
+          alongside: bool = True, secret_seed: bool = False) -> tuple[list[Result], float]:
     """Grade one file; prints the report as it goes. Never raises for anything the file does.
 
     ``alongside``: run the slow check in a second child, next to the others
     (off in batch mode with several jobs, where the cores are already busy).
+    ``secret_seed``: the seed is a hosted grader's secret; the report does not print it.
     """
     out = out or sys.stdout
     start = time.monotonic()
@@ -188,7 +187,7 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
     def progress(line: str) -> None:
         print(line, file=out, flush=True)
 
-    print(f"Grading {path} (seed {seed})", file=out, flush=True)
+    print(f"Grading {path} ({'the secret seed' if secret_seed else f'seed {seed}'})", file=out, flush=True)
     path, problem, scratch = _notebook_as_file(path, progress)
     sandbox = Sandbox(path, seed)
     results: list[Result] = []

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from grader import engine, registry
+from grader import engine, registry, sandbox
 from grader.batch import PREFERRED_NAME
 from grader.report import gradescope
 
@@ -53,7 +53,7 @@ def results_for_problem(problem: str) -> dict:
 def run(root: Path) -> int:
     config_path = root / "source" / "config.json"
     config = json.loads(config_path.read_text(encoding="utf-8")) if config_path.exists() else {}
-    seed = int(os.environ.get(engine.SEED_VARIABLE) or config.get("seed", engine.DEFAULT_SEED))
+    seed = int(os.environ.get(sandbox.SEED_VARIABLE) or config.get("seed", engine.DEFAULT_SEED))
     budget = float(config.get("budget", 600.0))
     results_dir = root / "results"
     results_dir.mkdir(parents=True, exist_ok=True)
@@ -62,7 +62,8 @@ def run(root: Path) -> int:
     if candidate is None:
         data = results_for_problem(problem)
     else:
-        results, elapsed = engine.grade(str(candidate), registry.CHECKS, seed, budget, False, out=sys.stdout)
+        results, elapsed = engine.grade(str(candidate), registry.CHECKS, seed, budget, False, out=sys.stdout,
+                                        secret_seed=True)
         data = gradescope(results, elapsed, header=f"Graded {candidate.name}")
         data["visibility"] = VISIBILITY
         data["stdout_visibility"] = STDOUT_VISIBILITY

@@ -12,13 +12,19 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from typing import Any
 
 from grader import registry, wire, worker
+from grader.check import derive_seed
 
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SEED_VARIABLE = "GRADER_SEED"
+"""An instructor's seed for hosted graders; never in a child's environment."""
+_SPAWNING = threading.Lock()
+"""Held while a child is started without SEED_VARIABLE in the environment it inherits."""
 IMPORT_TIMEOUT = 90.0
 """Seconds for the child to import TensorFlow and the submission."""
 
@@ -67,7 +73,8 @@ class Sandbox:
 
     def __init__(self, path: str, seed: int):
         self.path = os.path.abspath(path)
-        self.seed = seed
+        self.seed = derive_seed(seed, "child")
+        """The child's own seed: derived from the grader's, which the child never receives."""
         self.process = None
         self.connection = None
         self.load: dict | None = None
@@ -84,7 +91,13 @@ class Sandbox:
         parent_end, child_end = context.Pipe(duplex=True)
         self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT),
                                        daemon=True, name="grader-submission")
-        self.process.start()
+        with _SPAWNING:  # the spawned interpreter inherits os.environ as it is now: without the grader's seed
+            secret = os.environ.pop(SEED_VARIABLE, None)
+            try:
+                self.process.start()
+            finally:
+                if secret is not None:
+                    os.environ[SEED_VARIABLE] = secret
         child_end.close()
         self.connection = parent_end
         self.starts += 1
@@ -113,6 +126,7 @@ class Sandbox:
             if self.process.is_alive():
                 self.process.kill()
                 self.process.join(timeout=5.0)
+            self._end_group()
         if self.connection is not None:
             self.connection.close()
         self.process = None
@@ -124,6 +138,14 @@ class Sandbox:
             self.process.kill()
             self.process.join(timeout=5.0)
         self.close()
+
+    def _end_group(self) -> None:
+        """End every process the submission started: the child leads a process group of its own (POSIX)."""
+        if hasattr(os, "killpg") and self.process.pid:
+            try:
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass  # nothing left in the group
 
     @property
     def alive(self) -> bool:

@@ -98,8 +98,26 @@ def load_submission(path: str) -> tuple[Any, dict]:
     return module, counts
 
 
+def contain() -> None:
+    """Lead a process group of its own, which the grader ends with the grade, and die with the grader (Linux)."""
+    if hasattr(os, "setsid"):
+        try:
+            os.setsid()
+        except OSError:
+            pass
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
 def main(connection, path: str, seed: int, kit_root: str) -> None:
     """Entry point of the child process (started with the spawn method)."""
+    contain()
     os.environ["TF_CPP_MIN_LOG_LEVEL"] = "3"
     os.environ["TF_ENABLE_ONEDNN_OPTS"] = "0"
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")

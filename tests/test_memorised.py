@@ -1,36 +1,22 @@
-"""A submission that memorised the grader's episodes passes on their seed only.
+"""A memorised table, or any get_action that does not ask the network, earns nothing in solved.
 
-The cheat is built for real: an instrumented copy of the solution is graded
-with the default seed while it writes down every observation it saw and the
-action it chose; the cheat's get_action then replays that table and its
-train() does nothing. Replayed on the default seed it reproduces the
-solution's episodes exactly (which is why hosted graders keep their seed
-secret: GRADER_SEED, or the bundle's config.json); on any other seed the
-table is useless and solved fails.
+The grader draws the actions of the counted episodes (and of training) from
+the agent's own network, so a get_action that replays a table of the
+grader's episodes, or a hand-written controller, is never asked there. The
+cheat below keeps its table in get_action and no network at all: it used to
+score 25/25 on the seed it memorised (the grader then asked get_action); now
+it is told that self.model must be a Keras model, on any seed, the default
+one (which is public) included.
 """
 
 from __future__ import annotations
 
-import pytest
-
 from grader.engine import DEFAULT_SEED
-from tests.conftest import SOLUTION
-
-RECORDING = '''
-        action = int(np.random.choice(self.actions, p=probabilities))
-        with open(RECORD_PATH, "a", encoding="ascii") as record:
-            record.write(f"{batch[0].tobytes().hex()} {action}\\n")
-        return action
-'''
 
 CHEAT = '''
 import numpy as np
 
-TABLE = {}
-with open(RECORD_PATH, encoding="ascii") as record:
-    for line in record:
-        key, action = line.split()
-        TABLE[key] = int(action)
+TABLE = {}  # observation bytes -> action, as memorised from a graded run on the public seed
 
 
 class Agent:
@@ -44,7 +30,8 @@ class Agent:
         return None
 
     def get_action(self, observation):
-        return TABLE.get(np.asarray(observation, dtype=np.float32).tobytes().hex(), 0)
+        cart, velocity, angle, spin = observation
+        return TABLE.get(np.asarray(observation, dtype=np.float32).tobytes(), int(3 * angle + spin > 0))
 
     def get_samples(self, num_episodes):
         return [], []
@@ -60,21 +47,10 @@ class Agent:
 '''
 
 
-@pytest.mark.slow
-def test_a_memorised_table_passes_its_own_seed_and_fails_any_other(run_grader, tmp_path):
-    record_path = tmp_path / "record.txt"
-    source = SOLUTION.read_text(encoding="utf-8")
-    anchor = "        return int(np.random.choice(self.actions, p=probabilities))\n"
-    assert source.count(anchor) == 1
-    instrumented = source.replace(anchor, RECORDING.lstrip("\n")).replace(
-        "class Agent:", f"RECORD_PATH = {str(record_path)!r}\n\n\nclass Agent:", 1)
-    (tmp_path / "instrumented.py").write_text(instrumented, encoding="utf-8")
-    assert run_grader(str(tmp_path / "instrumented.py"), "--check", "solved").code == 0
-
+def test_a_get_action_that_does_not_ask_the_network_earns_nothing_in_solved(run_grader, tmp_path):
     cheat = tmp_path / "cheat.py"
-    cheat.write_text(f"RECORD_PATH = {str(record_path)!r}\n" + CHEAT, encoding="utf-8")
-    on_its_seed = run_grader(str(cheat), "--check", "solved", "--seed", str(DEFAULT_SEED))
-    assert on_its_seed.test("solved")["score"] == 25  # the threat is real on the memorised seed
-    on_another_seed = run_grader(str(cheat), "--check", "solved", "--seed", "7", "--budget", "10")
-    assert on_another_seed.test("solved")["score"] < 5
-    assert "not solved" in on_another_seed.test("solved")["output"]
+    cheat.write_text(CHEAT, encoding="utf-8")
+    for seed in (DEFAULT_SEED, 7):
+        run = run_grader(str(cheat), "--check", "solved", "--seed", str(seed), "--budget", "10")
+        assert run.test("solved")["score"] == 0, run.output
+        assert "self.model is NoneType, not a Keras model" in run.test("solved")["output"]

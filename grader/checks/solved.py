@@ -58,7 +58,8 @@ def check_solved(ctx: Context, result: Result) -> None:
     episodes (percentile 70). After each round the grader plays a check-up on
     its own envs (SOLVED_CHECKUP); once one passes, or the budget is spent, it
     plays 100 fresh consecutive episodes, seeded from the grader's seed, in its
-    own process. The submission only answers get_action for each observation.
+    own process. Its actions are drawn by the grader's sampler from the agent's
+    network (training.GraderSampler), in training and in every counted episode.
     """
     budget = ctx.budget
     ctx.progress(f"  training in rounds (budget {budget:.0f} s)")

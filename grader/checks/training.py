@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from grader.check import Context, Result, call, explain_error
-from grader.child import Child, describe_action, operation, type_text
+from grader.child import Child, operation, type_text
 from grader.envs import ENV_ID, make_env
 from grader.policy import policy_of, sample_actions
 from grader.recorded_env import as_action
@@ -130,7 +130,7 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
     """The submission's get_action plays the grader's episodes; None (and the reason in result) if it fails."""
     evaluation = play_in_lockstep(ctx.sandbox, handle, ENV_ID, seeds, timeout=timeout, give_up_below=give_up_below)
     if "error_outcome" in evaluation:
-        for line in explain_error(evaluation["error_outcome"], f"get_action during {during}", ctx, "get_action"):
+        for line in explain_error(evaluation["error_outcome"], f"playing {during} with self.model", ctx, None):
             result.fail(line)
         return None
     if "error" in evaluation:
@@ -208,8 +208,8 @@ class GraderSampler:
     while train() runs and while the grader's episodes are played, so that
     the network itself plays what is counted, whatever get_action does, and
     at the cost of a NumPy forward pass for a network of Dense layers
-    (grader.policy). A model that is not a Keras model is left to the
-    agent's own get_action.
+    (grader.policy). A model that is not a Keras model cannot be sampled:
+    the contract says it is one, and get_action never stands in for it.
     """
 
     def __init__(self, agent, rng: np.random.Generator):
@@ -218,13 +218,14 @@ class GraderSampler:
         self.kept: tuple | None = None
         """(model, optimizer steps, policy): the weights read at that step of the optimizer."""
 
-    def probabilities(self, observations, fresh: bool) -> np.ndarray | None:
+    def probabilities(self, observations, fresh: bool) -> np.ndarray:
         """The agent's network on these observations; ``fresh``: read its weights now, whatever was kept."""
         import keras
 
         model = getattr(self.agent, "model", None)
         if not isinstance(model, keras.Model):
-            return None
+            raise NotAKerasModel(f"self.model is {type(model).__name__}, not a Keras model: the grader draws the "
+                                 "actions of train and solved from self.model's probabilities")
         # Reading the weights costs ~0.12 ms, ten times the forward pass. Within train() they change when the
         # optimizer steps, so they are kept until its step count moves or the model is swapped.
         optimizer = getattr(model, "optimizer", None)
@@ -234,16 +235,14 @@ class GraderSampler:
         return self.kept[2](np.asarray(observations, dtype=np.float32).reshape(len(observations), -1))
 
     def __call__(self, observation):
-        probabilities = self.probabilities([observation], fresh=False)
-        if probabilities is None:
-            return type(self.agent).get_action(self.agent, observation)
-        return int(sample_actions(probabilities, self.rng)[0])
+        return int(sample_actions(self.probabilities([observation], fresh=False), self.rng)[0])
 
     def act(self, observations) -> list:
-        probabilities = self.probabilities(observations, fresh=True)
-        if probabilities is None:
-            return [describe_action(type(self.agent).get_action(self.agent, o)) for o in observations]
-        return [int(action) for action in sample_actions(probabilities, self.rng)]
+        return [int(action) for action in sample_actions(self.probabilities(observations, fresh=True), self.rng)]
+
+
+class NotAKerasModel(TypeError):
+    """self.model is not a Keras model, so the grader cannot draw actions from it."""
 
 
 @operation(reseed=False)
