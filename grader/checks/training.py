@@ -109,8 +109,9 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
                      f"{round_mean:.1f}; {line}")
         if passed:
             break
-        stalled = 0 if round_mean > best_mean else stalled + 1
-        best_mean = max(best_mean, round_mean)
+        if returns:  # a train() that played none on self.env tells nothing of a stall (get_samples says more)
+            stalled = 0 if round_mean > best_mean else stalled + 1
+            best_mean = max(best_mean, round_mean)
         if rounds is None and stalled >= STALL_ROUNDS:
             break
     return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
