@@ -44,7 +44,8 @@ class Result:
 class Context:
     """What the checks of one submission share: its child process, the seed and what was found so far."""
 
-    def __init__(self, sandbox, seed: int, budget: float, verbose: bool, progress: Callable[[str], None]):
+    def __init__(self, sandbox, seed: int, budget: float, verbose: bool, progress: Callable[[str], None],
+                 checks: list[Check] | tuple = ()):
         self.sandbox = sandbox
         self.seed = seed
         self.budget = budget
@@ -52,8 +53,8 @@ class Context:
         self.progress = progress
         self.description: dict = {}
         self.results: dict[str, Result] = {}
-        self.checks: list[Check] = []
-        """Every registered check, so that a check can name another one (the engine sets it)."""
+        self.checks = list(checks)
+        """Every registered check, so that a check can name another one."""
 
     def derived_seed(self, purpose: str) -> int:
         """A seed for one purpose, fixed by the grader's seed: same seed, same report."""
@@ -180,38 +181,39 @@ def attribute_hint(error: dict) -> str | None:
             "another method.")
 
 
-def failing_before(ctx: Context, check: Check) -> str | None:
-    """'... fix X first' for the first method ``check`` depends on (the template's order) whose own check fails."""
-    for function in check.depends_on:
+def own_results(ctx: Context, methods, besides: Check | None = None):
+    """(method, its check, the result) for each of ``methods`` whose own check is graded already, in that order."""
+    for function in methods:
         for other in ctx.checks:
             result = ctx.results.get(other.id)
-            if other is not check and other.method == function and result is not None and not result.passed:
-                return (f"{function} fails its own check ({other.id}, above), and {check.id} runs through it: "
-                        f"fix {function} first.")
+            if other is not besides and other.method == function and result is not None:
+                yield function, other, result
+
+
+def failing_before(ctx: Context, check: Check) -> str | None:
+    """'... fix X first' for the first method ``check`` depends on (the template's order) whose own check fails."""
+    for function, other, result in own_results(ctx, check.depends_on, besides=check):
+        if not result.passed:
+            return (f"{function} fails its own check ({other.id}, above), and {check.id} runs through it: "
+                    f"fix {function} first.")
     return None
 
 
 def hangs(ctx: Context, check: Check) -> str | None:
     """The first method ``check`` runs through whose own check found an endless loop (it timed out)."""
-    for function in check.depends_on:
-        for other in ctx.checks:
-            result = ctx.results.get(other.id)
-            if other is not check and other.method == function and result is not None and any(
-                    "did not finish within" in line for line in result.lines):
-                return function
+    for function, _other, result in own_results(ctx, check.depends_on, besides=check):
+        if any("did not finish within" in line for line in result.lines):
+            return function
     return None
 
 
 def fix_first(ctx: Context, error: dict, method: str | None) -> str | None:
     """When the error happened inside another method of the contract whose own check fails: fix that one first."""
-    for function in reversed(error.get("functions", [])):  # the innermost frame first
-        if function == method:
-            continue
-        for check in ctx.checks:
-            result = ctx.results.get(check.id)
-            if check.method == function and result is not None and not result.passed:
-                return (f"It went wrong inside {function}, which fails its own check ({check.id}, above): "
-                        f"fix {function} first.")
+    inner_first = [function for function in reversed(error.get("functions", [])) if function != method]
+    for function, other, result in own_results(ctx, inner_first):
+        if not result.passed:
+            return (f"It went wrong inside {function}, which fails its own check ({other.id}, above): "
+                    f"fix {function} first.")
     return None
 
 

@@ -103,8 +103,7 @@ class Alongside:
         self.check = check
         self.sandbox = Sandbox(path, seed)
         self.lines: queue.Queue[str] = queue.Queue()
-        self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put)
-        self.context.checks = registry.CHECKS
+        self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put, registry.CHECKS)
         self.result = Result(check.id, check.points)
         self.started = time.monotonic()
         self.decided = threading.Event()
@@ -196,8 +195,7 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
     try:
         if alongside and problem is None and slow is not None and len(checks) > 1:
             background = Alongside(slow, path, seed, budget, verbose)
-        context = Context(sandbox, seed, budget, verbose, progress)
-        context.checks = registry.CHECKS
+        context = Context(sandbox, seed, budget, verbose, progress, registry.CHECKS)
         if problem is None:
             load = sandbox.start()
             problem = load_problem(load) or _describe(sandbox, context, checks)

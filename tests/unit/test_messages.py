@@ -12,8 +12,7 @@ from grader.sandbox import Outcome
 
 
 def context(**results: Result) -> Context:
-    ctx = Context(sandbox=None, seed=1, budget=10, verbose=False, progress=print)
-    ctx.checks = registry.CHECKS
+    ctx = Context(sandbox=None, seed=1, budget=10, verbose=False, progress=print, checks=registry.CHECKS)
     ctx.results = dict(results)
     return ctx
 
