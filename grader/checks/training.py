@@ -78,7 +78,6 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
     return_problem = None
     passed = False
     best_mean, stalled = float("-inf"), 0
-    round_means: list[float] = []
     for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
         if remaining <= 1:
@@ -99,7 +98,6 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
             iterations += len(outcome.value["returned"]["means"])
         returns = outcome.value["episode_returns"]
         round_mean = float(np.mean(returns)) if returns else 0.0
-        round_means.append(round_mean)
         checked = checkup(round_number, max(60.0, time_limit - (time.monotonic() - start)))
         if checked is None:
             return {"crashed": True}
@@ -115,7 +113,7 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         if rounds is None and stalled >= STALL_ROUNDS:
             break
     return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
-            "trained_for": trained_for(iterations, played_rounds, return_problem), "round_means": round_means,
+            "trained_for": trained_for(iterations, played_rounds, return_problem),
             "stalled": not passed and stalled >= STALL_ROUNDS and rounds is None, "best_mean": best_mean}
 
 
