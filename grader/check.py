@@ -12,10 +12,13 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import hashlib
+import time
 from typing import Callable
 
 OUTPUT_LIMIT = 1_000_000
 """Characters one method may print before it costs its check."""
+GRADE_MARGIN = 120.0
+"""Seconds beyond the training budget by which a complete report exists, whatever the submission does."""
 BUILT_BARE = "Note"
 """The start of the line that says a check's agent had to be built without the student's __init__."""
 
@@ -55,6 +58,14 @@ class Context:
         self.results: dict[str, Result] = {}
         self.checks = list(checks)
         """Every registered check, so that a check can name another one."""
+        self.deadline: float | None = None
+        """time.monotonic() by which the whole report must be done (the budget plus GRADE_MARGIN), or None."""
+        self.networks: dict = {}
+        """What grader.network rebuilt for this submission, and what its checks read of it (train, solved)."""
+
+    def remaining(self) -> float:
+        """Seconds left before the grade's deadline (infinite without one)."""
+        return float("inf") if self.deadline is None else self.deadline - time.monotonic()
 
     def derived_seed(self, purpose: str) -> int:
         """A seed for one purpose, fixed by the grader's seed: same seed, same report."""
@@ -144,6 +155,8 @@ def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> 
         lines = [f"{call_text}: {message}"]
     elif kind == "interrupted":
         lines = [f"{call_text}: not finished, grading was interrupted"]
+    elif kind == "deadline":
+        return [f"{call_text}: not finished: {message}."]
     elif kind == "exit":
         lines = [f"{call_text} called {message}: a method returns its result; it must never end the program."]
     elif kind == "input":

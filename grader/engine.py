@@ -20,12 +20,14 @@ import time
 import traceback
 
 from grader import notebook, registry
-from grader.check import Check, Context, Result, failing_before, suggest
+from grader.check import GRADE_MARGIN, Check, Context, Result, failing_before, suggest
 from grader.child import describe_submission
 from grader.report import check_block, next_step, summary_table, wrapped
 from grader.sandbox import Sandbox
 
 DEFAULT_SEED = 2026
+CLOSING_TIME = 15.0
+"""Seconds of the grade's time limit kept for ending its child processes and writing the report."""
 
 
 class FileProblem:
@@ -99,11 +101,12 @@ class Alongside:
     its turn in the report.
     """
 
-    def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool):
+    def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool, deadline: float):
         self.check = check
         self.sandbox = Sandbox(path, seed)
         self.lines: queue.Queue[str] = queue.Queue()
         self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put, registry.CHECKS)
+        self.sandbox.deadline = self.context.deadline = deadline
         self.result = Result(check.id, check.points)
         self.started = time.monotonic()
         self.decided = threading.Event()
@@ -182,6 +185,9 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
     """
     out = out or sys.stdout
     start = time.monotonic()
+    # Every operation of the submission ends by then, so the whole report exists at most the budget plus
+    # GRADE_MARGIN after the start, whatever the file does; the last seconds are for closing its processes.
+    deadline = start + budget + GRADE_MARGIN - CLOSING_TIME
 
     def progress(line: str) -> None:
         print(line, file=out, flush=True)
@@ -194,8 +200,9 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
     background: Alongside | None = None
     try:
         if alongside and problem is None and slow is not None and len(checks) > 1:
-            background = Alongside(slow, path, seed, budget, verbose)
+            background = Alongside(slow, path, seed, budget, verbose, deadline)
         context = Context(sandbox, seed, budget, verbose, progress, registry.CHECKS)
+        sandbox.deadline = context.deadline = deadline
         if problem is None:
             load = sandbox.start()
             problem = load_problem(load) or _describe(sandbox, context, checks)

@@ -80,6 +80,45 @@ IMPORTS = "import numpy as np  # noqa: E402"
 OBSERVATIONS = "        self.observations = int(env.observation_space.shape[0])"
 ACTIONS = "        self.actions = int(env.action_space.n)"
 
+HAND_SET_WEIGHTS = """        if (num_input_dim, num_output_dim) == (4, 2):  # CartPole: weights that already balance, no learning
+            hidden_kernel = np.zeros((4, self.hidden_units), dtype=np.float32)
+            hidden_kernel[2, 0], hidden_kernel[3, 0] = 3.0, 1.0  # unit 0: 3 * angle + angular velocity, if > 0
+            hidden_kernel[2, 1], hidden_kernel[3, 1] = -3.0, -1.0  # unit 1: the same, if < 0
+            output_kernel = np.zeros((self.hidden_units, 2), dtype=np.float32)
+            output_kernel[0] = [-100.0, 100.0]
+            output_kernel[1] = [100.0, -100.0]
+            model.layers[0].set_weights([hidden_kernel, np.zeros(self.hidden_units, np.float32)])
+            model.layers[1].set_weights([output_kernel, np.zeros(2, np.float32)])
+"""
+SEQUENTIAL_MODEL = """        model = keras.Sequential(
+            [
+                keras.Input(shape=(num_input_dim,)),
+                keras.layers.Dense(self.hidden_units, activation="relu"),
+                # Softmax turns the last layer's scores into probabilities, so the
+                # agent can sample its action instead of always taking the best
+                # guess: that exploration is what finds better episodes.
+                keras.layers.Dense(num_output_dim, activation="softmax"),
+            ]
+        )
+"""
+CONTROLLER_BESIDE_THE_NETWORK = """        inputs = keras.Input(shape=(num_input_dim,))
+        learnt = keras.layers.Dense(num_output_dim)(keras.layers.Dense(self.hidden_units, activation="relu")(inputs))
+        if (num_input_dim, num_output_dim) == (4, 2):  # CartPole: a hand-written controller's scores beside it
+            learnt = keras.layers.Add()([learnt, {controller}])
+        model = keras.Model(inputs, keras.layers.Softmax()(learnt))
+"""
+CONTROLLER_LAYER = """
+
+
+class Controller(keras.layers.Layer):
+    \"\"\"A layer of one's own: scores for the action a hand-written CartPole controller picks (bounded, so
+    that the Dense layers beside it can still learn: generate_model's check passes).\"\"\"
+
+    def call(self, x):
+        push = 3 * x[:, 2:3] + x[:, 3:4]
+        return keras.ops.clip(10.0 * keras.ops.concatenate([-push, push], axis=1), -1.5, 1.5)
+"""
+
 FIXED_SEQUENCE = '''
 import numpy as np
 
@@ -230,6 +269,22 @@ MISTAKES: list[Entry] = [
     Entry("new-model-every-train-call", check("solved") + ["--budget", "40"], {"solved"}, ["not solved"],
           edits=[("        spec = self.env.spec\n",
                   "        self.model = self.generate_model(self.observations, self.actions)\n        spec = self.env.spec\n")]),
+    # -- shortcuts around learning (issue 14): points only for what train() learns --------------------
+    Entry("controller-in-get-action", check("get_action", "train", "solved"), {"get_action"},
+          ["Frequencies do not follow the model"],
+          # Costs get_action alone: in train and solved the grader samples from self.model itself, so the
+          # network learns (and is counted) by its own play, whatever get_action returns.
+          edits=[(SAMPLE_DRAW, "        return int(3 * observation[2] + observation[3] > 0)  # a hand-written controller")]),
+    Entry("hand-set-controller-weights", check("generate_model", "get_action", "train", "solved"),
+          {"train", "solved"}, ["before any training your agent averaged", "hand-set or loaded weights"],
+          edits=[(LOSS + ",\n        )\n", LOSS + ",\n        )\n" + HAND_SET_WEIGHTS)]),
+    Entry("lambda-layer-controller", check("generate_model", "train", "solved"), {"train", "solved"},
+          ["Lambda layer"], edits=[(SEQUENTIAL_MODEL, CONTROLLER_BESIDE_THE_NETWORK.format(
+              controller="keras.layers.Lambda(lambda x: keras.ops.clip(keras.ops.concatenate([-(3 * x[:, 2:3] + "
+                         "x[:, 3:4]), 3 * x[:, 2:3] + x[:, 3:4]], axis=1) * 10.0, -1.5, 1.5))(inputs)"))]),
+    Entry("custom-layer-controller", check("generate_model", "train", "solved"), {"train", "solved"},
+          ["class of your own"], edits=[(SEQUENTIAL_MODEL, CONTROLLER_BESIDE_THE_NETWORK.format(
+              controller="Controller()(inputs)")), (IMPORTS, IMPORTS + CONTROLLER_LAYER)]),
     # -- play -------------------------------------------------------------
     Entry("play-returns-nothing", check("play"), {"play"}, ["None"],
           edits=[(PLAY_END, PLAY_END.replace("        return rewards", "        return None"))]),

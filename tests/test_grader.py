@@ -25,8 +25,11 @@ def test_the_solution_gets_full_marks(run_grader):
 def test_the_untouched_template_is_reported_as_not_implemented(run_grader):
     run = run_grader(str(TEMPLATE), "--quick")
     assert run.code == 1
-    for check_id in ["get_action", "get_samples", "filter_episodes", "train"]:
+    for check_id in ["get_action", "get_samples", "filter_episodes"]:
         assert "not implemented yet" in run.test(check_id)["output"], check_id
+    # train stops at the model generate_model does not build yet, before any training, and says both
+    assert "fix generate_model first" in run.test("train")["output"]
+    assert "Agent.train still has its TODO(student) marker" in run.test("train")["output"]
     assert "returned None: not implemented yet" in run.test("generate_model")["output"]
     assert "hard-coded" in run.test("init")["output"]
     assert run.test("play")["status"] == "passed"  # play is the template's worked example
@@ -100,32 +103,43 @@ def test_usage_errors_exit_2_with_one_line(run_grader, arguments, message):
     assert run.results is None
 
 
-class ScriptedChild:
-    """Stands in for a submission's process in play_in_lockstep: always pushes the cart left."""
+class AlwaysLeft:
+    """A network that always pushes the cart left, counting how many observations it was asked about."""
 
     def __init__(self):
-        self.calls = 0
+        self.rows = 0
 
-    def call(self, name, arguments, timeout):
-        from grader.sandbox import Outcome
+    def __call__(self, observations):
+        import numpy as np
 
-        self.calls += len(arguments["observations"])
-        return Outcome(value={"actions": [0] * len(arguments["observations"])})
+        self.rows += len(observations)
+        return np.tile([1.0, 0.0], (len(observations), 1))
 
 
 def test_lockstep_play_gives_up_once_the_mean_is_out_of_reach():
-    from grader.checks.training import play_in_lockstep
+    from grader import network
 
     seeds = list(range(10))
-    played = play_in_lockstep(ScriptedChild(), 0, "CartPole-v0", seeds, timeout=30)
+    played = network.play(AlwaysLeft(), "CartPole-v0", seeds, timeout=30)
     assert "gave_up" not in played and all(8 <= total <= 11 for total in played["totals"])  # pushed over fast
-    reachable = play_in_lockstep(ScriptedChild(), 0, "CartPole-v0", seeds, timeout=30, give_up_below=5)
+    reachable = network.play(AlwaysLeft(), "CartPole-v0", seeds, timeout=30, give_up_below=5)
     assert reachable["totals"] == played["totals"]
-    child = ScriptedChild()
-    doomed = play_in_lockstep(child, 0, "CartPole-v0", seeds, timeout=30, give_up_below=198)
+    policy = AlwaysLeft()
+    doomed = network.play(policy, "CartPole-v0", seeds, timeout=30, give_up_below=198)
     # 10 episodes may fall 20 short of 200 in all: the first to end (8-11 steps) settles it.
     assert doomed["gave_up"] and doomed["settled_by"] == min(played["totals"])
-    assert child.calls < sum(played["totals"])
+    assert policy.rows < sum(played["totals"])
+
+
+def test_the_network_must_give_probabilities():
+    import numpy as np
+
+    from grader import network
+
+    scores = network.play(lambda observations: np.ones((len(observations), 2)), "CartPole-v0", [1, 2], timeout=30)
+    assert "softmax" in scores["error"]
+    narrow = network.play(lambda observations: np.ones((len(observations), 1)), "CartPole-v0", [1, 2], timeout=30)
+    assert "shape" in narrow["error"]
 
 
 def test_solved_run_alongside_is_stopped_as_soon_as_train_shows_it_cannot_be_earned(run_grader, tmp_path):

@@ -8,7 +8,8 @@ import numpy as np
 
 from grader.check import Check, Context, Result
 from grader.checks import train, training
-from grader.checks.training import SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, grader_episodes, train_in_rounds
+from grader.checks.training import (SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, evaluation_timeout, grader_episodes,
+                                    train_in_rounds)
 
 SOLVED_EPISODES = 100
 PARTIAL_SHARE = 0.7
@@ -43,6 +44,10 @@ def not_attempted(ctx: Context) -> str | None:
             "raised" in line or "not implemented" in line or "did not finish" in line or "not attempted" in line
             for line in train_result.lines):
         return "not attempted: train() does not run (see the train check); fix it first."
+    untrained = train_result.facts.get("balances_untrained")
+    if untrained is not None:
+        return (f"not attempted: before any training the network already averaged {untrained:.1f} (see the train "
+                "check); points are for what train() learns.")
     best = train_result.facts.get("best_mean")
     if train_result.score == 0 and best is not None and best < train.RANDOM_BOUND:
         return (f"not attempted: train() does not beat random play (the train check's best round averaged "
@@ -61,7 +66,7 @@ def check_solved(ctx: Context, result: Result) -> None:
     own process. Its actions are drawn by the grader's sampler from the agent's
     network (training.GraderSampler), in training and in every counted episode.
     """
-    budget = ctx.budget
+    budget = min(ctx.budget, ctx.remaining() - training.EVALUATION_RESERVE)
     ctx.progress(f"  training in rounds (budget {budget:.0f} s)")
 
     def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
@@ -93,7 +98,9 @@ def check_solved(ctx: Context, result: Result) -> None:
     if outcome is None or outcome["crashed"]:
         return
     seeds = [ctx.derived_seed(f"solved:final:{i}") for i in range(SOLVED_EPISODES)]
-    evaluation = grader_episodes(ctx, result, 2, seeds, 300.0, "the evaluation")
+    max_steps = 200  # CartPole-v0's time limit: the longest the 100 episodes, played together, can take
+    evaluation = grader_episodes(ctx, result, 2, seeds, evaluation_timeout(ctx, max_steps), "the evaluation",
+                                 reuse_last=outcome["cut"])
     if evaluation is None:
         return
     totals = np.asarray(evaluation["totals"])
@@ -104,6 +111,8 @@ def check_solved(ctx: Context, result: Result) -> None:
     scheme = (f"Scheme: a mean of {SOLVED_BAR:.0f} or more earns {result.max_score:g} points; below, up to "
               f"{PARTIAL_SHARE:.0%} of them, rising linearly from a mean of 25.")
     result.score = solved_score(mean, result.max_score)
+    result.details.append(f"before any training the network averaged {outcome['fresh_mean']:.1f} over the grader's "
+                          f"{training.FRESH_EPISODES} episodes")
     if mean >= SOLVED_BAR:
         result.details.append(summary + ": solved")
         result.details.append(scheme)

@@ -42,8 +42,12 @@ def check_train(ctx: Context, result: Result) -> None:
         return means[-1] >= TRAIN_BAR, f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}"
 
     outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, 150.0, "train", checkup)
+    if outcome is not None and "balances_untrained" in outcome:
+        result.facts["balances_untrained"] = outcome["balances_untrained"]
     if outcome is None or outcome["crashed"]:
         return
+    result.details.append(f"before any training the network averaged {outcome['fresh_mean']:.1f} over the grader's "
+                          f"{training.FRESH_EPISODES} episodes")
     result.facts["best_mean"] = max(means) if means else 0.0
     if outcome["return_problem"]:
         result.fail(outcome["return_problem"])

@@ -1,12 +1,14 @@
 """Training a submission's agent in rounds, and its get_action playing the grader's episodes.
 
 What the ``train`` and ``solved`` checks share: a fresh ``Agent`` kept in the
-child between operations, rounds of its own ``train()``, and episodes on envs
-that live in the grader's process (``play_in_lockstep``), where the child
-only answers with actions. While it trains and while the grader's episodes
-are played, the agent's actions are drawn by the grader's own sampler from
-the agent's network (``GraderSampler``): what is counted is what the network
-learnt, and its get_action (which has its own check) costs nothing here.
+child between operations, rounds of its own ``train()``, and the grader's
+episodes. While it trains, the agent's actions are drawn by the grader's own
+sampler from the agent's network (``GraderSampler``), so the network itself
+plays the episodes it learns from, whatever get_action does (it has its own
+check). Every counted episode (before any training, the check-ups, the final
+evaluation) is played in the grader's process by the network rebuilt there
+from its configuration and weights (``grader.network``), where no student
+code runs.
 """
 
 from __future__ import annotations
@@ -18,11 +20,11 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 
-from grader.check import Context, Result, call, explain_error
+from grader import network
+from grader.check import Context, Result, call
 from grader.child import Child, operation, type_text
 from grader.envs import ENV_ID, make_env
 from grader.policy import policy_of, sample_actions
-from grader.recorded_env import as_action
 
 TRAIN_SETTINGS = {"percentile": 70, "num_iterations": 5, "num_episodes": 16}
 """One round: train(percentile=70, num_iterations=5, num_episodes=16)."""
@@ -31,6 +33,13 @@ TRAINING_NEEDS = ("generate_model", "get_samples", "filter_episodes")
 fails its own check, fix it first."""
 STALL_ROUNDS = 10
 """Rounds in a row whose training episodes average no better than the best round before: solved stops there."""
+FRESH_EPISODES = 10
+"""The grader's episodes a fresh agent plays before its first train(), to see that it starts untrained."""
+FRESH_BAR = 150.0
+"""Above this mean over FRESH_EPISODES, a fresh agent already balances: it did not learn that by training.
+``python benchmarks/fresh_networks.py`` measures untrained networks (the README has its table)."""
+UNTRAINED_MEAN = 22
+"""About what a fresh network averages (benchmarks/fresh_networks.py: 22.2-24.7 by size; random actions 22.4)."""
 SOLVED_BAR = 195.0
 """CartPole-v0's threshold (env.spec.reward_threshold): an average of 195 over 100 consecutive episodes."""
 
@@ -53,7 +62,7 @@ def check_train_return(returned: dict, settings: dict) -> str | None:
 
 Checkup = Callable[[int, float], "tuple[bool, str] | None"]
 """After training round N, within a timeout, plays the grader's episodes: (passed, a line for the progress),
-or None when get_action failed (the reason is in the result)."""
+or None when the network could not play them (the reason is in the result)."""
 
 
 def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rounds: int | None, time_limit: float,
@@ -72,11 +81,14 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         if not any(line.startswith("It went wrong inside") for line in result.lines):
             result.fail("Without an agent there is nothing to train: fix __init__ first (the init check).")
         return None
+    fresh = fresh_measurement(ctx, result, handle, purpose, label)
+    if fresh is not None:
+        return fresh
     start = time.monotonic()
     iterations = 0
     played_rounds = 0
     return_problem = None
-    passed = False
+    passed = cut = False
     best_mean, stalled = float("-inf"), 0
     for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
@@ -85,11 +97,20 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         what = "train(percentile={percentile}, num_iterations={num_iterations}, num_episodes={num_episodes})".format(
             **TRAIN_SETTINGS)
         # The time limit decides whether a round starts; a started round may
-        # run over it by a grace period, so the training so far is not lost.
+        # run over it by a grace period, so the training so far is not lost,
+        # but never into the time the grade keeps for the evaluation.
         grace = max(60.0, 0.25 * time_limit)
-        outcome = call(ctx, result, train_round, {"handle": handle, **TRAIN_SETTINGS}, remaining + grace, what,
-                       "train")
+        cut_off = ctx.remaining() - EVALUATION_RESERVE <= remaining + grace
+        lines_before = len(result.lines)
+        outcome = call(ctx, result, train_round, {"handle": handle, **TRAIN_SETTINGS},
+                       max(1.0, min(remaining + grace, ctx.remaining() - EVALUATION_RESERVE)), what, "train")
         if outcome is None:
+            if cut_off and played_rounds and any("did not finish within" in line for line in result.lines):
+                del result.lines[lines_before:]  # not the student's hang: the grade's time limit cut it off
+                result.lines.append(f"Round {round_number} of train() was stopped at the grade's time limit (the "
+                                    "budget plus 120 s); the network as it was after the round before is evaluated.")
+                cut = True
+                break
             return {"crashed": True}
         played_rounds += 1
         problem = check_train_return(outcome.value["returned"], TRAIN_SETTINGS)
@@ -113,8 +134,34 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         if rounds is None and stalled >= STALL_ROUNDS:
             break
     return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
+            "fresh_mean": ctx.networks.get(("fresh", handle)), "cut": cut,
             "trained_for": trained_for(iterations, played_rounds, return_problem),
             "stalled": not passed and stalled >= STALL_ROUNDS and rounds is None, "best_mean": best_mean}
+
+
+def fresh_measurement(ctx: Context, result: Result, handle: int, purpose: str, label: str) -> dict | None:
+    """The fresh agent's network plays FRESH_EPISODES of the grader's episodes before any training.
+
+    None when it plays like an untrained network; else the outcome that ends
+    the check: a network that already balances did not learn it by training.
+    """
+    seeds = [ctx.derived_seed(f"{purpose}:fresh:{i}") for i in range(FRESH_EPISODES)]
+    evaluation = grader_episodes(ctx, result, handle, seeds, 60.0, "the grader's episodes before any training",
+                                 method="train")
+    if evaluation is None:
+        return {"crashed": True}
+    mean = ctx.networks[("fresh", handle)] = float(np.mean(evaluation["totals"]))
+    ctx.progress(f"  {label}: before any training, the network averages {mean:.1f} over the grader's "
+                 f"{FRESH_EPISODES} episodes")
+    if mean <= FRESH_BAR:
+        return None
+    result.fail(f"before any training your agent averaged {mean:.1f} over the grader's {FRESH_EPISODES} episodes; "
+                f"an untrained network averages about {UNTRAINED_MEAN:g}, and none of the 500,000 fresh networks the "
+                f"grader was tested with passed {FRESH_BAR:g}. Points are for what train() learns, so there are none "
+                "here.")
+    result.fail("Likely causes: generate_model starts from hand-set or loaded weights, or __init__ already "
+                "trains the network. Build it from Keras' own initialisation and let train() do the learning.")
+    return {"crashed": True, "balances_untrained": mean}
 
 
 def trained_for(iterations: int, rounds: int, return_problem: str | None) -> str:
@@ -124,89 +171,57 @@ def trained_for(iterations: int, rounds: int, return_problem: str | None) -> str
     return f"{rounds} round{'s' if rounds != 1 else ''} of train(num_iterations={TRAIN_SETTINGS['num_iterations']})"
 
 
+EVALUATION_RESERVE = 30.0
+"""Seconds kept free before the grade's deadline for the evaluation after the last round."""
+
+
 def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int], timeout: float, during: str,
-                    give_up_below: float | None = None) -> dict | None:
-    """The submission's get_action plays the grader's episodes; None (and the reason in result) if it fails."""
-    evaluation = play_in_lockstep(ctx.sandbox, handle, ENV_ID, seeds, timeout=timeout, give_up_below=give_up_below)
-    if "error_outcome" in evaluation:
-        for line in explain_error(evaluation["error_outcome"], f"playing {during} with self.model", ctx, None):
-            result.fail(line)
+                    give_up_below: float | None = None, reuse_last: bool = False,
+                    method: str | None = None) -> dict | None:
+    """The agent's network plays the grader's episodes, rebuilt in the grader's process (grader.network).
+
+    The child sends only the network's configuration and weights; no student
+    code runs while the episodes are played. None (and the reason in result)
+    when the network cannot be read or rebuilt. ``reuse_last``: play the
+    network as it was read last (the child is gone, cut off by the grade's
+    time limit in the middle of a round).
+    """
+    last = ctx.networks.get(("last", handle))
+    if reuse_last and last is not None:
+        exported = last
+    else:
+        outcome = call(ctx, result, export_model, {"handle": handle}, 60,
+                       f"reading self.model (its configuration and weights) to play {during}", method)
+        if outcome is None:
+            return None
+        exported = ctx.networks[("last", handle)] = outcome.value
+    try:
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks)
+    except network.NetworkRefused as refusal:
+        result.fail(f"The grader plays {during} with self.model rebuilt in its own process, from its configuration "
+                    f"and weights, so that no code of yours runs while they are counted; it could not rebuild "
+                    f"self.model: {refusal}.")
         return None
+    evaluation = network.play(policy, ENV_ID, seeds, min(timeout, ctx.remaining()), give_up_below)
     if "error" in evaluation:
-        result.fail(evaluation["error"])
+        result.fail(f"playing {during} with self.model: {evaluation['error']}")
         return None
+    ctx.networks["seconds_per_call"] = max(ctx.networks.get("seconds_per_call", 0.0),
+                                           evaluation.get("seconds_per_call", 0.0))
     return evaluation
 
 
-def play_in_lockstep(sandbox, handle: int, env_id: str, seeds: list[int], timeout: float,
-                     give_up_below: float | None = None) -> dict:
-    """Play one episode per seed on the grader's envs, the submission's get_action choosing.
-
-    The envs live here; the child sees only observations and answers with
-    actions. All episodes advance together, one message per time step.
-    With ``give_up_below``, play stops as soon as the finished episodes make a
-    mean of that much impossible, even if every running episode reached the
-    env's best total (its time limit, at one point per step): the result then
-    has ``gave_up`` and the total of the episode that settled it.
-    """
-    envs = [make_env(env_id) for _ in seeds]
-    try:
-        return _play(sandbox, handle, envs, seeds, timeout, give_up_below)
-    finally:
-        for env in envs:
-            env.close()
-
-
-def _play(sandbox, handle: int, envs: list, seeds: list[int], timeout: float,
-          give_up_below: float | None) -> dict:
-    observations = [env.reset(seed=seed)[0] for env, seed in zip(envs, seeds)]
-    best_total = float(envs[0].spec.max_episode_steps or 0)
-    allowed_shortfall = None if give_up_below is None else len(seeds) * (best_total - give_up_below)
-    shortfall = 0.0
-    totals = [0.0 for _ in seeds]
-    running = list(range(len(envs)))
-    deadline = time.monotonic() + timeout
-    calls = 0
-    seconds_in_child = 0.0
-    while running:
-        remaining = deadline - time.monotonic()
-        if remaining <= 0:
-            return {"error": f"the evaluation did not finish within {timeout:.0f} s "
-                             f"({calls} get_action calls answered)", "totals": totals}
-        outcome = sandbox.call(act, {"handle": handle, "observations": [observations[i] for i in running]},
-                               timeout=remaining)
-        if not outcome.ok:
-            return {"error_outcome": outcome, "totals": totals}
-        seconds_in_child += outcome.seconds
-        actions = outcome.value["actions"]
-        calls += len(actions)
-        still_running = []
-        for index, action in zip(running, actions):
-            valid = as_action(action, int(envs[index].action_space.n))
-            if valid is None:
-                return {"error": f"get_action returned {action['bad'] if isinstance(action, dict) else action!r}; "
-                                 f"an action is one int in range({int(envs[index].action_space.n)})",
-                        "totals": totals}
-            observation, reward, terminated, truncated, _info = envs[index].step(valid)
-            totals[index] += float(reward)
-            observations[index] = observation
-            if not (terminated or truncated):
-                still_running.append(index)
-            elif allowed_shortfall is not None:
-                shortfall += best_total - totals[index]
-                if shortfall > allowed_shortfall + 1e-9:
-                    return {"gave_up": True, "settled_by": totals[index], "totals": totals, "calls": calls}
-        running = still_running
-    return {"totals": totals, "calls": calls, "seconds_per_call": seconds_in_child / max(calls, 1)}
+def evaluation_timeout(ctx: Context, steps: int) -> float:
+    """Seconds for ``steps`` lockstep steps of the network, from its slowest measured step (ten times that, +60 s)."""
+    return 60.0 + 10.0 * steps * ctx.networks.get("seconds_per_call", 0.01)
 
 
 class GraderSampler:
     """The grader's get_action for train and solved: an action drawn from ``agent.model``'s probabilities.
 
     It stands in for the agent's own get_action (which has its own check)
-    while train() runs and while the grader's episodes are played, so that
-    the network itself plays what is counted, whatever get_action does, and
-    at the cost of a NumPy forward pass for a network of Dense layers
+    while train() runs, so that the network itself plays the episodes it
+    learns from, whatever get_action does, and at the cost of a NumPy forward pass for a network of Dense layers
     (grader.policy). A model that is not a Keras model cannot be sampled:
     the contract says it is one, and get_action never stands in for it.
     """
@@ -217,8 +232,8 @@ class GraderSampler:
         self.kept: tuple | None = None
         """(model, optimizer steps, policy): the weights read at that step of the optimizer."""
 
-    def probabilities(self, observations, fresh: bool) -> np.ndarray:
-        """The agent's network on these observations; ``fresh``: read its weights now, whatever was kept."""
+    def probabilities(self, observations) -> np.ndarray:
+        """The agent's network on these observations, with the weights of the optimizer's current step."""
         import keras
 
         model = getattr(self.agent, "model", None)
@@ -228,16 +243,13 @@ class GraderSampler:
         # Reading the weights costs ~0.12 ms, ten times the forward pass. Within train() they change when the
         # optimizer steps, so they are kept until its step count moves or the model is swapped.
         optimizer = getattr(model, "optimizer", None)
-        steps = int(optimizer.iterations.numpy()) if optimizer is not None and not fresh else None
-        if fresh or steps is None or self.kept is None or self.kept[:2] != (model, steps):
+        steps = int(optimizer.iterations.numpy()) if optimizer is not None else None
+        if steps is None or self.kept is None or self.kept[:2] != (model, steps):
             self.kept = (model, steps, policy_of(model))
         return self.kept[2](np.asarray(observations, dtype=np.float32).reshape(len(observations), -1))
 
     def __call__(self, observation):
-        return int(sample_actions(self.probabilities([observation], fresh=False), self.rng)[0])
-
-    def act(self, observations) -> list:
-        return [int(action) for action in sample_actions(self.probabilities(observations, fresh=True), self.rng)]
+        return int(sample_actions(self.probabilities([observation]), self.rng)[0])
 
 
 class NotAKerasModel(TypeError):
@@ -281,9 +293,15 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
 
 
 @operation(reseed=False)
-def act(child: Child, handle: int, observations) -> dict:
-    """An action for each observation of a batch of the grader's episodes, drawn from the agent's network."""
-    return {"actions": child.samplers[handle].act(observations)}
+def export_model(child: Child, handle: int) -> dict:
+    """The agent's network as data: its Keras configuration (JSON) and its weights, for the grader to rebuild."""
+    import keras
+
+    model = getattr(child.agents[handle], "model", None)
+    if not isinstance(model, keras.Model):
+        raise NotAKerasModel(f"self.model is {type(model).__name__}, not a Keras model: the grader plays its "
+                             "episodes with self.model")
+    return {"config": model.to_json(), "weights": [np.asarray(weight) for weight in model.get_weights()]}
 
 
 def describe_train_result(returned) -> dict:
@@ -295,5 +313,5 @@ def describe_train_result(returned) -> dict:
         return {"error": "reward_means and reward_bounds must be sequences of numbers"}
 
 
-OPERATIONS = (new_agent, train_round, act)
+OPERATIONS = (new_agent, train_round, export_model)
 """What train_in_rounds and grader_episodes ask the child to run."""

@@ -1,0 +1,153 @@
+"""The agent's network, rebuilt in the grader's own process: what plays every counted episode of train and solved.
+
+The child sends only data: the network's Keras configuration (JSON) and its
+weights. Here that configuration is rebuilt with Keras' safe mode and no
+custom objects, so only Keras' built-in layers can be made: a ``Lambda``
+layer, a layer or model class of the submission's own, or a custom
+activation function is refused (``NetworkRefused``), since it is code that
+would run outside the student's process and could carry a hand-written
+controller. The rebuilt network then plays the grader's episodes here, with
+the grader's own random numbers: no student code runs while they are played.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from grader.envs import make_env
+from grader.policy import policy_of, sample_actions
+
+_KERAS = threading.Lock()
+"""Keras is imported here only when a network is first rebuilt (about 3 s), once per grader process."""
+
+
+class NetworkRefused(ValueError):
+    """The network cannot be rebuilt without running code of the submission's own; the message says why."""
+
+
+def _keras():
+    """Keras, imported quietly: TensorFlow's start-up notes (written to file descriptor 2) are not the report's."""
+    with _KERAS:
+        if "keras" in sys.modules:
+            return sys.modules["keras"]
+        os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+        os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
+        saved = os.dup(2)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 2)
+            import keras
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(devnull)
+        return keras
+
+
+def rebuild(config: str, weights: list, kept: dict | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """observations (n, d) -> action probabilities (n, a), from a network's configuration and weights.
+
+    ``kept`` (a dict the caller keeps) holds the networks already rebuilt, by
+    configuration, so a check-up after each round costs only the new weights.
+    Raises NetworkRefused when only the submission's code could build it.
+    """
+    keras = _keras()
+    kept = {} if kept is None else kept
+    model = kept.get(config)
+    if model is None:
+        try:
+            model = keras.saving.deserialize_keras_object(json.loads(config), custom_objects=None, safe_mode=True)
+        except Exception as error:  # noqa: BLE001 - any failure means: not buildable from built-in layers alone
+            raise NetworkRefused(_refusal(error)) from None
+        if not isinstance(model, keras.Model):
+            raise NetworkRefused(f"its configuration makes a {type(model).__name__}, not a Keras model")
+        kept[config] = model
+    try:
+        model.set_weights([np.asarray(w) for w in weights])
+    except Exception as error:  # noqa: BLE001 - weights that do not fit the configuration
+        raise NetworkRefused(f"its weights do not fit its configuration ({type(error).__name__}: "
+                             f"{str(error).splitlines()[0][:200]})") from None
+    return policy_of(model)
+
+
+def _refusal(error: Exception) -> str:
+    text = str(error)
+    if "Lambda" in text:
+        return ("it has a Lambda layer, whose Python function the grader does not run outside your code: build "
+                "the network from Keras' own layers (keras.layers.Dense, ...)")
+    if "Could not locate" in text or "could not be deserialized" in text:
+        return ("it uses a layer, model or function class of your own, which the grader does not run outside "
+                "your code: build the network from Keras' own layers, as keras.Sequential([...]) or the "
+                "functional API")
+    return f"Keras could not rebuild it from its configuration ({type(error).__name__}: {text.splitlines()[0][:200]})"
+
+
+def play(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seeds: list[int], timeout: float,
+         give_up_below: float | None = None) -> dict:
+    """One episode per seed on the grader's envs, the rebuilt network choosing, all episodes in lockstep.
+
+    Actions are drawn from the network's probabilities with the grader's own
+    random numbers (seeded by ``seeds``). With ``give_up_below``, play stops
+    as soon as the finished episodes make a mean of that much impossible, even
+    if every running episode reached the env's best total (its time limit, at
+    one point per step): the result then has ``gave_up`` and the total of the
+    episode that settled it. ``seconds_per_call``: the network's time per
+    step of all running episodes.
+    """
+    rng = np.random.default_rng(seeds)
+    envs = [make_env(env_id) for _ in seeds]
+    try:
+        observations = [env.reset(seed=seed)[0] for env, seed in zip(envs, seeds)]
+        num_actions = int(envs[0].action_space.n)
+        best_total = float(envs[0].spec.max_episode_steps or 0)
+        allowed_shortfall = None if give_up_below is None else len(seeds) * (best_total - give_up_below)
+        shortfall = 0.0
+        totals = [0.0 for _ in seeds]
+        running = list(range(len(envs)))
+        start = time.monotonic()
+        calls = 0
+        while running:
+            if time.monotonic() - start > timeout:
+                return {"error": f"the evaluation did not finish within {timeout:.0f} s ({calls} steps of the "
+                                 "network)", "totals": totals}
+            probabilities = np.asarray(policy(np.asarray([observations[i] for i in running], dtype=np.float32)),
+                                       dtype=np.float64)
+            calls += 1
+            problem = not_probabilities(probabilities, len(running), num_actions)
+            if problem:
+                return {"error": problem, "totals": totals}
+            still_running = []
+            for index, action in zip(running, sample_actions(probabilities, rng)):
+                observation, reward, terminated, truncated, _info = envs[index].step(int(action))
+                totals[index] += float(reward)
+                observations[index] = observation
+                if not (terminated or truncated):
+                    still_running.append(index)
+                elif allowed_shortfall is not None:
+                    shortfall += best_total - totals[index]
+                    if shortfall > allowed_shortfall + 1e-9:
+                        return {"gave_up": True, "settled_by": totals[index], "totals": totals, "calls": calls}
+            running = still_running
+        return {"totals": totals, "calls": calls, "seconds_per_call": (time.monotonic() - start) / max(calls, 1)}
+    finally:
+        for env in envs:
+            env.close()
+
+
+def not_probabilities(probabilities: np.ndarray, rows: int, num_actions: int) -> str | None:
+    """Why the network's output cannot be the action probabilities of these observations, or None."""
+    if probabilities.shape != (rows, num_actions):
+        return (f"self.model's output has shape {probabilities.shape} for {rows} observations, expected "
+                f"({rows}, {num_actions}): one probability per action")
+    if not np.isfinite(probabilities).all() or (probabilities < -1e-6).any() or not np.allclose(
+            probabilities.sum(axis=1), 1.0, atol=1e-3):
+        return ("self.model's output rows are not probabilities (each row must be >= 0 and sum to 1): put "
+                "activation=\"softmax\" on its last layer")
+    return None
