@@ -296,11 +296,17 @@ def type_text(value) -> str:
     return f"{type(value).__name__}: {text[:120]}"
 
 
+shown_as: dict[str, str] = {}
+"""The file's name as the student knows it, for the copy the child runs (an unprivileged child's readable copy)."""
+
+
 def describe_error(error: BaseException, path: str) -> dict:
     """The exception, with only the student's frames of its traceback."""
     frames = [frame for frame in traceback.extract_tb(error.__traceback__)
               if os.path.abspath(frame.filename) == path]
     lines = "".join(traceback.format_list(frames[-6:]))
+    for copied, original in shown_as.items():
+        lines = lines.replace(copied, original)
     # TensorFlow's messages run to pages; the first lines say what happened.
     message = "\n".join(str(error).strip().splitlines()[:3])[:600]
     kind = "error"

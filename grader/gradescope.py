@@ -3,7 +3,10 @@
 Gradescope lays out ``/autograder``: ``source/`` (this bundle), ``submission/``
 (the student's upload) and ``results/`` (where ``results.json`` goes).
 ``GRADESCOPE_ROOT`` moves that root, for testing. The seed and budget come
-from the bundle's ``config.json``, which students never see.
+from the bundle's ``config.json``, which students never see: it is made
+readable by root alone, and student code runs as a user of its own
+(``grader.sandbox.Unprivileged``), all of whose processes are killed before
+``results.json`` is written.
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ def results_for_problem(problem: str) -> dict:
 def run(root: Path) -> int:
     config_path = root / "source" / "config.json"
     config = json.loads(config_path.read_text(encoding="utf-8")) if config_path.exists() else {}
+    if config_path.exists():
+        os.chmod(config_path, 0o600)  # the seed: for root alone; student code runs as a user of its own
     seed = int(os.environ.get(sandbox.SEED_VARIABLE) or config.get("seed", engine.DEFAULT_SEED))
     budget = float(config.get("budget", 600.0))
     results_dir = root / "results"
@@ -69,6 +74,7 @@ def run(root: Path) -> int:
         data["stdout_visibility"] = STDOUT_VISIBILITY
         for test in data["tests"]:
             test["visibility"] = VISIBILITY
+    sandbox.end_every_child()  # nothing the submission started is left to touch results.json
     data["execution_time"] = round(time.monotonic() - start, 3)
     (results_dir / "results.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
     print(f"Wrote {results_dir / 'results.json'}: {data['score']:g}/{data['max_score']:g}")

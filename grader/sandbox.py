@@ -12,7 +12,11 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import os
+import shutil
 import signal
+import stat
+import sys
+import tempfile
 import threading
 import time
 from typing import Any
@@ -36,6 +40,153 @@ def memory_limit() -> int:
     memory cheaply (Linux's /proc), not elsewhere.
     """
     return int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024
+
+
+CHILD_UIDS = range(2_100_000_000, 2_100_010_000)
+"""Where the grader runs as root, each child runs as a user id of these that no process uses: no account, no
+files of its own but a fresh home, and every process of that id ends with the grade."""
+_CHOOSING_UID = threading.Lock()
+_UIDS_TAKEN: set[int] = set()
+"""The user ids of the children alive now (batch mode runs several)."""
+
+
+def runs_as_root() -> bool:
+    return hasattr(os, "geteuid") and os.geteuid() == 0
+
+
+_WARNED: list[str] = []
+
+
+def _root_stays() -> bool:
+    """True (and a warning, once, to the grader's stderr) when the children must run as root after all."""
+    unreadable = can_drop_to_a_user()
+    if unreadable is None:
+        return False
+    if not _WARNED:
+        _WARNED.append(unreadable)
+        print(f"grader: warning: running as root, and {unreadable} cannot be read by other users, so the "
+              "submissions' code runs as root too; install Python where every user can read it (Gradescope's "
+              "image does) for the grader to run it as an unprivileged user.", file=sys.stderr, flush=True)
+    return True
+
+
+def uids_in_use() -> set[int]:
+    """The real user ids of every process (Linux's /proc)."""
+    found = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/status", encoding="ascii", errors="replace") as handle:
+                    for line in handle:
+                        if line.startswith("Uid:"):
+                            found.add(int(line.split()[1]))
+                            break
+            except (OSError, ValueError, IndexError):
+                continue
+    return found
+
+
+def processes_of(uid: int) -> list[int]:
+    """The ids of the live (not zombie) processes whose real user id is ``uid``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/status", encoding="ascii", errors="replace") as handle:
+                    fields = dict(line.split(":", 1) for line in handle if ":" in line)
+                if int(fields["Uid"].split()[0]) == uid and not fields.get("State", "").strip().startswith("Z"):
+                    found.append(int(entry))
+            except (OSError, ValueError, KeyError, IndexError):
+                continue
+    return found
+
+
+class Unprivileged:
+    """The user a child runs as when the grader runs as root: an unused user id, a home, a readable copy of the file.
+
+    Student code then cannot write the grader's files or its results folder,
+    nor read what only root may (a hosted grader's configuration, the
+    grader's own /proc entries). ``end()`` kills every process of that user
+    id, however it was started (a new session, a double fork), and removes
+    the home.
+    """
+
+    def __init__(self, path: str):
+        with _CHOOSING_UID:
+            taken = uids_in_use() | _UIDS_TAKEN
+            self.uid = next(uid for uid in CHILD_UIDS if uid not in taken)
+            _UIDS_TAKEN.add(self.uid)
+        self.home = tempfile.mkdtemp(prefix="grader-child-")
+        os.chown(self.home, self.uid, self.uid)
+        self.path = path
+        if not readable_by_anyone(path):  # a file in a private folder (pytest's, a notebook's scratch folder)
+            self.path = os.path.join(self.home, os.path.basename(path))
+            shutil.copyfile(path, self.path)
+            os.chmod(self.path, 0o644)
+
+    def end(self) -> None:
+        """Kill every process of the user id, however it was started, then remove its home."""
+        for _attempt in range(5):
+            if not processes_of(self.uid):
+                break
+            kill_every_process_of(self.uid)
+            time.sleep(0.05)
+        shutil.rmtree(self.home, ignore_errors=True)
+        with _CHOOSING_UID:
+            _UIDS_TAKEN.discard(self.uid)
+
+
+def end_every_child() -> None:
+    """Kill every process of every child's user that is still about (before a hosted grader writes results)."""
+    with _CHOOSING_UID:
+        taken = sorted(_UIDS_TAKEN)
+    for uid in taken:
+        kill_every_process_of(uid)
+
+
+def kill_every_process_of(uid: int) -> None:
+    """kill(-1, SIGKILL) as ``uid``: every process of that user id at once, new sessions and double forks included.
+
+    A forked helper becomes that user and signals everything it may signal,
+    which is exactly that user's processes (Linux spares the caller itself).
+    """
+    helper = os.fork()
+    if helper == 0:  # only system calls here, then _exit: safe in a forked copy of a threaded process
+        try:
+            os.setgroups([])
+            os.setgid(uid)
+            os.setuid(uid)
+            os.kill(-1, signal.SIGKILL)
+        finally:
+            os._exit(0)
+    os.waitpid(helper, 0)
+
+
+def can_drop_to_a_user() -> str | None:
+    """Why a child cannot run as an unprivileged user here, or None: it must read Python and the kit's packages."""
+    needed = [os.path.dirname(os.__file__), os.path.realpath(sys.executable),
+              *(entry for entry in sys.path if entry and os.path.isdir(entry))]
+    for path in needed:
+        if not readable_by_anyone(path):
+            return path
+    return None
+
+
+def readable_by_anyone(path: str) -> bool:
+    """Whether a user with no rights of its own can read ``path``: o+r on it (and o+x on a folder), o+x on every
+    folder above it."""
+    path = os.path.abspath(path)
+    mode = os.stat(path).st_mode
+    if not mode & stat.S_IROTH or (stat.S_ISDIR(mode) and not mode & stat.S_IXOTH):
+        return False
+    folder = os.path.dirname(path)
+    while True:
+        if not os.stat(folder).st_mode & stat.S_IXOTH:
+            return False
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            return True
+        folder = parent
 
 
 STOP = threading.Event()
@@ -81,6 +232,10 @@ class Sandbox:
         self.starts = 0
         self.stop = threading.Event()
         """Set to end this child's current and future operations (a check run alongside is cancelled)."""
+        self.deadline: float | None = None
+        """time.monotonic() after which no operation runs: the grade's report must be done by then."""
+        self.user: Unprivileged | None = None
+        """The child's own user, when the grader runs as root (Linux)."""
 
     # -- life cycle ----------------------------------------------------------
 
@@ -89,7 +244,12 @@ class Sandbox:
         self.close()
         context = multiprocessing.get_context("spawn")
         parent_end, child_end = context.Pipe(duplex=True)
-        self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT),
+        if runs_as_root() and sys.platform.startswith("linux") and not _root_stays():
+            self.user = Unprivileged(self.path)
+            user = {"uid": self.user.uid, "home": self.user.home, "path": self.user.path}
+        else:
+            user = None
+        self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT, user),
                                        daemon=True, name="grader-submission")
         with _SPAWNING:  # the spawned interpreter inherits os.environ as it is now: without the grader's seed
             secret = os.environ.pop(SEED_VARIABLE, None)
@@ -102,7 +262,7 @@ class Sandbox:
         self.connection = parent_end
         self.starts += 1
         start = time.monotonic()
-        message = self._receive(time.monotonic() + IMPORT_TIMEOUT)
+        message = self._receive(min(time.monotonic() + IMPORT_TIMEOUT, self.deadline or float("inf")))
         if isinstance(message, Outcome):  # died or hung while importing
             kind = message.error["kind"]
             what = {"timeout": f"importing the file did not finish within {IMPORT_TIMEOUT:.0f} s",
@@ -127,6 +287,9 @@ class Sandbox:
                 self.process.kill()
                 self.process.join(timeout=5.0)
             self._end_group()
+        if self.user is not None:
+            self.user.end()
+            self.user = None
         if self.connection is not None:
             self.connection.close()
         self.process = None
@@ -162,18 +325,23 @@ class Sandbox:
         raised here, before the child is asked.
         """
         name = registry.operation_key(operation)
+        left = float("inf") if self.deadline is None else self.deadline - time.monotonic()
+        if left <= 1.0:
+            return Outcome(error=dict(DEADLINE))
         if not self.alive:
             load = self.start()
             if "error" in load:
                 return Outcome(error={"kind": "import", "type": "ImportFailed", "message": "the file could not be imported",
                                       "traceback": ""})
-        deadline = time.monotonic() + timeout
+        clamped = self.deadline is not None and self.deadline < time.monotonic() + timeout
+        deadline = min(time.monotonic() + timeout, self.deadline or float("inf"))
         self.connection.send_bytes(wire.dumps(("op", name, arguments or {})))
         while True:
             message = self._receive(deadline)
             if isinstance(message, Outcome):
                 if message.error and message.error["kind"] == "timeout":
-                    message.error["message"] = f"did not finish within {timeout:.0f} s"
+                    message.error = dict(DEADLINE) if clamped else {
+                        **message.error, "message": f"did not finish within {timeout:.0f} s"}
                 self.kill()  # the next operation gets a fresh child
                 return message
             kind = message[0]
@@ -222,6 +390,12 @@ class Sandbox:
             code = self.process.exitcode
             return Outcome(error={"kind": "died", "type": "ProcessDied", "traceback": "",
                                   "message": f"the process ended with exit code {code}" + _exit_hint(code)})
+
+
+DEADLINE = {"kind": "deadline", "type": "Deadline", "traceback": "",
+            "message": "stopped at the grade's time limit (the training budget plus 120 s), so that the report "
+                       "is complete in time"}
+"""Why an operation did not run, or was stopped: the grade's deadline came first."""
 
 
 def _exit_hint(code: int | None) -> str:

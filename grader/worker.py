@@ -17,7 +17,7 @@ import time
 from typing import Any
 
 from grader import registry
-from grader.child import BoundedOutput, Channel, Child, describe_error, no_input
+from grader.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
 
 
 def run_operation(child: Child, name: str, arguments: dict) -> dict:
@@ -98,14 +98,21 @@ def load_submission(path: str) -> tuple[Any, dict]:
     return module, counts
 
 
-def contain() -> None:
-    """Lead a process group of its own, which the grader ends with the grade, and die with the grader (Linux)."""
+def contain(user: dict | None) -> None:
+    """Lead a process group of its own, which the grader ends with the grade; become ``user`` (when the grader
+    runs as root); die with the grader (Linux)."""
     if hasattr(os, "setsid"):
         try:
             os.setsid()
         except OSError:
             pass
-    if sys.platform.startswith("linux"):
+    if user is not None:  # no way back: from here on nothing of root's is within reach
+        os.environ.update(HOME=user["home"], USER="grader-child", LOGNAME="grader-child", TMPDIR=user["home"])
+        os.chdir(user["home"])
+        os.setgroups([])
+        os.setgid(user["uid"])
+        os.setuid(user["uid"])
+    if sys.platform.startswith("linux"):  # after setuid, which clears the parent-death signal
         try:
             import ctypes
             import signal
@@ -115,9 +122,16 @@ def contain() -> None:
             pass
 
 
-def main(connection, path: str, seed: int, kit_root: str) -> None:
-    """Entry point of the child process (started with the spawn method)."""
-    contain()
+def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None) -> None:
+    """Entry point of the child process (started with the spawn method).
+
+    ``user``: the unprivileged user to become ({"uid", "home", "path"}: its
+    id, its home, the copy of the file it can read), when the grader runs as root.
+    """
+    contain(user)
+    if user is not None and user["path"] != path:
+        shown_as[user["path"]] = path
+        path = user["path"]
     os.environ["TF_CPP_MIN_LOG_LEVEL"] = "3"
     os.environ["TF_ENABLE_ONEDNN_OPTS"] = "0"
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -135,9 +149,9 @@ def main(connection, path: str, seed: int, kit_root: str) -> None:
     builtins.input = no_input
     if kit_root not in sys.path:
         sys.path.insert(0, kit_root)
-    submission_folder = os.path.dirname(os.path.abspath(path))
-    if submission_folder not in sys.path:
-        sys.path.insert(1, submission_folder)
+    for folder in dict.fromkeys(os.path.dirname(os.path.abspath(name)) for name in (path, *shown_as.values())):
+        if folder not in sys.path:  # the file's own folder (and, for a copy, the original's), for its helpers
+            sys.path.insert(1, folder)
     channel = Channel(connection)
     output = BoundedOutput()
     sys.stdout = sys.stderr = output
