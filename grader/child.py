@@ -187,9 +187,6 @@ class Child:
         model.layers[-1].set_weights([kernel, np.asarray(logits_bias, dtype=np.float32)])
         return model
 
-    def probabilities(self, model, observations):
-        return np.asarray(model.predict_on_batch(np.asarray(observations, dtype=np.float32)), dtype=np.float64)
-
 
 SIZED_ENVS = {(4, 2): "CartPole-v0", (6, 3): "Acrobot-v1", (2, 3): "MountainCar-v0"}
 """gymnasium's envs of the sizes the checks use; any other size gets a SizedEnv."""

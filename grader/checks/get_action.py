@@ -30,7 +30,10 @@ def check_get_action(ctx: Context, result: Result) -> None:
     the bound is set so that a correct agent fails with probability below
     FALSE_FAIL over all cases and actions together.
     """
-    outcome = call(ctx, result, draw_actions, {"calls_per_case": 1000, "time_budget": GET_ACTION_BUDGET}, 90,
+    third_observation = (np.random.default_rng(ctx.derived_seed("get_action")).normal(size=6) * 0.1).astype(
+        np.float32)
+    outcome = call(ctx, result, draw_actions, {"calls_per_case": 1000, "time_budget": GET_ACTION_BUDGET,
+                                               "third_observation": third_observation}, 90,
                    "get_action(observation)", "get_action")
     if outcome is None:
         return
@@ -64,7 +67,7 @@ def check_get_action(ctx: Context, result: Result) -> None:
             result.fail(f"get_action returned {out_of_range[0]} with {case['num_actions']} actions; expected "
                         f"an int in range({case['num_actions']}).")
             return
-        probabilities = np.asarray(case["probabilities"])
+        probabilities = expected_probabilities(case["case"], third_observation)
         frequencies = np.bincount(actions, minlength=case["num_actions"]) / len(actions)
         gap = np.abs(frequencies - probabilities).max()
         line = (f"{case['case']}: model probabilities {np.round(probabilities, 3).tolist()}, your frequencies "
@@ -102,16 +105,45 @@ def check_get_action(ctx: Context, result: Result) -> None:
     result.score = result.max_score
 
 
+KNOWN_MODELS = {
+    "A": {"num_inputs": 4, "num_actions": 2, "logits_bias": np.log([0.2, 0.8]), "logits_per_input": [1.0, -1.0]},
+    "B": {"num_inputs": 4, "num_actions": 2, "logits_bias": np.log([0.6, 0.4])},
+    "C": {"num_inputs": 6, "num_actions": 3, "logits_bias": np.log([0.15, 0.25, 0.6])},
+}
+"""The yardsticks: one softmax layer each, whose weights the grader chooses (the first input's row, the bias)."""
+RETRAINED_B = np.log([0.35, 0.65])
+"""Model B's bias after its "retraining" case."""
+ZERO = np.zeros(4, dtype=np.float32)
+SHIFTED = np.array([1.2, 0.0, 0.0, 0.0], dtype=np.float32)
+
+
+def softmax_of(logits_bias, logits_per_input, observation) -> np.ndarray:
+    """A known model's probabilities for one observation, computed here from the weights chosen for it."""
+    logits = np.asarray(logits_bias, dtype=np.float64).copy()
+    if logits_per_input is not None:
+        logits += float(observation[0]) * np.asarray(logits_per_input, dtype=np.float64)
+    exponentials = np.exp(logits - logits.max())
+    return exponentials / exponentials.sum()
+
+
+def expected_probabilities(case: str, third_observation: np.ndarray) -> np.ndarray:
+    """What each case's model gives, computed in the grader's process (the child's report is not asked)."""
+    a, b, c = KNOWN_MODELS["A"], KNOWN_MODELS["B"], KNOWN_MODELS["C"]
+    return {
+        "model A, observation 0": softmax_of(a["logits_bias"], a["logits_per_input"], ZERO),
+        "model A, another observation": softmax_of(a["logits_bias"], a["logits_per_input"], SHIFTED),
+        "model B swapped in": softmax_of(b["logits_bias"], None, ZERO),
+        "model B retrained": softmax_of(RETRAINED_B, None, ZERO),
+        "3 actions, 6 observations": softmax_of(c["logits_bias"], None, third_observation),
+    }[case]
+
+
 @operation
-def draw_actions(child: Child, calls_per_case: int, time_budget: float) -> dict:
-    """Draw actions with known models, for a frequency test in the grader."""
-    rng = np.random.default_rng(child.seed)
-    model_a = child.known_model(4, 2, np.log([0.2, 0.8]), logits_per_input=[1.0, -1.0])
-    model_b = child.known_model(4, 2, np.log([0.6, 0.4]))
-    model_c = child.known_model(6, 3, np.log([0.15, 0.25, 0.6]))
+def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_observation) -> dict:
+    """Draw actions with the grader's known models; the grader computes their probabilities itself."""
+    model_a, model_b, model_c = (child.known_model(**KNOWN_MODELS[name]) for name in "ABC")
     agent = child.prepared_agent(4, 2, model_a)
-    zero = np.zeros(4, dtype=np.float32)
-    shifted = np.array([1.2, 0.0, 0.0, 0.0], dtype=np.float32)
+    zero, shifted = ZERO, SHIFTED
     # Time per call first, after a few warm-up calls (the first ones compile
     # TensorFlow functions), so that a slow agent gets fewer draws. The
     # draws come in three fixed sizes, so the same file gets the same report.
@@ -135,7 +167,7 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float) -> dict:
         # "retrained": new weights in the same model object
         layer = model_b.layers[-1]
         kernel, _bias = layer.get_weights()
-        layer.set_weights([kernel, np.log([0.35, 0.65]).astype(np.float32)])
+        layer.set_weights([kernel, RETRAINED_B.astype(np.float32)])
         return agent
 
     cases = [
@@ -145,14 +177,13 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float) -> dict:
         ("model B retrained", retrain_b, model_b, 2, zero),
         # An agent of its own, so that what its __init__ derives from the sizes (self.num_actions...) fits them.
         ("3 actions, 6 observations", lambda: child.prepared_agent(6, 3, model_c), model_c, 3,
-         rng.normal(size=6).astype(np.float32) * 0.1),
+         np.asarray(third_observation, dtype=np.float32)),
     ]
     results = []
-    for name, prepare, model, num_actions, observation in cases:
+    for name, prepare, _model, num_actions, observation in cases:
         playing = prepare()
-        probabilities = child.probabilities(model, observation[None])[0]
         actions = []
-        case = {"case": name, "probabilities": probabilities, "actions": actions, "num_actions": num_actions}
+        case = {"case": name, "actions": actions, "num_actions": num_actions}
         try:
             for _ in range(draws):
                 actions.append(describe_action(playing.get_action(observation.copy())))
