@@ -105,12 +105,16 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         outcome = call(ctx, result, train_round, {"handle": handle, **TRAIN_SETTINGS},
                        max(1.0, min(remaining + grace, ctx.remaining() - EVALUATION_RESERVE)), what, "train")
         if outcome is None:
-            if cut_off and played_rounds and any("did not finish within" in line for line in result.lines):
-                del result.lines[lines_before:]  # not the student's hang: the grade's time limit cut it off
-                result.lines.append(f"Round {round_number} of train() was stopped at the grade's time limit (the "
-                                    "budget plus 120 s); the network as it was after the round before is evaluated.")
-                cut = True
-                break
+            if cut_off and any("did not finish within" in line for line in result.lines[lines_before:]):
+                del result.lines[lines_before:]  # the grade's time limit, not the round's own, cut it off
+                if played_rounds:
+                    result.lines.append(f"Round {round_number} of train() was stopped at the grade's time limit "
+                                        "(the budget plus 120 s); the network as it was after the round before is "
+                                        "evaluated.")
+                    cut = True
+                    break
+                result.fail(f"{what} did not finish within the time left before the grade's time limit (the "
+                            "training budget plus 120 s): an endless loop, or the checks above took that time.")
             return {"crashed": True}
         played_rounds += 1
         problem = check_train_return(outcome.value["returned"], TRAIN_SETTINGS)

@@ -1,0 +1,34 @@
+"""Whatever the submission does, the whole report exists at most the training budget plus 120 s after the grade started."""
+
+from __future__ import annotations
+
+import time
+
+from grader.check import GRADE_MARGIN
+from tests.conftest import SOLUTION
+
+HANGS = "        while True:  # never returns\n            time.sleep(1)\n"
+
+
+def test_a_submission_whose_methods_never_return_still_gets_its_whole_report_in_time(run_grader, tmp_path):
+    source = SOLUTION.read_text(encoding="utf-8")
+    for method in ("    def get_action(self, observation):\n", "    def train(self, percentile, num_iterations, num_episodes):\n"):
+        start = source.index(method)
+        body = source.index('"""', source.index('"""', start) + 3) + 4  # after the docstring
+        source = source[:body] + HANGS + source[body:]
+    submission = tmp_path / "never_returns.py"
+    submission.write_text(source, encoding="utf-8")
+    budget = 5
+    started = time.monotonic()
+    run = run_grader(str(submission), "--budget", str(budget))
+    elapsed = time.monotonic() - started
+    # Each hanging call alone may take up to 90-210 s (get_action's test, a round of train with its grace):
+    # their sum is far beyond the bound, so only the grade's deadline keeps it.
+    assert elapsed <= budget + GRADE_MARGIN, f"the report took {elapsed:.0f} s"
+    assert [t["name"] for t in run.results["tests"]] == ["init", "generate_model", "get_action", "get_samples",
+                                                        "filter_episodes", "train", "play", "solved"]
+    assert {"init", "generate_model", "filter_episodes"} <= {t["name"] for t in run.results["tests"]
+                                                             if t["status"] == "passed"}
+    assert "did not finish" in run.test("get_action")["output"]
+    assert "time limit" in run.output
+    assert run.results["score"] < 100
