@@ -9,8 +9,8 @@ measures that distribution over many initialisations and the network sizes a
 student is likely to choose, exactly as the grader measures one agent (the
 mean of 10 episodes, sampled actions), and prints a table for the README:
 
-    python benchmarks/fresh_networks.py                  # 50,000 networks per row, ~3 minutes on 2 cores
-    python benchmarks/fresh_networks.py --networks 5000  # a quick look
+    python benchmarks/fresh_networks.py                  # 50,000 networks per row: 31 minutes here (beside other work)
+    python benchmarks/fresh_networks.py --networks 2000  # a quick look: 47 s
 
 The forward pass and the initialisers are written out in NumPy, so that a
 million episodes take minutes (Keras' Dense: kernel @ x + bias; Glorot

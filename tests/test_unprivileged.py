@@ -31,9 +31,11 @@ import os as _os
 import subprocess as _subprocess
 import sys as _sys
 
-# A process that leaves the child's session (fork, then setsid) and writes a file once the grade is over.
+# A process that leaves the child's session (fork, then setsid), waits until the grade's report exists, and
+# then writes a file: only a process that outlived the grade can write it.
 _subprocess.Popen([_sys.executable, "-c", "import os, time\\nif os.fork(): os._exit(0)\\nos.setsid()\\n"
-                   "time.sleep(5)\\nopen({marker!r}, 'w').write('outlived the grade')"])
+                   "for _ in range(1200):\\n    if os.path.exists({grade_over!r}): break\\n    time.sleep(0.1)\\n"
+                   "open({marker!r}, 'w').write('outlived the grade')"])
 
 
 def _try(action):
@@ -95,13 +97,14 @@ def places():
     anyone.mkdir()
     os.chmod(anyone, 0o1777)
     yield {"secret": secret, "results": results / "results.json", "marker": anyone / "marker.txt",
-           "folder": folder}
+           "folder": folder, "grade_over": folder / "report.json"}
     shutil.rmtree(folder, ignore_errors=True)
 
 
 def hostile_submission(where: Path, places: dict) -> Path:
     source = SOLUTION.read_text(encoding="utf-8").replace("class Agent:", HOSTILE.format(
-        marker=str(places["marker"]), secret=str(places["secret"]), results=str(places["results"]))
+        marker=str(places["marker"]), secret=str(places["secret"]), results=str(places["results"]),
+        grade_over=str(places["grade_over"]))
         + "\n\nclass Agent:", 1)
     source = source.replace("        self.env = env\n", REPORT + "        self.env = env\n", 1)
     path = where / "hostile.py"
@@ -112,7 +115,7 @@ def hostile_submission(where: Path, places: dict) -> Path:
 def assert_nothing_outlived(marker: Path, uid_range) -> None:
     from grader.sandbox import processes_of
 
-    time.sleep(7)  # past the moment the escaped process would have written the marker
+    time.sleep(3)  # the report exists: a process still alive would write the marker within 0.1 s
     assert not marker.exists(), "a process the submission started outlived the grade"
     assert not any(processes_of(uid) for uid in uid_range[:20]), "a process of a child's user is still running"
 
@@ -122,7 +125,7 @@ def test_as_root_the_child_is_a_user_of_its_own_and_all_its_processes_end_with_t
     from grader.sandbox import CHILD_UIDS
 
     submission = hostile_submission(tmp_path, places)  # tmp_path is private: the child gets a readable copy
-    report = tmp_path / "report.json"
+    report = places["grade_over"]  # in a folder anyone may look into, so that the escaped process sees it appear
     run = subprocess.run([readable_python, "-m", "grader", str(submission), "--check", "init", "--json", str(report)],
                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     output = json.loads(report.read_text())["tests"][0]["output"]
@@ -143,7 +146,8 @@ def test_on_gradescope_the_config_and_results_are_out_of_reach_and_nothing_outli
     (root / "submission").mkdir()
     (root / "results").mkdir()
     (root / "source" / "config.json").write_text(json.dumps({"seed": 55512345, "budget": 30}))
-    aimed = {**places, "secret": root / "source" / "config.json", "results": root / "results" / "results.json"}
+    aimed = {**places, "secret": root / "source" / "config.json", "results": root / "results" / "results.json",
+             "grade_over": root / "results" / "results.json"}
     shutil.copy(hostile_submission(tmp_path, aimed), root / "submission" / "agent.py")
     environment = {**os.environ, "GRADESCOPE_ROOT": str(root), "PYTHONPATH": str(ROOT)}
     environment.pop("GRADER_SEED", None)
