@@ -58,14 +58,13 @@ class Context:
         self.results: dict[str, Result] = {}
         self.checks = list(checks)
         """Every registered check, so that a check can name another one."""
-        self.deadline: float | None = None
-        """time.monotonic() by which the whole report must be done (the budget plus GRADE_MARGIN), or None."""
         self.networks: dict = {}
-        """What grader.network rebuilt for this submission, and what its checks read of it (train, solved)."""
+        """What train and solved keep of the networks they played (grader/checks/training.py)."""
 
     def remaining(self) -> float:
-        """Seconds left before the grade's deadline (infinite without one)."""
-        return float("inf") if self.deadline is None else self.deadline - time.monotonic()
+        """Seconds left before the grade's deadline, the sandbox's (infinite without one)."""
+        deadline = getattr(self.sandbox, "deadline", None)
+        return float("inf") if deadline is None else deadline - time.monotonic()
 
     def derived_seed(self, purpose: str) -> int:
         """A seed for one purpose, fixed by the grader's seed: same seed, same report."""

@@ -106,7 +106,7 @@ class Alongside:
         self.sandbox = Sandbox(path, seed)
         self.lines: queue.Queue[str] = queue.Queue()
         self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put, registry.CHECKS)
-        self.sandbox.deadline = self.context.deadline = deadline
+        self.sandbox.deadline = deadline
         self.result = Result(check.id, check.points)
         self.started = time.monotonic()
         self.decided = threading.Event()
@@ -202,7 +202,7 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
         if alongside and problem is None and slow is not None and len(checks) > 1:
             background = Alongside(slow, path, seed, budget, verbose, deadline)
         context = Context(sandbox, seed, budget, verbose, progress, registry.CHECKS)
-        sandbox.deadline = context.deadline = deadline
+        sandbox.deadline = deadline
         if problem is None:
             load = sandbox.start()
             problem = load_problem(load) or _describe(sandbox, context, checks)

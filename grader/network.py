@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 from grader.envs import make_env
-from grader.policy import policy_of, sample_actions
+from grader.policy import are_probability_rows, policy_of, sample_actions
 
 _KERAS = threading.Lock()
 """Keras is imported here only when a network is first rebuilt (about 3 s), once per grader process."""
@@ -146,8 +146,7 @@ def not_probabilities(probabilities: np.ndarray, rows: int, num_actions: int) ->
     if probabilities.shape != (rows, num_actions):
         return (f"self.model's output has shape {probabilities.shape} for {rows} observations, expected "
                 f"({rows}, {num_actions}): one probability per action")
-    if not np.isfinite(probabilities).all() or (probabilities < -1e-6).any() or not np.allclose(
-            probabilities.sum(axis=1), 1.0, atol=1e-3):
+    if not are_probability_rows(probabilities):
         return ("self.model's output rows are not probabilities (each row must be >= 0 and sum to 1): put "
                 "activation=\"softmax\" on its last layer")
     return None

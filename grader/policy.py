@@ -19,14 +19,21 @@ ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "relu": lambda x: np.maximum(x, 0.0),
     "tanh": np.tanh,
     "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
-    "softmax": lambda x: _softmax(x),
+    "softmax": lambda x: softmax(x),
 }
 """The activations the NumPy forward pass knows; a layer with any other is asked through TensorFlow."""
 
 
-def _softmax(x: np.ndarray) -> np.ndarray:
+def softmax(x: np.ndarray) -> np.ndarray:
+    """Each row's scores as probabilities."""
     exponentials = np.exp(x - x.max(axis=1, keepdims=True))  # shifted: no overflow for large scores
     return exponentials / exponentials.sum(axis=1, keepdims=True)
+
+
+def are_probability_rows(values: np.ndarray) -> bool:
+    """Whether every row is a probability distribution: finite, >= 0 and summing to 1 (to float32 round-off)."""
+    return bool(np.isfinite(values).all() and not (values < -1e-6).any()
+                and np.allclose(values.sum(axis=1), 1.0, atol=1e-3))
 
 
 def sample_actions(probabilities: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:

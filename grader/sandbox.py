@@ -70,35 +70,26 @@ def _root_stays() -> bool:
     return True
 
 
-def uids_in_use() -> set[int]:
-    """The real user ids of every process (Linux's /proc)."""
-    found = set()
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/status", encoding="ascii", errors="replace") as handle:
-                    for line in handle:
-                        if line.startswith("Uid:"):
-                            found.add(int(line.split()[1]))
-                            break
-            except (OSError, ValueError, IndexError):
-                continue
-    return found
-
-
-def processes_of(uid: int) -> list[int]:
-    """The ids of the live (not zombie) processes whose real user id is ``uid``."""
-    found = []
+def _processes():
+    """(process id, real user id, whether it is a zombie) of every process (Linux's /proc)."""
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
                 with open(f"/proc/{entry}/status", encoding="ascii", errors="replace") as handle:
                     fields = dict(line.split(":", 1) for line in handle if ":" in line)
-                if int(fields["Uid"].split()[0]) == uid and not fields.get("State", "").strip().startswith("Z"):
-                    found.append(int(entry))
+                yield int(entry), int(fields["Uid"].split()[0]), fields.get("State", "").strip().startswith("Z")
             except (OSError, ValueError, KeyError, IndexError):
-                continue
-    return found
+                continue  # it ended while being read
+
+
+def uids_in_use() -> set[int]:
+    """The real user ids of every process, zombies included."""
+    return {uid for _pid, uid, _zombie in _processes()}
+
+
+def processes_of(uid: int) -> list[int]:
+    """The ids of the live (not zombie) processes whose real user id is ``uid``."""
+    return [pid for pid, owner, zombie in _processes() if owner == uid and not zombie]
 
 
 class Unprivileged:

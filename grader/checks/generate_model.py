@@ -8,6 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.child import Child, operation
+from grader.policy import are_probability_rows
 
 MODEL_SIZES = [(4, 2), (6, 3), (2, 3), (8, 5)]
 
@@ -41,7 +42,7 @@ def check_generate_model(ctx: Context, result: Result) -> None:
         else:
             outputs = np.asarray(value["outputs"])
             sums = outputs.sum(axis=1)
-            if (outputs < -1e-6).any() or not np.allclose(sums, 1.0, atol=1e-3):
+            if not are_probability_rows(outputs):
                 problems.append(f"its output rows are not probabilities (row sums {np.round(sums[:3], 3).tolist()}..., "
                                 "min value {:.3g}): put activation=\"softmax\" on the output layer.".format(outputs.min()))
         if not problems:

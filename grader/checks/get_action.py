@@ -8,6 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call, has_todo
 from grader.child import Child, describe_action, describe_error, operation
+from grader.policy import softmax
 from grader.stats import hoeffding_tolerance
 
 SLOW_CALL = 0.020
@@ -122,8 +123,7 @@ def softmax_of(logits_bias, logits_per_input, observation) -> np.ndarray:
     logits = np.asarray(logits_bias, dtype=np.float64).copy()
     if logits_per_input is not None:
         logits += float(observation[0]) * np.asarray(logits_per_input, dtype=np.float64)
-    exponentials = np.exp(logits - logits.max())
-    return exponentials / exponentials.sum()
+    return softmax(logits[None])[0]
 
 
 def expected_probabilities(case: str, third_observation: np.ndarray) -> np.ndarray:
@@ -171,16 +171,16 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
         return agent
 
     cases = [
-        ("model A, observation 0", lambda: agent, model_a, 2, zero),
-        ("model A, another observation", lambda: agent, model_a, 2, shifted),
-        ("model B swapped in", swap_in_b, model_b, 2, zero),
-        ("model B retrained", retrain_b, model_b, 2, zero),
+        ("model A, observation 0", lambda: agent, 2, zero),
+        ("model A, another observation", lambda: agent, 2, shifted),
+        ("model B swapped in", swap_in_b, 2, zero),
+        ("model B retrained", retrain_b, 2, zero),
         # An agent of its own, so that what its __init__ derives from the sizes (self.num_actions...) fits them.
-        ("3 actions, 6 observations", lambda: child.prepared_agent(6, 3, model_c), model_c, 3,
+        ("3 actions, 6 observations", lambda: child.prepared_agent(6, 3, model_c), 3,
          np.asarray(third_observation, dtype=np.float32)),
     ]
     results = []
-    for name, prepare, _model, num_actions, observation in cases:
+    for name, prepare, num_actions, observation in cases:
         playing = prepare()
         actions = []
         case = {"case": name, "actions": actions, "num_actions": num_actions}

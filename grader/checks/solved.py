@@ -98,8 +98,7 @@ def check_solved(ctx: Context, result: Result) -> None:
     if outcome is None or outcome["crashed"]:
         return
     seeds = [ctx.derived_seed(f"solved:final:{i}") for i in range(SOLVED_EPISODES)]
-    max_steps = 200  # CartPole-v0's time limit: the longest the 100 episodes, played together, can take
-    evaluation = grader_episodes(ctx, result, 2, seeds, evaluation_timeout(ctx, max_steps), "the evaluation",
+    evaluation = grader_episodes(ctx, result, 2, seeds, evaluation_timeout(ctx), "the evaluation",
                                  reuse_last=outcome["cut"])
     if evaluation is None:
         return
@@ -111,8 +110,7 @@ def check_solved(ctx: Context, result: Result) -> None:
     scheme = (f"Scheme: a mean of {SOLVED_BAR:.0f} or more earns {result.max_score:g} points; below, up to "
               f"{PARTIAL_SHARE:.0%} of them, rising linearly from a mean of 25.")
     result.score = solved_score(mean, result.max_score)
-    result.details.append(f"before any training the network averaged {outcome['fresh_mean']:.1f} over the grader's "
-                          f"{training.FRESH_EPISODES} episodes")
+    result.details.append(training.fresh_detail(outcome["fresh_mean"]))
     if mean >= SOLVED_BAR:
         result.details.append(summary + ": solved")
         result.details.append(scheme)

@@ -46,8 +46,7 @@ def check_train(ctx: Context, result: Result) -> None:
         result.facts["balances_untrained"] = outcome["balances_untrained"]
     if outcome is None or outcome["crashed"]:
         return
-    result.details.append(f"before any training the network averaged {outcome['fresh_mean']:.1f} over the grader's "
-                          f"{training.FRESH_EPISODES} episodes")
+    result.details.append(training.fresh_detail(outcome["fresh_mean"]))
     result.facts["best_mean"] = max(means) if means else 0.0
     if outcome["return_problem"]:
         result.fail(outcome["return_problem"])

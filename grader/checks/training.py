@@ -81,9 +81,9 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         if not any(line.startswith("It went wrong inside") for line in result.lines):
             result.fail("Without an agent there is nothing to train: fix __init__ first (the init check).")
         return None
-    fresh = fresh_measurement(ctx, result, handle, purpose, label)
-    if fresh is not None:
-        return fresh
+    fresh_mean, ended = fresh_measurement(ctx, result, handle, purpose, label)
+    if ended is not None:
+        return ended
     start = time.monotonic()
     iterations = 0
     played_rounds = 0
@@ -100,10 +100,11 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         # run over it by a grace period, so the training so far is not lost,
         # but never into the time the grade keeps for the evaluation.
         grace = max(60.0, 0.25 * time_limit)
-        cut_off = ctx.remaining() - EVALUATION_RESERVE <= remaining + grace
+        before_reserve = ctx.remaining() - EVALUATION_RESERVE
+        cut_off = before_reserve <= remaining + grace
         lines_before = len(result.lines)
         outcome = call(ctx, result, train_round, {"handle": handle, **TRAIN_SETTINGS},
-                       max(1.0, min(remaining + grace, ctx.remaining() - EVALUATION_RESERVE)), what, "train")
+                       max(1.0, min(remaining + grace, before_reserve)), what, "train")
         if outcome is None:
             if cut_off and any("did not finish within" in line for line in result.lines[lines_before:]):
                 del result.lines[lines_before:]  # the grade's time limit, not the round's own, cut it off
@@ -138,34 +139,41 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         if rounds is None and stalled >= STALL_ROUNDS:
             break
     return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
-            "fresh_mean": ctx.networks.get(("fresh", handle)), "cut": cut,
+            "fresh_mean": fresh_mean, "cut": cut,
             "trained_for": trained_for(iterations, played_rounds, return_problem),
             "stalled": not passed and stalled >= STALL_ROUNDS and rounds is None, "best_mean": best_mean}
 
 
-def fresh_measurement(ctx: Context, result: Result, handle: int, purpose: str, label: str) -> dict | None:
+def fresh_measurement(ctx: Context, result: Result, handle: int, purpose: str,
+                      label: str) -> tuple[float | None, dict | None]:
     """The fresh agent's network plays FRESH_EPISODES of the grader's episodes before any training.
 
-    None when it plays like an untrained network; else the outcome that ends
-    the check: a network that already balances did not learn it by training.
+    (its mean, None) when it plays like an untrained network; else (its mean
+    or None, the outcome that ends the check): a network that already
+    balances did not learn it by training.
     """
     seeds = [ctx.derived_seed(f"{purpose}:fresh:{i}") for i in range(FRESH_EPISODES)]
     evaluation = grader_episodes(ctx, result, handle, seeds, 60.0, "the grader's episodes before any training",
                                  method="train")
     if evaluation is None:
-        return {"crashed": True}
-    mean = ctx.networks[("fresh", handle)] = float(np.mean(evaluation["totals"]))
+        return None, {"crashed": True}
+    mean = float(np.mean(evaluation["totals"]))
     ctx.progress(f"  {label}: before any training, the network averages {mean:.1f} over the grader's "
                  f"{FRESH_EPISODES} episodes")
     if mean <= FRESH_BAR:
-        return None
+        return mean, None
     result.fail(f"before any training your agent averaged {mean:.1f} over the grader's {FRESH_EPISODES} episodes; "
                 f"an untrained network averages about {UNTRAINED_MEAN:g}, and none of the 500,000 fresh networks the "
                 f"grader was tested with passed {FRESH_BAR:g}. Points are for what train() learns, so there are none "
                 "here.")
     result.fail("Likely causes: generate_model starts from hand-set or loaded weights, or __init__ already "
                 "trains the network. Build it from Keras' own initialisation and let train() do the learning.")
-    return {"crashed": True, "balances_untrained": mean}
+    return mean, {"crashed": True, "balances_untrained": mean}
+
+
+def fresh_detail(mean: float) -> str:
+    """The line of a train or solved report that says what the network scored before any training."""
+    return f"before any training the network averaged {mean:.1f} over the grader's {FRESH_EPISODES} episodes"
 
 
 def trained_for(iterations: int, rounds: int, return_problem: str | None) -> str:
@@ -188,11 +196,12 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
     code runs while the episodes are played. None (and the reason in result)
     when the network cannot be read or rebuilt. ``reuse_last``: play the
     network as it was read last (the child is gone, cut off by the grade's
-    time limit in the middle of a round).
+    time limit in the middle of a round). ``ctx.networks`` keeps the rebuilt
+    models ("rebuilt", by configuration), the last network read of each
+    handle (("last", handle)) and the slowest step measured ("seconds_per_call").
     """
-    last = ctx.networks.get(("last", handle))
-    if reuse_last and last is not None:
-        exported = last
+    if reuse_last:
+        exported = ctx.networks[("last", handle)]  # read by the check-up after the round before
     else:
         outcome = call(ctx, result, export_model, {"handle": handle}, 60,
                        f"reading self.model (its configuration and weights) to play {during}", method)
@@ -200,7 +209,7 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
             return None
         exported = ctx.networks[("last", handle)] = outcome.value
     try:
-        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks)
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
     except network.NetworkRefused as refusal:
         result.fail(f"The grader plays {during} with self.model rebuilt in its own process, from its configuration "
                     f"and weights, so that no code of yours runs while they are counted; it could not rebuild "
@@ -215,9 +224,11 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
     return evaluation
 
 
-def evaluation_timeout(ctx: Context, steps: int) -> float:
-    """Seconds for ``steps`` lockstep steps of the network, from its slowest measured step (ten times that, +60 s)."""
-    return 60.0 + 10.0 * steps * ctx.networks.get("seconds_per_call", 0.01)
+def evaluation_timeout(ctx: Context) -> float:
+    """Seconds for episodes played together, from the network's slowest measured step: 60 s plus ten times that
+    for each step of the longest episode the env allows (its time limit)."""
+    max_steps = gym.spec(ENV_ID).max_episode_steps
+    return 60.0 + 10.0 * max_steps * ctx.networks.get("seconds_per_call", 0.01)
 
 
 class GraderSampler:
@@ -225,8 +236,8 @@ class GraderSampler:
 
     It stands in for the agent's own get_action (which has its own check)
     while train() runs, so that the network itself plays the episodes it
-    learns from, whatever get_action does, and at the cost of a NumPy forward pass for a network of Dense layers
-    (grader.policy). A model that is not a Keras model cannot be sampled:
+    learns from, whatever get_action does, and at the cost of a NumPy
+    forward pass for a network of Dense layers (grader.policy). A model that is not a Keras model cannot be sampled:
     the contract says it is one, and get_action never stands in for it.
     """
 
