@@ -19,7 +19,7 @@ import threading
 import time
 from pathlib import Path
 
-from grader import engine, sandbox
+from grader import class_report, engine, sandbox
 from grader.check import Result
 from grader.report import gradescope, write_json
 
@@ -146,8 +146,14 @@ class Progress:
 
 
 def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, csv_path: str | None,
-                json_dir: str | None, resume: bool, out) -> int:
-    """Grade every submission found; returns the exit code (0: all full marks)."""
+                json_dir: str | None, resume: bool, out, report_path: str | None = None) -> int:
+    """Grade every submission found; returns the exit code (0: all full marks).
+
+    With ``json_dir``, each submission's results.json, its report and the
+    picture of its training (PNG, when solved trained it) go there. After the
+    table, what the class got wrong (``grader.class_report``), also written
+    as Markdown to ``report_path``.
+    """
     submissions = find_submissions(paths)
     if json_dir:
         os.makedirs(json_dir, exist_ok=True)
@@ -187,6 +193,7 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
         data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
         if json_path:
             write_json(json_path, data)
+            plot_training_of(results, os.path.join(json_dir, submission.file_stem + ".png"), submission.name)
         progress.tick(submission.name, data["score"], data["max_score"])
         return _row(submission.name, results, elapsed)
 
@@ -209,6 +216,12 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     if csv_path:
         write_csv(csv_path, ordered, checks)
     print("\n" + summary(ordered, checks), file=out)
+    if ordered:
+        class_summary = class_report.summarise(ordered, checks)
+        print("\n" + class_report.terminal(class_summary), file=out)
+        if report_path:
+            histogram = class_report.write(report_path, class_summary)
+            print(f"\nWrote {report_path} (and its histogram, {histogram})", file=out)
     missing = len(submissions) - len(ordered)
     if interrupted:
         print(f"Interrupted: {len(ordered)} of {len(submissions)} submissions graded, {missing} missing "
@@ -218,10 +231,22 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     return 0 if full else 1
 
 
+def plot_training_of(results, path: str, name: str) -> str | None:
+    """The picture of the solved check's training at path, when it trained (else None)."""
+    from grader.plots import plot_training
+
+    curve = next((r.facts.get("curve") for r in results if r.facts.get("curve")), None)
+    if curve is None:
+        return None
+    plot_training(path, curve, f"{name}: what the solved check saw of the training")
+    return path
+
+
 def _row(name: str, results, seconds: float) -> dict:
     return {"name": name, "total": sum(r.score for r in results), "max": sum(r.max_score for r in results),
             "points": {r.id: r.score for r in results}, "seconds": seconds,
-            "reasons": {r.id: short_reason(r) for r in results if not r.passed}}
+            "reasons": {r.id: short_reason(r) for r in results if not r.passed},
+            "mistakes": {r.id: class_report.mistake(r.lines) for r in results if not r.passed}}
 
 
 def _row_from_json(name: str, path: str, checks) -> dict:
@@ -230,7 +255,9 @@ def _row_from_json(name: str, path: str, checks) -> dict:
     return {"name": name, "total": data["score"], "max": data["max_score"],
             "points": {c.id: tests[c.id]["score"] for c in checks if c.id in tests},
             "seconds": data["execution_time"],
-            "reasons": {k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"}}
+            "reasons": {k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"},
+            "mistakes": {k: class_report.mistake(class_report.lines_of(t["output"])) for k, t in tests.items()
+                         if t["status"] != "passed"}}
 
 
 def write_csv(path: str, rows: list[dict], checks) -> None:

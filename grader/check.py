@@ -96,6 +96,22 @@ class Check:
     depends_on: tuple[str, ...] = ()
     """The contract's methods it runs through: when it falls short and one of them fails its own check, the
     report says to fix that one first."""
+    training_time: float | None = 0.0
+    """Seconds of training it may take beyond GRADE_MARGIN; None: the --budget (see ``time_limit``)."""
+
+
+def time_limit(checks, budget: float) -> float:
+    """Seconds by which the report of these checks exists, whatever the submission does.
+
+    GRADE_MARGIN plus the --budget when a selected check trains for the
+    budget (solved), else plus the longest fixed training of the selected
+    checks (train's rounds): one check alone, as a Classroom step runs it,
+    is bounded by its own needs, not by the budget of a check it does not run.
+    """
+    trains = [check.training_time for check in checks]
+    if any(seconds is None for seconds in trains):
+        return GRADE_MARGIN + budget
+    return GRADE_MARGIN + max(trains, default=0.0)
 
 
 # -- messages -------------------------------------------------------------

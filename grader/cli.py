@@ -11,7 +11,7 @@ import os
 import sys
 
 from grader import batch, engine, packaging, registry, sandbox
-from grader.report import gradescope, write_json
+from grader.report import gradescope, printable_everywhere, write_json
 
 
 class UsageError(Exception):
@@ -37,7 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget", type=float, default=600.0, metavar="SECONDS",
                         help="training time allowed for the solved check (default: 600)")
     parser.add_argument("-v", "--verbose", action="store_true", help="also show what passed and what the code printed")
+    parser.add_argument("--seed-file", metavar="PATH",
+                        help="read the grader's seed from this file (empty: the default seed); GitHub Classroom's "
+                             "workflow writes its secret there, where a step's environment cannot carry it")
     parser.add_argument("--json", metavar="PATH", help="write Gradescope's results.json schema to PATH")
+    parser.add_argument("--plot", metavar="PATH.png",
+                        help="draw what the solved check saw of the training (mean and bound per iteration, the "
+                             "check-ups, the evaluation) to PATH.png")
     group = parser.add_argument_group("grading a class (a folder of submissions, or several PATHs)")
     group.add_argument("--jobs", type=int, default=None,
                        help=f"submissions graded at once (default: what the cores and the memory allow, "
@@ -45,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument("--csv", metavar="PATH", help="write one row per submission: total, points per check, reasons")
     group.add_argument("--json-dir", metavar="DIR", help="write each submission's results.json (and report) here")
     group.add_argument("--resume", action="store_true", help="skip submissions whose result is in --json-dir already")
+    group.add_argument("--report", metavar="PATH.md",
+                       help="write what the class got wrong (totals and their histogram, pass rates, the commonest "
+                            "mistakes with who made them) as Markdown to PATH.md")
     return parser
 
 
@@ -56,16 +65,24 @@ def list_checks() -> str:
     return "\n".join(lines)
 
 
-def resolve_seed(seed: int | None) -> int:
+def resolve_seed(seed: int | None, seed_file: str | None = None) -> int:
+    """--seed, else --seed-file's contents, else $GRADER_SEED; where that is empty, the default seed."""
     if seed is not None:
         return seed
-    text = os.environ.get(sandbox.SEED_VARIABLE, "").strip()
+    if seed_file is not None:
+        try:
+            with open(seed_file, encoding="utf-8") as handle:
+                text, source = handle.read().strip(), f"the seed file {seed_file}"
+        except OSError as error:
+            raise UsageError(f"cannot read the seed file {seed_file}: {error.strerror}") from error
+    else:
+        text, source = os.environ.get(sandbox.SEED_VARIABLE, "").strip(), f"${sandbox.SEED_VARIABLE}"
     if not text:
         return engine.DEFAULT_SEED
     try:
         return int(text)
     except ValueError as error:
-        raise UsageError(f"${sandbox.SEED_VARIABLE} must be an integer, got {text!r}") from error
+        raise UsageError(f"{source} must hold an integer, got {text[:20]!r}") from error
 
 
 def validate_path(path: str) -> None:
@@ -89,6 +106,7 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     """The command line; ``out`` and ``err`` default to sys.stdout and sys.stderr."""
     out = out or sys.stdout
     err = err or sys.stderr
+    printable_everywhere(out)
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in packaging.COMMANDS:
         return packaging.main(argv, out=out, err=err)
@@ -114,14 +132,23 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
             raise UsageError("--resume needs --json-dir, where the finished results are")
         if arguments.jobs is not None and arguments.jobs < 1:
             raise UsageError("--jobs must be a positive integer")
-        seed = resolve_seed(arguments.seed)
+        if arguments.plot and batch_mode:
+            raise UsageError("--plot draws one submission's training; in a batch, each picture goes beside its "
+                             "results.json in --json-dir DIR")
+        if arguments.report and not batch_mode:
+            raise UsageError("--report is the report of a class: give a folder of submissions (or several files)")
+        for option, suffix in (("plot", ".png"), ("report", ".md")):
+            value = getattr(arguments, option)
+            if value and not value.lower().endswith(suffix):
+                raise UsageError(f"--{option} must name a {suffix} file, got {value}")
+        seed = resolve_seed(arguments.seed, arguments.seed_file)
     except UsageError as error:
         print(f"python -m grader: error: {error}", file=err)
         return 2
     checks = selected_checks(arguments)
     if batch_mode:
         return batch.grade_batch(paths, checks, seed, arguments.budget, arguments.jobs or batch.default_jobs(),
-                                 arguments.csv, arguments.json_dir, arguments.resume, out)
+                                 arguments.csv, arguments.json_dir, arguments.resume, out, arguments.report)
     all_full = True
     for path in paths:
         results, elapsed = engine.grade(path, checks, seed, arguments.budget, arguments.verbose, out=out,
@@ -129,4 +156,9 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
             write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))
+        if arguments.plot:
+            drawn = batch.plot_training_of(results, arguments.plot, os.path.basename(path))
+            print(f"Wrote {arguments.plot}: the training the solved check saw." if drawn else
+                  f"No plot: the solved check did not train this agent (nothing written to {arguments.plot}).",
+                  file=out)
     return 0 if all_full else 1

@@ -20,7 +20,7 @@ import time
 import traceback
 
 from grader import notebook, registry
-from grader.check import GRADE_MARGIN, Check, Context, Result, failing_before, suggest
+from grader.check import Check, Context, Result, failing_before, suggest, time_limit
 from grader.child import describe_submission
 from grader.report import check_block, next_step, summary_table, wrapped
 from grader.sandbox import Sandbox
@@ -185,9 +185,10 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
     """
     out = out or sys.stdout
     start = time.monotonic()
-    # Every operation of the submission ends by then, so the whole report exists at most the budget plus
-    # GRADE_MARGIN after the start, whatever the file does; the last seconds are for closing its processes.
-    deadline = start + budget + GRADE_MARGIN - CLOSING_TIME
+    # Every operation of the submission ends by then, so the whole report exists at most time_limit (the budget
+    # plus GRADE_MARGIN for a grade with solved) after the start, whatever the file does; the last seconds are
+    # for closing its processes.
+    deadline = start + time_limit(checks, budget) - CLOSING_TIME
 
     def progress(line: str) -> None:
         print(line, file=out, flush=True)

@@ -8,6 +8,28 @@ import textwrap
 from grader.check import Result
 
 
+SPARKS = "▁▂▃▄▅▆▇█"
+
+
+def sparkline(values, top: float) -> str:
+    """One block per value, from ▁ (0) to █ (top): a round's iteration means at a glance, on a fixed scale so
+    that the rounds of a report compare (a plateau is a flat run of the same block)."""
+    levels = len(SPARKS)
+    return "".join(SPARKS[min(levels - 1, max(0, int(value / top * levels)))] for value in values)
+
+
+def printable_everywhere(stream) -> None:
+    """Let a console that cannot show the sparklines' blocks (a legacy Windows code page) show '?' instead
+    of the grader stopping at a UnicodeEncodeError."""
+    encoding = getattr(stream, "encoding", None)
+    if not encoding or not hasattr(stream, "reconfigure"):
+        return
+    try:
+        (SPARKS + "…").encode(encoding)
+    except (UnicodeEncodeError, LookupError):
+        stream.reconfigure(errors="replace")
+
+
 def _points(value: float) -> str:
     return f"{value:g}"
 

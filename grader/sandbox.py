@@ -384,8 +384,8 @@ class Sandbox:
 
 
 DEADLINE = {"kind": "deadline", "type": "Deadline", "traceback": "",
-            "message": "stopped at the grade's time limit (the training budget plus 120 s), so that the report "
-                       "is complete in time"}
+            "message": "stopped at the grade's time limit (120 s, plus the training budget when solved is graded, "
+                       "or train's 150 s without it), so that the report is complete in time"}
 """Why an operation did not run, or was stopped: the grade's deadline came first."""
 
 

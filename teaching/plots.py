@@ -7,15 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def pyplot():
-    """matplotlib.pyplot on the Agg backend (imported when a plot is made: it costs ~0.5 s)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from grader.plots import pyplot
 
 
 def plot_learning_curve(path: str, reward_means, reward_bounds, threshold, eval_mean: float | None, title: str) -> None:

@@ -10,6 +10,7 @@ from grader.check import Check, Context, Result
 from grader.checks import train, training
 from grader.checks.training import (SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, evaluation_timeout, grader_episodes,
                                     train_in_rounds)
+from grader.report import sparkline
 
 SOLVED_EPISODES = 100
 PARTIAL_SHARE = 0.7
@@ -33,6 +34,17 @@ whose check-up averages 195 often averages less over the 100 final episodes. Wit
 at 195, twice in a row) the solution lost 7.8 points on seed 3 after two check-ups at 200.
 ``python benchmarks/checkup_rules.py`` replays rules on recorded training runs (the README has its table).
 """
+
+
+def training_shape(curve: dict) -> str:
+    """One line: the mean reward of every training iteration, a sparkline per round (a plateau shows at once)."""
+    rounds, start = [], 0
+    for checkup in curve["checkups"]:
+        rounds.append(sparkline([mean for mean, _bound in curve["iterations"][start:checkup["iteration"]]],
+                                curve["top"]))
+        start = checkup["iteration"]
+    return (f"Training, the mean reward of each iteration by round (▁ 0 to █ {curve['top']:g}): "
+            + " ".join(shape for shape in rounds if shape))
 
 
 def not_attempted(ctx: Context) -> str | None:
@@ -69,7 +81,7 @@ def check_solved(ctx: Context, result: Result) -> None:
     budget = min(ctx.budget, ctx.remaining() - training.EVALUATION_RESERVE)
     ctx.progress(f"  training in rounds (budget {budget:.0f} s)")
 
-    def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
+    def checkup(round_number: int, timeout: float) -> tuple[bool, str, float | None] | None:
         played: list[float] = []
         parts = []
         passed = True
@@ -84,6 +96,7 @@ def check_solved(ctx: Context, result: Result) -> None:
             if evaluation.get("gave_up"):
                 parts.append(f"an episode of {evaluation['settled_by']:.0f} steps: {count} can no longer "
                              f"average {bar:g}")
+                played.append(float(evaluation["settled_by"]))  # the episode that settled it, for the picture
                 passed = False
                 break
             played += evaluation["totals"]
@@ -92,7 +105,8 @@ def check_solved(ctx: Context, result: Result) -> None:
             if mean < bar:
                 passed = False
                 break
-        return passed, "check-up: " + ", then ".join(parts) + (": solved" if passed else "")
+        mean = float(np.mean(played)) if played else None  # of the episodes it saw end
+        return passed, "check-up: " + ", then ".join(parts) + (": solved" if passed else ""), mean
 
     outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, "solved", checkup)
     if outcome is None or outcome["crashed"]:
@@ -110,12 +124,17 @@ def check_solved(ctx: Context, result: Result) -> None:
     scheme = (f"Scheme: a mean of {SOLVED_BAR:.0f} or more earns {result.max_score:g} points; below, up to "
               f"{PARTIAL_SHARE:.0%} of them, rising linearly from a mean of 25.")
     result.score = solved_score(mean, result.max_score)
+    result.facts["curve"] = curve = {**outcome["curve"], "final": mean, "final_episodes": SOLVED_EPISODES,
+                                     "bar": SOLVED_BAR}
+    shapes = training_shape(curve)
     result.details.append(training.fresh_detail(outcome["fresh_mean"]))
     if mean >= SOLVED_BAR:
         result.details.append(summary + ": solved")
+        result.details.append(shapes)
         result.details.append(scheme)
     else:
         result.fail(summary + f": not solved (needs {SOLVED_BAR:.0f}).")
+        result.lines.append(shapes)
         result.lines.append(scheme)
         if outcome["stalled"]:
             result.lines.append(f"Training stopped early: {STALL_ROUNDS} rounds in a row without a better training "
@@ -128,4 +147,4 @@ def check_solved(ctx: Context, result: Result) -> None:
 
 CHECK = Check("solved", 25, "after training, 100 evaluation episodes on the grader's envs average >= 195", "train",
               check_solved, operations=training.OPERATIONS, slow=True, precondition=not_attempted,
-              depends_on=(*TRAINING_NEEDS, train.CHECK.method))
+              depends_on=(*TRAINING_NEEDS, train.CHECK.method), training_time=None)

@@ -12,6 +12,8 @@ RANDOM_POLICY_MEAN = 22.4
 """Mean reward of uniformly random actions on CartPole-v0 (measured over 10,000 episodes)."""
 TRAIN_ROUNDS = 6
 TRAIN_EVAL_EPISODES = 20
+TRAIN_TIME_LIMIT = 150.0
+"""Seconds of training within which the train check's rounds start (a started round may finish)."""
 LEARNING_SHARE = 0.5
 """The share of the points for learning when train() returns the wrong thing (the rest is for its return value)."""
 RANDOM_BOUND = 30.5
@@ -39,9 +41,10 @@ def check_train(ctx: Context, result: Result) -> None:
         if evaluation is None:
             return None
         means.append(float(np.mean(evaluation["totals"])))
-        return means[-1] >= TRAIN_BAR, f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}"
+        return (means[-1] >= TRAIN_BAR, f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}",
+                means[-1])
 
-    outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, 150.0, "train", checkup)
+    outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, TRAIN_TIME_LIMIT, "train", checkup)
     if outcome is not None and "balances_untrained" in outcome:
         result.facts["balances_untrained"] = outcome["balances_untrained"]
     if outcome is None or outcome["crashed"]:
@@ -78,4 +81,4 @@ def not_attempted(ctx: Context) -> str | None:
 
 CHECK = Check("train", 10, "a short training clearly beats random actions on the grader's episodes", "train", check_train,
               operations=training.OPERATIONS, depends_on=TRAINING_NEEDS,
-              precondition=not_attempted)
+              precondition=not_attempted, training_time=TRAIN_TIME_LIMIT)

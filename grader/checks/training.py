@@ -25,6 +25,7 @@ from grader.check import Context, Result, call
 from grader.child import Child, operation, type_text
 from grader.envs import ENV_ID, make_env
 from grader.policy import policy_of, sample_actions
+from grader.report import sparkline
 
 TRAIN_SETTINGS = {"percentile": 70, "num_iterations": 5, "num_episodes": 16}
 """One round: train(percentile=70, num_iterations=5, num_episodes=16)."""
@@ -60,9 +61,25 @@ def check_train_return(returned: dict, settings: dict) -> str | None:
     return None
 
 
-Checkup = Callable[[int, float], "tuple[bool, str] | None"]
-"""After training round N, within a timeout, plays the grader's episodes: (passed, a line for the progress),
-or None when the network could not play them (the reason is in the result)."""
+Checkup = Callable[[int, float], "tuple[bool, str, float | None] | None"]
+"""After training round N, within a timeout, plays the grader's episodes: (passed, a line for the progress,
+the mean of the episodes it played, or None when it gave up before one ended), or None when the network
+could not play them (the reason is in the result)."""
+
+
+def per_iteration(returns: list[float], settings: dict) -> list[tuple[float, float]]:
+    """(mean, reward bound) of each iteration of a round, from the returns the grader's env recorded.
+
+    A round of train() plays num_episodes per iteration: split that way, the
+    grader computes each iteration's mean and bound (the percentile) itself,
+    whatever train() returns. Returns that do not split evenly (get_samples
+    plays another number of episodes: its own check says so) make one point.
+    """
+    size = settings["num_episodes"]
+    if not returns:
+        return []
+    chunks = [returns[i:i + size] for i in range(0, len(returns), size)] if len(returns) % size == 0 else [returns]
+    return [(float(np.mean(chunk)), float(np.percentile(chunk, settings["percentile"]))) for chunk in chunks]
 
 
 def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rounds: int | None, time_limit: float,
@@ -90,6 +107,8 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
     return_problem = None
     passed = cut = False
     best_mean, stalled = float("-inf"), 0
+    curve: dict = {"iterations": [], "checkups": [], "top": float(gym.spec(ENV_ID).max_episode_steps)}
+    """What the grader saw of the training, for the report's sparklines and --plot (grader.plots)."""
     for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
         if remaining <= 1:
@@ -109,13 +128,13 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
             if cut_off and any("did not finish within" in line for line in result.lines[lines_before:]):
                 del result.lines[lines_before:]  # the grade's time limit, not the round's own, cut it off
                 if played_rounds:
-                    result.lines.append(f"Round {round_number} of train() was stopped at the grade's time limit "
-                                        "(the budget plus 120 s); the network as it was after the round before is "
-                                        "evaluated.")
+                    result.lines.append(f"Round {round_number} of train() was stopped at the grade's time limit; "
+                                        "the network as it was after the round before is evaluated.")
                     cut = True
                     break
-                result.fail(f"{what} did not finish within the time left before the grade's time limit (the "
-                            "training budget plus 120 s): an endless loop, or the checks above took that time.")
+                result.fail(f"{what} did not finish within the time left before the grade's time limit (120 s, "
+                            "plus the training budget with solved, or train's 150 s without it): an endless loop, "
+                            "or the checks above took that time.")
             return {"crashed": True}
         played_rounds += 1
         problem = check_train_return(outcome.value["returned"], TRAIN_SETTINGS)
@@ -124,13 +143,17 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
             iterations += len(outcome.value["returned"]["means"])
         returns = outcome.value["episode_returns"]
         round_mean = float(np.mean(returns)) if returns else 0.0
+        points = per_iteration(returns, TRAIN_SETTINGS)
+        curve["iterations"] += points
         checked = checkup(round_number, max(60.0, time_limit - (time.monotonic() - start)))
         if checked is None:
             return {"crashed": True}
-        passed, line = checked
+        passed, line, checkup_mean = checked
+        curve["checkups"].append({"iteration": len(curve["iterations"]), "mean": checkup_mean, "passed": passed})
+        shape = sparkline([mean for mean, _bound in points], curve["top"])
         ctx.progress(f"  {label} round {round_number}: {trained_for(iterations, played_rounds, return_problem)}, "
-                     f"{time.monotonic() - start:5.1f} s; its {len(returns)} training episodes average "
-                     f"{round_mean:.1f}; {line}")
+                     f"{time.monotonic() - start:5.1f} s; training {shape} (its {len(returns)} episodes average "
+                     f"{round_mean:.1f}); {line}")
         if passed:
             break
         if returns:  # a train() that played none on self.env tells nothing of a stall (get_samples says more)
@@ -139,7 +162,7 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
         if rounds is None and stalled >= STALL_ROUNDS:
             break
     return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
-            "fresh_mean": fresh_mean, "cut": cut,
+            "fresh_mean": fresh_mean, "cut": cut, "curve": curve,
             "trained_for": trained_for(iterations, played_rounds, return_problem),
             "stalled": not passed and stalled >= STALL_ROUNDS and rounds is None, "best_mean": best_mean}
 
