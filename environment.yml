@@ -10,6 +10,7 @@ dependencies:
   - numpy>=1.26
   - matplotlib>=3.8
   - pytest>=8
+  - pyyaml>=6
   - pip:
       - gymnasium[classic-control]>=1.0,<2
       - tensorflow-cpu>=2.16,<3; sys_platform != "darwin"

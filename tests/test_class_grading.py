@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -12,6 +13,7 @@ import sys
 import time
 import zipfile
 
+from tests.catalogue import ENTRIES
 from tests.conftest import ROOT, SOLUTION, TEMPLATE
 
 FAST = ["--check", "filter_episodes", "--check", "play"]
@@ -141,10 +143,42 @@ def test_the_handout_has_no_solution_and_grades_the_template(run_grader, tmp_pat
             assert not any(line in text for line in solution_lines), path
     readme = (kit / "README.md").read_text(encoding="utf-8")
     assert "## The contract" in readme and "python -m grader" in readme and "notebook" in readme
-    completed = subprocess.run([sys.executable, "-m", "grader", "--quick"], cwd=kit, capture_output=True, text=True,
-                               timeout=300)
-    assert completed.returncode == 1
-    assert "not implemented yet" in completed.stdout and "Traceback" not in completed.stdout + completed.stderr
+    # The same files as the folder handout, whose template tests/test_classroom.py grades step by step.
+    assert names == {str(p.relative_to(kit)) for p in kit.rglob("*") if p.is_file()}
+    folder = tmp_path / "folder"
+    assert run_grader("handout", "--out", str(folder), json_report=False).code == 0
+    assert names == {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+
+
+def test_the_class_report_counts_the_catalogues_mistakes(run_grader, tmp_path):
+    """Seven students made of the catalogue: three with the old gym step(), two keeping only the episodes
+    strictly above the bound, one syntax error, one correct; two checks each."""
+    by_id = {entry.id: entry for entry in ENTRIES}
+    made_of = {"alice": "old-gym-step", "bob": "old-gym-step", "carol": "old-gym-step",
+               "dave": "strictly-above-the-bound", "erin": "strictly-above-the-bound", "frank": "syntax-error",
+               "grace": "the-solution-as-it-is"}
+    folder = tmp_path / "class"
+    folder.mkdir()
+    for name, entry_id in made_of.items():
+        (folder / f"{name}.py").write_text(by_id[entry_id].text(), encoding="utf-8")
+    report = tmp_path / "report.md"
+    run = run_grader(str(folder), "--check", "get_samples", "--check", "filter_episodes", "--jobs", "2",
+                     "--report", str(report), json_report=False)
+    assert run.code == 1
+    text = report.read_text(encoding="utf-8")
+    rows = {line.split(" | ")[1]: line for line in text.splitlines() if re.match(r"\| \d+ \| ", line)}
+    old_step = next(key for key in rows if key.startswith("old gym API: gymnasium's env.step() returns 5 values"))
+    assert rows[old_step].startswith("| 3 |") and rows[old_step].endswith("| get_samples | alice, bob, carol |")
+    strict = "Those are the episodes strictly above the bound: keep ties, reward >= reward_bound."
+    assert rows[strict].startswith("| 2 |") and rows[strict].endswith("| filter_episodes | dave, erin |")
+    not_imported = "not graded: the file could not be imported (see the top of the report)"
+    # one submission, though it cost both checks
+    assert rows[not_imported].startswith("| 1 |") and rows[not_imported].endswith("| frank |")
+    assert len(rows) == 3
+    assert "| `get_samples` | 15 | 3 of 7 | 43% |" in text and "| `filter_episodes` | 15 | 4 of 7 | 57% |" in text
+    assert (tmp_path / "report-totals.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "![The distribution of totals](report-totals.png)" in text
+    assert "   3: old gym API" in run.output and "What the class got wrong" in run.output
 
 
 def test_a_memory_hungry_submission_costs_only_its_own_check(run_grader, tmp_path, monkeypatch):
