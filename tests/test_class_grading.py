@@ -150,6 +150,20 @@ def test_the_handout_has_no_solution_and_grades_the_template(run_grader, tmp_pat
     assert names == {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
 
 
+def test_a_batch_draws_each_trained_agents_training_beside_its_results(run_grader, tmp_path):
+    folder = tmp_path / "class"
+    folder.mkdir()
+    shutil.copy(SOLUTION, folder / "alice.py")
+    shutil.copy(TEMPLATE, folder / "bob.py")
+    results = tmp_path / "results"
+    run = run_grader(str(folder), "--check", "solved", "--jobs", "2", "--json-dir", str(results), json_report=False)
+    assert run.code == 1
+    assert (results / "alice.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not (results / "bob.png").exists()  # the template's train() never ran: nothing to draw
+    solved = json.loads((results / "alice.json").read_text(encoding="utf-8"))["tests"][0]
+    assert "the mean reward of each iteration by round" in solved["output"]
+
+
 def test_the_class_report_counts_the_catalogues_mistakes(run_grader, tmp_path):
     """Seven students made of the catalogue: three with the old gym step(), two keeping only the episodes
     strictly above the bound, one syntax error, one correct; two checks each."""
