@@ -1,7 +1,8 @@
 """Wall time of each step of the GitHub Classroom workflow, run here the way the runner runs it.
 
     python benchmarks/classroom_steps.py                  # every graded step, on the template and the solution
-    python benchmarks/classroom_steps.py --fresh-install  # and first a fresh venv's pip install -r requirements.txt
+    python benchmarks/classroom_steps.py --fresh-install  # and first a fresh venv's pip install -r requirements.txt,
+                                                          # from pip's cache and without it (every wheel downloaded)
 
 The kit is laid out as ``python -m grader handout --classroom`` lays it out,
 once with the untouched template and once with the solution as the student's
@@ -77,13 +78,14 @@ def run_command(command: str, folder: Path, runner_temp: Path, timeout: float) -
             "seconds": time.monotonic() - start}
 
 
-def fresh_install_seconds(folder: Path) -> float:
-    """A new virtual environment, then pip install -r requirements.txt: what a runner without a cache pays."""
-    venv = folder / "fresh-venv"
+def fresh_install_seconds(folder: Path, cached: bool) -> float:
+    """A new virtual environment, then pip install -r requirements.txt: from pip's cache (what setup-python's
+    pip cache gives a runner after the first push) or downloading every wheel (the first push)."""
+    venv = folder / f"fresh-venv-{'cached' if cached else 'downloaded'}"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     start = time.monotonic()
     subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "-r",
-                    str(ROOT / "requirements.txt")], check=True)
+                    str(ROOT / "requirements.txt"), *([] if cached else ["--no-cache-dir"])], check=True)
     return time.monotonic() - start
 
 
@@ -99,7 +101,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
         if arguments.fresh_install:
-            print(f"fresh pip install -r requirements.txt: {fresh_install_seconds(scratch):.0f} s", flush=True)
+            for cached in (False, True):
+                seconds = fresh_install_seconds(scratch, cached)
+                print(f"fresh pip install -r requirements.txt, {'from the cache' if cached else 'downloading'}: "
+                      f"{seconds:.0f} s", flush=True)
         kits = {"the template": None, "the solution": ROOT / "agent_solution.py"}
         rows: dict[str, dict[str, dict]] = {}
         for name, student_file in kits.items():
