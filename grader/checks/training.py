@@ -107,8 +107,8 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
     return_problem = None
     passed = cut = False
     best_mean, stalled = float("-inf"), 0
+    # What the grader saw of the training, for the report's sparklines and --plot (grader.plots).
     curve: dict = {"iterations": [], "checkups": [], "top": float(gym.spec(ENV_ID).max_episode_steps)}
-    """What the grader saw of the training, for the report's sparklines and --plot (grader.plots)."""
     for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
         remaining = time_limit - (time.monotonic() - start)
         if remaining <= 1:
@@ -150,7 +150,7 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
             return {"crashed": True}
         passed, line, checkup_mean = checked
         curve["checkups"].append({"iteration": len(curve["iterations"]), "mean": checkup_mean, "passed": passed})
-        shape = sparkline([mean for mean, _bound in points], curve["top"])
+        shape = sparkline([mean for mean, _bound in points], curve["top"]) or "-"
         ctx.progress(f"  {label} round {round_number}: {trained_for(iterations, played_rounds, return_problem)}, "
                      f"{time.monotonic() - start:5.1f} s; training {shape} (its {len(returns)} episodes average "
                      f"{round_mean:.1f}); {line}")
