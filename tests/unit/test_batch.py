@@ -73,3 +73,14 @@ def test_a_grade_that_raises_costs_only_its_row(tmp_path, monkeypatch):
     assert rows["alice"]["total"] == "100" and rows["bob"]["total"] == "0"
     assert "the grader failed on this submission (RuntimeError: a bug of the grader's)" in rows["bob"]["lost"]
     assert (tmp_path / "json" / "bob.json").exists()
+
+
+def test_a_result_read_back_by_resume_names_the_same_mistake_as_when_it_was_graded(tmp_path):
+    lost = Result("get_samples", 15).fail("get_samples(5) raised ValueError: too many values to unpack (expected 4)")
+    lost.fail("Hint: old gym API: gymnasium's env.step() returns 5 values")
+    results = [Result("init", 10, score=10), lost]
+    graded = batch._row("alice", results, 3.0)
+    path = tmp_path / "alice.json"
+    batch.write_json(str(path), batch.gradescope(results, 3.0))
+    resumed = batch._row_from_json("alice", str(path), [c for c in registry.CHECKS if c.id in ("init", "get_samples")])
+    assert graded["mistakes"] == resumed["mistakes"] == {"get_samples": "old gym API: gymnasium's env.step() returns 5 values"}
