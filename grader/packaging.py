@@ -122,8 +122,9 @@ Every push runs the same grader on GitHub (the repository's **Actions** tab, wor
 Tests"): one step per check, each earning its points when the check passes and none otherwise, so a
 check with partial points here is worth nothing there until it passes. The step's log is the grader's
 report; the picture of your training is the run's `learning-curve` artifact. Run `python -m grader`
-here first: it is the same report, in seconds instead of a push. Do not edit `.github/` or `grader/`:
-your lecturer sees the changes.
+here first: it is the same report, in seconds instead of a push. GitHub grades `agent_template.py`
+only: if you work in a notebook, copy your finished agent into that file before you push. Do not edit
+`.github/` or `grader/`: your lecturer sees the changes.
 """
 
 
