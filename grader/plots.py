@@ -2,12 +2,18 @@
 
 Files only (matplotlib's Agg backend), so they work on a server, in CI and
 without a display. The grader's own figures are ``matplotlib.figure.Figure``
-objects, not pyplot's global state, so that a batch's threads can each draw one.
+objects, not pyplot's global state, and one is drawn at a time (``DRAWING``):
+matplotlib is not thread-safe, and a batch grades in threads.
 """
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
+
+DRAWING = threading.Lock()
+"""Held while a figure is drawn and saved."""
 
 
 def pyplot():
@@ -29,6 +35,18 @@ def figure(width: float, height: float):
 
 
 def plot_training(path: str, curve: dict, title: str) -> None:
+    """What the solved check saw of the training, drawn to path (see ``_draw_training``)."""
+    with DRAWING:
+        _draw_training(path, curve, title)
+
+
+def plot_totals(path: str, totals: list[float], maximum: float, title: str) -> None:
+    """A histogram of a class's totals, in bins of a tenth of the maximum, drawn to path."""
+    with DRAWING:
+        _draw_totals(path, totals, maximum, title)
+
+
+def _draw_training(path: str, curve: dict, title: str) -> None:
     """What the solved check saw: the mean reward and the reward bound of every training iteration (the
     grader's own count of the episodes train() played), each round's check-up, the final evaluation and the
     bar (195)."""
@@ -58,8 +76,7 @@ def plot_training(path: str, curve: dict, title: str) -> None:
     drawing.savefig(path)
 
 
-def plot_totals(path: str, totals: list[float], maximum: float, title: str) -> None:
-    """A histogram of a class's totals, in bins of a tenth of the maximum."""
+def _draw_totals(path: str, totals: list[float], maximum: float, title: str) -> None:
     drawing, axes = figure(7, 3.5)
     edges = np.linspace(0, maximum, 11)
     axes.hist(np.clip(totals, 0, maximum), bins=edges, edgecolor="white")
