@@ -10,7 +10,6 @@ from grader.check import Check, Context, Result
 from grader.checks import train, training
 from grader.checks.training import (SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, evaluation_timeout, grader_episodes,
                                     train_in_rounds)
-from grader.report import sparkline
 
 SOLVED_EPISODES = 100
 PARTIAL_SHARE = 0.7
@@ -34,17 +33,6 @@ whose check-up averages 195 often averages less over the 100 final episodes. Wit
 at 195, twice in a row) the solution lost 7.8 points on seed 3 after two check-ups at 200.
 ``python benchmarks/checkup_rules.py`` replays rules on recorded training runs (the README has its table).
 """
-
-
-def training_shape(curve: dict) -> str:
-    """One line: the mean reward of every training iteration, a sparkline per round (a plateau shows at once)."""
-    rounds, start = [], 0
-    for checkup in curve["checkups"]:
-        rounds.append(sparkline([mean for mean, _bound in curve["iterations"][start:checkup["iteration"]]],
-                                curve["top"]))
-        start = checkup["iteration"]
-    return (f"Training, the mean reward of each iteration by round (▁ 0 to █ {curve['top']:g}): "
-            + " ".join(shape for shape in rounds if shape))
 
 
 def not_attempted(ctx: Context) -> str | None:
@@ -126,7 +114,7 @@ def check_solved(ctx: Context, result: Result) -> None:
     result.score = solved_score(mean, result.max_score)
     result.facts["curve"] = curve = {**outcome["curve"], "final": mean, "final_episodes": SOLVED_EPISODES,
                                      "bar": SOLVED_BAR}
-    shapes = training_shape(curve)
+    shapes = training.training_shape(curve)
     result.details.append(training.fresh_detail(outcome["fresh_mean"]))
     if mean >= SOLVED_BAR:
         result.details.append(summary + ": solved")

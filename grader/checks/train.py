@@ -66,6 +66,7 @@ def check_train(ctx: Context, result: Result) -> None:
     result.fail(f"after {outcome['trained_for']} ({outcome['seconds']:.0f} s) the agent averages "
                 f"{means[-1] if means else 0:.1f} over the grader's {TRAIN_EVAL_EPISODES} episodes; random actions "
                 f"average {RANDOM_POLICY_MEAN}, and a learning agent passes {TRAIN_BAR:.0f}.")
+    result.fail(training.training_shape(outcome["curve"]))
     result.fail("Hint: each iteration must fit self.model on the elite that filter_episodes returns (x_train, y_train), "
                 "and keep the same model between calls. A learning rate of 0.01 learns CartPole in a few dozen steps.")
 

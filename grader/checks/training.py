@@ -167,6 +167,18 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rou
             "stalled": not passed and stalled >= STALL_ROUNDS and rounds is None, "best_mean": best_mean}
 
 
+def training_shape(curve: dict) -> str:
+    """One line of a report: the mean reward of every training iteration, a sparkline per round (a plateau
+    shows at once)."""
+    rounds, start = [], 0
+    for checkup in curve["checkups"]:
+        rounds.append(sparkline([mean for mean, _bound in curve["iterations"][start:checkup["iteration"]]],
+                                curve["top"]))
+        start = checkup["iteration"]
+    return (f"Training, the mean reward of each iteration by round (▁ 0 to █ {curve['top']:g}): "
+            + " ".join(shape for shape in rounds if shape))
+
+
 def fresh_measurement(ctx: Context, result: Result, handle: int, purpose: str,
                       label: str) -> tuple[float | None, dict | None]:
     """The fresh agent's network plays FRESH_EPISODES of the grader's episodes before any training.

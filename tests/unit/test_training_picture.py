@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from grader import batch, plots
 from grader.check import Result
-from grader.checks.solved import training_shape
-from grader.checks.training import TRAIN_SETTINGS, per_iteration
+from grader.checks.training import TRAIN_SETTINGS, per_iteration, training_shape
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
