@@ -256,7 +256,7 @@ def _row_from_json(name: str, path: str, checks) -> dict:
             "points": {c.id: tests[c.id]["score"] for c in checks if c.id in tests},
             "seconds": data["execution_time"],
             "reasons": {k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"},
-            "mistakes": {k: class_report.mistake(class_report.lines_of(t["output"])) for k, t in tests.items()
+            "mistakes": {k: class_report.mistake(t["output"].split("\n")) for k, t in tests.items()
                          if t["status"] != "passed"}}
 
 

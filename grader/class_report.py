@@ -12,6 +12,9 @@ from __future__ import annotations
 import collections
 import os
 import re
+import statistics
+
+import numpy as np
 
 from grader.check import BUILT_BARE
 
@@ -56,11 +59,6 @@ def _short(text: str) -> str:
     return text if len(text) <= 200 else text[:text.rfind(" ", 0, 197)] + " …"
 
 
-def lines_of(output: str) -> list[str]:
-    """A check's message lines from its results.json ``output`` (for rows read back by --resume)."""
-    return output.split("\n")
-
-
 def summarise(rows: list[dict], checks) -> dict:
     """The class at a glance: totals, each check's pass rate, and the mistakes by how many submissions made them."""
     totals = [row["total"] for row in rows]
@@ -69,7 +67,8 @@ def summarise(rows: list[dict], checks) -> dict:
     for check in checks:
         graded = [row for row in rows if check.id in row["points"]]
         passed = sum(1 for row in graded if row["points"][check.id] >= check.points)
-        rates.append({"id": check.id, "points": check.points, "passed": passed, "graded": len(graded)})
+        rates.append({"id": check.id, "points": check.points, "passed": passed, "graded": len(graded),
+                      "share": passed / len(graded) if graded else 0.0})
     groups: dict[str, dict] = {}
     for row in rows:
         for check_id, key in row.get("mistakes", {}).items():
@@ -78,18 +77,19 @@ def summarise(rows: list[dict], checks) -> dict:
             if row["name"] not in group["names"]:
                 group["names"].append(row["name"])
     mistakes = sorted(groups.values(), key=lambda g: (-len(g["names"]), -sum(g["checks"].values()), g["mistake"]))
+    # The totals in bins of a tenth of the maximum, for the Markdown table and the histogram alike.
+    counts, edges = np.histogram(np.clip(totals, 0, maximum), bins=np.linspace(0, maximum or 1.0, 11))
     return {"count": len(rows), "totals": totals, "maximum": maximum, "rates": rates, "mistakes": mistakes,
-            "full": sum(1 for total in totals if total >= maximum)}
+            "full": sum(1 for total in totals if total >= maximum), "bins": (counts.tolist(), edges.tolist())}
 
 
 def _statistics(summary: dict) -> str:
-    totals = sorted(summary["totals"])
+    totals = summary["totals"]
     if not totals:
         return "no submissions graded"
-    middle = len(totals) // 2
-    median = totals[middle] if len(totals) % 2 else (totals[middle - 1] + totals[middle]) / 2
-    return (f"{summary['count']} submissions: mean {sum(totals) / len(totals):.1f}, median {median:g}, "
-            f"min {totals[0]:g}, max {totals[-1]:g} of {summary['maximum']:g}; full marks: {summary['full']}")
+    return (f"{summary['count']} submissions: mean {statistics.mean(totals):.1f}, median "
+            f"{statistics.median(totals):g}, min {min(totals):g}, max {max(totals):g} of {summary['maximum']:g}; "
+            f"full marks: {summary['full']}")
 
 
 def _who(group: dict) -> str:
@@ -107,8 +107,7 @@ def terminal(summary: dict) -> str:
     lines = ["What the class got wrong", _statistics(summary), "",
              f"{'check':<18}{'passed':>9}{'rate':>7}"]
     for rate in summary["rates"]:
-        share = rate["passed"] / rate["graded"] if rate["graded"] else 0.0
-        lines.append(f"{rate['id']:<18}{rate['passed']:>4}/{rate['graded']:<4}{share:>7.0%}")
+        lines.append(f"{rate['id']:<18}{rate['passed']:>4}/{rate['graded']:<4}{rate['share']:>7.0%}")
     if summary["mistakes"]:
         lines.append("")
         lines.append("Commonest mistakes (submissions: the mistake [checks it cost] who):")
@@ -130,15 +129,14 @@ def markdown(summary: dict, histogram: str | None) -> str:
     if histogram:
         lines += [f"![The distribution of totals]({histogram})", ""]
     lines += ["| total | submissions |", "|---|---|"]
-    width = summary["maximum"] / 10 or 1.0
-    bins = collections.Counter(min(int(total // width), 9) for total in summary["totals"])
-    for index in range(10):
-        low, high = index * width, (index + 1) * width
-        lines.append(f"| {low:g} to {'' if index == 9 else 'under '}{high:g} | {bins.get(index, 0)} |")
+    counts, edges = summary["bins"]
+    for index, count in enumerate(counts):
+        last = index == len(counts) - 1
+        lines.append(f"| {edges[index]:g} to {'' if last else 'under '}{edges[index + 1]:g} | {count} |")
     lines += ["", "## Pass rate of each check", "", "| check | points | passed | pass rate |", "|---|---|---|---|"]
     for rate in summary["rates"]:
-        share = rate["passed"] / rate["graded"] if rate["graded"] else 0.0
-        lines.append(f"| `{rate['id']}` | {rate['points']:g} | {rate['passed']} of {rate['graded']} | {share:.0%} |")
+        lines.append(f"| `{rate['id']}` | {rate['points']:g} | {rate['passed']} of {rate['graded']} | "
+                     f"{rate['share']:.0%} |")
     lines += ["", "## The commonest mistakes", "",
               "Grouped by the mistake the grader's message names (its hint, or its first line without numbers); "
               "a submission counts once per mistake, whichever checks it cost.", ""]
@@ -158,7 +156,7 @@ def write(path: str, summary: dict) -> str:
 
     stem = os.path.splitext(path)[0]
     histogram = stem + "-totals.png"
-    plot_totals(histogram, summary["totals"], summary["maximum"], f"Totals of {summary['count']} submissions")
+    plot_totals(histogram, *summary["bins"], summary["maximum"], f"Totals of {summary['count']} submissions")
     with open(path, "w", encoding="utf-8") as handle:
         handle.write(markdown(summary, os.path.basename(histogram)))
     return histogram

@@ -40,10 +40,10 @@ def plot_training(path: str, curve: dict, title: str) -> None:
         _draw_training(path, curve, title)
 
 
-def plot_totals(path: str, totals: list[float], maximum: float, title: str) -> None:
-    """A histogram of a class's totals, in bins of a tenth of the maximum, drawn to path."""
+def plot_totals(path: str, counts: list[int], edges: list[float], maximum: float, title: str) -> None:
+    """A histogram of a class's totals (submissions per bin, the bins' edges), drawn to path."""
     with DRAWING:
-        _draw_totals(path, totals, maximum, title)
+        _draw_totals(path, counts, edges, maximum, title)
 
 
 def _draw_training(path: str, curve: dict, title: str) -> None:
@@ -76,10 +76,9 @@ def _draw_training(path: str, curve: dict, title: str) -> None:
     drawing.savefig(path)
 
 
-def _draw_totals(path: str, totals: list[float], maximum: float, title: str) -> None:
+def _draw_totals(path: str, counts: list[int], edges: list[float], maximum: float, title: str) -> None:
     drawing, axes = figure(7, 3.5)
-    edges = np.linspace(0, maximum, 11)
-    axes.hist(np.clip(totals, 0, maximum), bins=edges, edgecolor="white")
+    axes.bar(edges[:-1], counts, width=np.diff(edges), align="edge", edgecolor="white")
     axes.set_xticks(edges)
     axes.set_xlabel(f"total points (of {maximum:g})")
     axes.set_ylabel("submissions")

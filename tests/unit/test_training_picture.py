@@ -37,5 +37,6 @@ def test_the_picture_is_drawn_only_when_solved_trained(tmp_path):
     assert (tmp_path / "a.png").read_bytes()[:8] == PNG
     assert batch.plot_training_of([Result("init", 10)], str(tmp_path / "b.png"), "b") is None
     assert not (tmp_path / "b.png").exists()
-    plots.plot_totals(str(tmp_path / "totals.png"), [0, 55, 100, 100], 100, "totals")
+    plots.plot_totals(str(tmp_path / "totals.png"), [1, 0, 0, 0, 0, 1, 0, 0, 0, 2], list(range(0, 101, 10)), 100,
+                      "totals")
     assert (tmp_path / "totals.png").read_bytes()[:8] == PNG
