@@ -34,7 +34,8 @@ PLOT = "learning-curve.png"
 STARTUP_SECONDS = 60.0
 """Allowed for Python, the grader and the first child's TensorFlow import, on top of a check's time limit:
 about 5 s here (see the README's table), a dozen times that for a slow runner."""
-SEED_FILE = "${{ runner.temp }}/grader-seed"
+SEED_FILE_NAME = "grader-seed"
+SEED_FILE = "${{ runner.temp }}/" + SEED_FILE_NAME
 """Where the seed step writes the secret: an Actions expression, filled in before the step runs, so it works
 whatever environment and shell the command grader gives its command."""
 SETUP_COMMAND = "python -m pip install --quiet -r requirements.txt"
@@ -59,15 +60,24 @@ STEP_LIMIT_MINUTES = 60
 """The longest timeout the command grader takes."""
 
 
+def budget_refusal(budget: float) -> str | None:
+    """Why a workflow cannot be written for this budget (a step would outlast Classroom's limit), or None."""
+    for check in registry.CHECKS:
+        if step_minutes(check, budget) > STEP_LIMIT_MINUTES:
+            return (f"a budget of {budget:g} s makes the {check.id} step {step_minutes(check, budget)} minutes "
+                    f"long, and Classroom's steps stop at {STEP_LIMIT_MINUTES}: give at most "
+                    f"{STEP_LIMIT_MINUTES * 60 - STARTUP_SECONDS - (time_limit([check], 0)):g} s")
+    return None
+
+
 def workflow(budget: float = 600.0) -> str:
-    """The text of .github/workflows/classroom.yml."""
+    """The text of .github/workflows/classroom.yml; ValueError for a budget that budget_refusal refuses."""
+    refusal = budget_refusal(budget)
+    if refusal:
+        raise ValueError(refusal)
     for check in registry.CHECKS:
         if check.points != int(check.points):
             raise ValueError(f"{check.id} is worth {check.points} points: Classroom's max-score is a whole number")
-        if step_minutes(check, budget) > STEP_LIMIT_MINUTES:
-            raise ValueError(f"a budget of {budget:g} s makes the {check.id} step {step_minutes(check, budget)} "
-                             f"minutes long, and Classroom's steps stop at {STEP_LIMIT_MINUTES}: give at most "
-                             f"{STEP_LIMIT_MINUTES * 60 - STARTUP_SECONDS - (time_limit([check], 0)):g} s")
     steps = []
     for check in registry.CHECKS:
         steps.append(f"""    - name: {check.id}
@@ -113,7 +123,7 @@ jobs:
       env:
         GRADER_SEED: ${{{{ secrets.GRADER_SEED }}}}
       run: |
-        printf '%s' "$GRADER_SEED" > "$RUNNER_TEMP/grader-seed"
+        printf '%s' "$GRADER_SEED" > "$RUNNER_TEMP/{SEED_FILE_NAME}"
         if [ -z "$GRADER_SEED" ]; then echo "::warning::no GRADER_SEED secret: graded with the public default seed"; fi
 {"".join(steps)}    - name: Autograding Reporter
       uses: {REPORTER}

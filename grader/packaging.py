@@ -38,8 +38,11 @@ _SOLUTION_MODULE = "agent" + "_solution"  # spelled in two parts so that this fi
 SOLUTION_MARKERS = (_SOLUTION_MODULE, "elite_observations" + ".extend", "play_in" + "_lockstep(agent")
 
 
-def grader_files() -> list[Path]:
-    return sorted(p for p in GRADER.rglob("*.py") if "__pycache__" not in p.parts)
+def grader_files() -> dict[str, bytes]:
+    """The grader's source, by its path in the kit (grader/...): what the bundle, the handout and a Classroom
+    template repository all carry."""
+    paths = sorted(p for p in GRADER.rglob("*.py") if "__pycache__" not in p.parts)
+    return {path.relative_to(KIT).as_posix(): path.read_bytes() for path in paths}
 
 
 GITIGNORE = """# Python's and the kit's by-products: not part of the assignment.
@@ -71,8 +74,7 @@ def bundle(out: str, seed: int | None, budget: float) -> str:
         "requirements.txt": (KIT / "requirements.txt").read_text(encoding="utf-8"),
         "config.json": json.dumps({"seed": seed, "budget": budget}, indent=2),
     }
-    for path in grader_files():
-        files[path.relative_to(KIT).as_posix()] = path.read_bytes()
+    files.update(grader_files())
     write_zip(out, files, executable={"setup.sh", "run_autograder"})
     return f"Wrote {out} (seed {seed}, budget {budget:g} s): upload it as the assignment's autograder."
 
@@ -141,8 +143,7 @@ def handout_files(on_classroom: bool = False, budget: float = 600.0) -> dict[str
     }
     if on_classroom:
         files[classroom.WORKFLOW] = classroom.workflow(budget)
-    for path in grader_files():
-        files[path.relative_to(KIT).as_posix()] = path.read_bytes()
+    files.update(grader_files())
     for name, content in files.items():
         text = content.decode("utf-8") if isinstance(content, bytes) else content
         if any(marker in text for marker in SOLUTION_MARKERS):
@@ -192,7 +193,7 @@ def classroom_into(folder: str, budget: float) -> list[str]:
     if (root / "grader").exists():
         done.append("kept the grader/ that is there (delete it and run this again for this kit's own)")
     else:
-        write_folder(folder, {path.relative_to(KIT).as_posix(): path.read_bytes() for path in grader_files()})
+        write_folder(folder, grader_files())
         done.append("wrote grader/")
     if (root / "requirements.txt").exists():
         done.append("kept requirements.txt (the workflow installs it: it must name the kit's packages)")
@@ -232,21 +233,18 @@ def main(argv: list[str], out, err) -> int:
         arguments = parser.parse_args(argv[1:])
     except SystemExit as exit_request:
         return int(exit_request.code or 0)
+    zipped = arguments.out.endswith(".zip")
     problem = None
-    if command == "bundle" and not arguments.out.endswith(".zip"):
+    if command == "bundle" and not zipped:
         problem = "--out must name a .zip file"
-    elif command != "bundle" and not arguments.out.endswith(".zip") and os.path.isfile(arguments.out):
+    elif command != "bundle" and not zipped and os.path.isfile(arguments.out):
         problem = f"--out {arguments.out} is a file: name a folder (or, for handout, a .zip)"
-    elif command == "handout" and not arguments.out.endswith(".zip") and os.path.isdir(arguments.out) \
-            and any(Path(arguments.out).iterdir()):
+    elif command == "handout" and not zipped and os.path.isdir(arguments.out) and any(Path(arguments.out).iterdir()):
         problem = f"--out {arguments.out} is a folder that is not empty: name a new one, so that nothing is overwritten"
-    elif command == "classroom" and arguments.out.endswith(".zip"):
+    elif command == "classroom" and zipped:
         problem = "--out names the template repository's folder, not a .zip"
-    if (command == "classroom" or getattr(arguments, "classroom", False)) and not problem:
-        try:
-            classroom.workflow(arguments.budget)
-        except ValueError as error:
-            problem = str(error)
+    elif command == "classroom" or getattr(arguments, "classroom", False):
+        problem = classroom.budget_refusal(arguments.budget)
     if problem:
         print(f"python -m grader {command}: error: {problem}", file=err)
         return 2
