@@ -19,7 +19,7 @@ import threading
 import time
 from pathlib import Path
 
-from grader import class_report, engine, sandbox
+from grader import class_report, engine, plots, sandbox
 from grader.check import Result
 from grader.report import gradescope, write_json
 
@@ -193,7 +193,7 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
         data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
         if json_path:
             write_json(json_path, data)
-            plot_training_of(results, os.path.join(json_dir, submission.file_stem + ".png"), submission.name)
+            plots.plot_training_of(results, os.path.join(json_dir, submission.file_stem + ".png"), submission.name)
         progress.tick(submission.name, data["score"], data["max_score"])
         return _row(submission.name, results, elapsed)
 
@@ -229,17 +229,6 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
         return 130
     full = all(row["total"] >= row["max"] for row in ordered)
     return 0 if full else 1
-
-
-def plot_training_of(results, path: str, name: str) -> str | None:
-    """The picture of the solved check's training at path, when it trained (else None)."""
-    from grader.plots import plot_training
-
-    curve = next((r.facts.get("curve") for r in results if r.facts.get("curve")), None)
-    if curve is None:
-        return None
-    plot_training(path, curve, f"{name}: what the solved check saw of the training")
-    return path
 
 
 def _row(name: str, results, seconds: float) -> dict:

@@ -10,7 +10,7 @@ import argparse
 import os
 import sys
 
-from grader import batch, engine, packaging, registry, sandbox
+from grader import batch, engine, packaging, plots, registry, sandbox
 from grader.report import gradescope, printable_everywhere, write_json
 
 
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         if arguments.json:
             write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))
         if arguments.plot:
-            drawn = batch.plot_training_of(results, arguments.plot, os.path.basename(path))
+            drawn = plots.plot_training_of(results, arguments.plot, os.path.basename(path))
             print(f"Wrote {arguments.plot}: the training the solved check saw." if drawn else
                   f"No plot: the solved check did not train this agent (nothing written to {arguments.plot}).",
                   file=out)

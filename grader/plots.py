@@ -40,6 +40,16 @@ def plot_training(path: str, curve: dict, title: str) -> None:
         _draw_training(path, curve, title)
 
 
+def plot_training_of(results, path: str, name: str) -> str | None:
+    """The picture of the solved check's training (the curve in its result's facts) at path, when it trained;
+    else None, and nothing written."""
+    curve = next((r.facts.get("curve") for r in results if r.facts.get("curve")), None)
+    if curve is None:
+        return None
+    plot_training(path, curve, f"{name}: what the solved check saw of the training")
+    return path
+
+
 def plot_totals(path: str, counts: list[int], edges: list[float], maximum: float, title: str) -> None:
     """A histogram of a class's totals (submissions per bin, the bins' edges), drawn to path."""
     with DRAWING:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from grader import batch, plots
+from grader import plots
 from grader.check import Result
 from grader.checks.training import TRAIN_SETTINGS, per_iteration, training_shape
 
@@ -33,9 +33,9 @@ def test_the_report_line_has_a_sparkline_per_round():
 
 def test_the_picture_is_drawn_only_when_solved_trained(tmp_path):
     solved = Result("solved", 25, facts={"curve": CURVE})
-    assert batch.plot_training_of([Result("init", 10), solved], str(tmp_path / "a.png"), "a") == str(tmp_path / "a.png")
+    assert plots.plot_training_of([Result("init", 10), solved], str(tmp_path / "a.png"), "a") == str(tmp_path / "a.png")
     assert (tmp_path / "a.png").read_bytes()[:8] == PNG
-    assert batch.plot_training_of([Result("init", 10)], str(tmp_path / "b.png"), "b") is None
+    assert plots.plot_training_of([Result("init", 10)], str(tmp_path / "b.png"), "b") is None
     assert not (tmp_path / "b.png").exists()
     plots.plot_totals(str(tmp_path / "totals.png"), [1, 0, 0, 0, 0, 1, 0, 0, 0, 2], list(range(0, 101, 10)), 100,
                       "totals")
