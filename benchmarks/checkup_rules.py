@@ -66,8 +66,8 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
     import keras
 
     from agent_solution import Agent
-    from grader.envs import ENV_ID, make_env
-    from grader.policy import policy_of, sample_actions
+    from kitcore.envs import ENV_ID, make_env
+    from kitcore.policy import policy_of, sample_actions
     from teaching.lockstep import live_agent_class
 
     Solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)

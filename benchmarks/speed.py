@@ -56,7 +56,7 @@ def iteration_seconds(episode_counts: list[int], repeats: int = 5) -> dict:
     import gymnasium as gym
 
     import agent_solution
-    from grader.envs import ENV_ID, make_env
+    from kitcore.envs import ENV_ID, make_env
     from teaching.lockstep import live_agent_class
 
     # The live run's agent: the lecture's Agent, sampling in lockstep (teaching/lockstep.py).

@@ -15,12 +15,12 @@ import hashlib
 import time
 from typing import Callable
 
+from grader.messages import Messages, Said, code, hint, note
+
 OUTPUT_LIMIT = 1_000_000
 """Characters one method may print before it costs its check."""
 GRADE_MARGIN = 120.0
 """Seconds beyond the training budget by which a complete report exists, whatever the submission does."""
-BUILT_BARE = "Note"
-"""The start of the line that says a check's agent had to be built without the student's __init__."""
 
 
 @dataclasses.dataclass
@@ -28,7 +28,8 @@ class Result:
     id: str
     max_score: float
     score: float = 0.0
-    lines: list[str] = dataclasses.field(default_factory=list)
+    said: list[Said] = dataclasses.field(default_factory=list)
+    """What the report tells the student, by message id and values (grader.messages), in order."""
     details: list[str] = dataclasses.field(default_factory=list)
     output: str = ""
     seconds: float = 0.0
@@ -39,9 +40,26 @@ class Result:
     def passed(self) -> bool:
         return self.score >= self.max_score
 
-    def fail(self, line: str) -> "Result":
-        self.lines.append(line)
+    @property
+    def lines(self) -> tuple[str, ...]:
+        """The report's lines of what was said (read-only: say more with ``fail``)."""
+        return tuple(said.line for said in self.said)
+
+    def fail(self, *said: Said) -> "Result":
+        """Record what was said (a problem, its hint, a note...), in the report's order."""
+        for item in said:
+            if not isinstance(item, Said):
+                raise TypeError(f"Result.fail takes a message said (grader.messages), got {type(item).__name__}")
+            self.said.append(item)
         return self
+
+    def has(self, *ids: str) -> bool:
+        """Whether any of these messages was said."""
+        return any(said.id in ids for said in self.said)
+
+    def first(self, *kinds: str) -> Said | None:
+        """The first message said of these kinds."""
+        return next((said for said in self.said if said.kind in kinds), None)
 
 
 class Context:
@@ -98,6 +116,8 @@ class Check:
     report says to fix that one first."""
     training_time: float | None = 0.0
     """Seconds of training it may take beyond GRADE_MARGIN; None: the --budget (see ``time_limit``)."""
+    messages: Messages | None = None
+    """What it can say (its module's table), for ``--list-messages`` and the tests."""
 
 
 def time_limit(checks, budget: float) -> float:
@@ -116,97 +136,136 @@ def time_limit(checks, budget: float) -> float:
 
 # -- messages -------------------------------------------------------------
 
+ERRORS = Messages(
+    "error",
+    not_implemented="{call}: not implemented yet (it raises NotImplementedError): fill in its TODO(student).",
+    grader="{call}: the grader could not run this check ({message}); please tell your lecturer.",
+    not_imported="{call}: not graded, the file could not be imported: {message}",
+    timeout="{call} {message}: an endless loop, or far too slow? A while loop must end when step() returns "
+            "terminated or truncated.",
+    died="{call}: {message}",
+    interrupted="{call}: not finished, grading was interrupted",
+    deadline="{call}: not finished: {message}.",
+    exit="{call} called {message}: a method returns its result; it must never end the program.",
+    input="{call} called input(): there is no keyboard when grading; remove the input() call.",
+    env="{call}: the env refused a call: {message}",
+    raised="{call} raised {type}: {message}",
+    traceback=code("Your code, where it happened:\n{traceback}"),
+    fix_first="It went wrong inside {method}, which fails its own check ({check}, above): fix {method} first.",
+    depends_on_failing="{method} fails its own check ({check}, above), and {this} runs through it: fix {method} "
+                       "first.",
+    todo_marker=note("(Agent.{method} still has its TODO(student) marker.)"),
+    built_bare=note("Note: Agent(env) raised {type}: {message}, so this check ran on an agent built without your "
+                    "__init__ (the init check says more)."),
+    printed_too_much="{call} printed {chars:,} characters (the limit is {limit:,}): print a summary line, not every "
+                     "step.",
+    crashed="the grader could not finish this check ({type}: {message}); please tell your lecturer.",
+    grader_traceback=code("{traceback}"),
+    no_method="Agent has no method {method}; the contract names it {method}.{suggestion}",
+    old_gym_step=hint("old gym API: gymnasium's env.step() returns 5 values: observation, reward, terminated, "
+                      "truncated, info"),
+    step_five_values=hint("env.step() returns 5 values (observation, reward, terminated, truncated, info); "
+                          "env.reset() returns 2"),
+    old_gym_reset=hint("old gym API: gymnasium's env.reset() returns (observation, info); write observation, info = "
+                       "env.reset()"),
+    float32_probabilities=hint("np.random.choice rejects float32 probabilities: cast to float64 first, then divide "
+                               "by their sum"),
+    int64_units=hint("Dense(units=...) got a numpy.int64 (env.action_space.n is one): pass int(...)"),
+    plain_ints=hint("Keras wants plain Python ints for sizes: wrap env.action_space.n and shape[0] in int()"),
+    fixed_signatures=hint("the contract's signatures are fixed: Agent(env) and the methods' arguments as in the "
+                          "template"),
+    loss_and_labels=hint("the loss and the labels do not match: sparse_categorical_crossentropy takes integer "
+                         "labels (M,), categorical_crossentropy one-hot labels (M, actions); filter_episodes' "
+                         "y_train must suit the model's loss"),
+    reset_first=hint("reset the env at the start of every episode: observation, info = self.env.reset()"),
+    adam_lr=hint("Keras 3 calls it learning_rate: keras.optimizers.Adam(learning_rate=0.01); lr= is the name of "
+                 "older tutorials"),
+    global_env=hint("use self.env, the env your agent was given: the grader gives every agent its own env through "
+                    "Agent(env), and a global env exists only when your file runs as a script"),
+    not_a_contract_name=hint("self.{name} is not one of the contract's names (self.env, self.observations, "
+                             "self.actions, self.model). Each method is checked on the agent your own __init__ "
+                             "built, with the grader's env, sizes and model put in place: set self.{name} in "
+                             "__init__ (or use the contract's name), not in another method."),
+)
+"""What a call into the submission did instead of returning, and the hints for the known mistakes."""
+
+STOPPED = ("error.timeout", "error.deadline")
+"""The messages that say a call did not return in time."""
+DID_NOT_RUN = ("error.raised", "error.not-implemented", "error.timeout", "error.deadline", "error.died",
+               "error.exit", "error.input", "error.env", "error.not-imported", "error.crashed", "error.grader",
+               "error.interrupted")
+"""The messages that say a call into the submission did not return a value."""
+
 HINTS = [
-    ("too many values to unpack (expected 4)",
-     "old gym API: gymnasium's env.step() returns 5 values: observation, reward, terminated, truncated, info"),
-    ("not enough values to unpack (expected 5",
-     "env.step() returns 5 values (observation, reward, terminated, truncated, info); env.reset() returns 2"),
-    ("'tuple' object has no attribute",
-     "old gym API: gymnasium's env.reset() returns (observation, info); write observation, info = env.reset()"),
-    ("probabilities do not sum to 1",
-     "np.random.choice rejects float32 probabilities: cast to float64 first, then divide by their sum"),
-    ("invalid value for `units`",
-     "Dense(units=...) got a numpy.int64 (env.action_space.n is one): pass int(...)"),
-    ("Received an invalid value for",
-     "Keras wants plain Python ints for sizes: wrap env.action_space.n and shape[0] in int()"),
-    ("missing 1 required positional argument",
-     "the contract's signatures are fixed: Agent(env) and the methods' arguments as in the template"),
-    ("must have the same rank",
-     "the loss and the labels do not match: sparse_categorical_crossentropy takes integer labels (M,), "
-     "categorical_crossentropy one-hot labels (M, actions); filter_episodes' y_train must suit the model's loss"),
-    ("before calling env.reset()",
-     "reset the env at the start of every episode: observation, info = self.env.reset()"),
-    ("Cannot call env.step() before calling env.reset()",
-     "reset the env at the start of every episode: observation, info = self.env.reset()"),
-    ("Argument(s) not recognized: {'lr'",
-     "Keras 3 calls it learning_rate: keras.optimizers.Adam(learning_rate=0.01); lr= is the name of older "
-     "tutorials"),
-    ("name 'env' is not defined",
-     "use self.env, the env your agent was given: the grader gives every agent its own env through Agent(env), "
-     "and a global env exists only when your file runs as a script"),
+    ("too many values to unpack (expected 4)", ERRORS.old_gym_step),
+    ("not enough values to unpack (expected 5", ERRORS.step_five_values),
+    ("'tuple' object has no attribute", ERRORS.old_gym_reset),
+    ("probabilities do not sum to 1", ERRORS.float32_probabilities),
+    ("invalid value for `units`", ERRORS.int64_units),
+    ("Received an invalid value for", ERRORS.plain_ints),
+    ("missing 1 required positional argument", ERRORS.fixed_signatures),
+    ("must have the same rank", ERRORS.loss_and_labels),
+    ("before calling env.reset()", ERRORS.reset_first),
+    ("Argument(s) not recognized: {'lr'", ERRORS.adam_lr),
+    ("name 'env' is not defined", ERRORS.global_env),
 ]
+"""(a piece of the exception's own message, the hint for it): the library's words are read, never the grader's."""
+
+_BY_KIND = {"not_implemented": ERRORS.not_implemented, "timeout": ERRORS.timeout, "died": ERRORS.died,
+            "memory": ERRORS.died, "interrupted": ERRORS.interrupted,
+            "deadline": ERRORS.deadline, "exit": ERRORS.exit, "input": ERRORS.input, "env": ERRORS.env}
+"""The message for each kind of error the child or the sandbox reports (grader.child.describe_error,
+grader.sandbox); any other kind is 'raised'."""
+_ALONE = ("not_implemented", "deadline")
+"""Kinds whose message says all: no hint, no traceback."""
 
 
 def has_todo(ctx: Context, method: str) -> bool:
     return bool(ctx.description.get("methods", {}).get(method, {}).get("todo"))
 
 
-def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> list[str]:
-    """Lines that say what the call did instead of returning, with a hint for the known mistakes."""
+def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> list[Said]:
+    """What the call did instead of returning, with a hint for the known mistakes."""
     error = outcome.error or {}
     kind = error.get("kind")
     message = error.get("message", "")
-    if kind == "not_implemented":
-        return [f"{call_text}: not implemented yet (it raises NotImplementedError): fill in its TODO(student)."]
     if kind == "grader":
-        return [f"{call_text}: the grader could not run this check ({message}); please tell your lecturer."]
+        return [ERRORS.grader(call=call_text, message=message)]
     if kind == "import":
         load_error = (ctx.sandbox.load or {}).get("error", {})
-        return [f"{call_text}: not graded, the file could not be imported: {load_error.get('message', '')}"]
-    if kind == "timeout":
-        lines = [f"{call_text} {message}: an endless loop, or far too slow? A while loop must end when "
-                 "step() returns terminated or truncated."]
-    elif kind in ("died", "memory"):
-        lines = [f"{call_text}: {message}"]
-    elif kind == "interrupted":
-        lines = [f"{call_text}: not finished, grading was interrupted"]
-    elif kind == "deadline":
-        return [f"{call_text}: not finished: {message}."]
-    elif kind == "exit":
-        lines = [f"{call_text} called {message}: a method returns its result; it must never end the program."]
-    elif kind == "input":
-        lines = [f"{call_text} called input(): there is no keyboard when grading; remove the input() call."]
-    elif kind == "env":
-        lines = [f"{call_text}: the env refused a call: {message}"]
+        return [ERRORS.not_imported(call=call_text, message=load_error.get("message", ""))]
+    if kind in _BY_KIND:
+        said = [_BY_KIND[kind](call=call_text, message=message)]
+        if kind in _ALONE:
+            return said
     else:
-        lines = [f"{call_text} raised {error.get('type', 'an error')}: {message}"]
-    hint = next((hint for needle, hint in HINTS if needle in message), None) or attribute_hint(error)
-    if hint:
-        lines.append("Hint: " + hint)
+        said = [ERRORS.raised(call=call_text, type=error.get("type", "an error"), message=message)]
+    found = next((found for needle, found in HINTS if needle in message), None)
+    if found is not None:
+        said.append(found())
+    else:
+        said += attribute_hint(error)
     if error.get("traceback"):
-        lines.append("Your code, where it happened:\n" + error["traceback"].rstrip())
+        said.append(ERRORS.traceback(traceback=error["traceback"].rstrip()))
     first = fix_first(ctx, error, method)
     if first:
-        lines.append(first)
+        said.append(first)
     if method and has_todo(ctx, method):
-        lines.append(f"(Agent.{method} still has its TODO(student) marker.)")
-    return lines
+        said.append(ERRORS.todo_marker(method=method))
+    return said
 
 
 CONTRACT_ATTRIBUTES = ("env", "observations", "actions", "model")
 """What the contract says an agent has (besides its methods): the grader sets these on the agent it checks."""
 
 
-def attribute_hint(error: dict) -> str | None:
+def attribute_hint(error: dict) -> list[Said]:
     """For an AttributeError on the agent for a name the contract does not define: why, and what to do."""
     attribute = error.get("attribute") or {}
     name = attribute.get("name", "")
     if "Agent" not in attribute.get("of", []) or not name or name in CONTRACT_ATTRIBUTES:
-        return None
-    return (f"self.{name} is not one of the contract's names (self.env, self.observations, self.actions, "
-            "self.model). Each method is checked on the agent your own __init__ built, with the grader's env, "
-            f"sizes and model put in place: set self.{name} in __init__ (or use the contract's name), not in "
-            "another method.")
+        return []
+    return [ERRORS.not_a_contract_name(name=name)]
 
 
 def own_results(ctx: Context, methods, besides: Check | None = None):
@@ -218,30 +277,28 @@ def own_results(ctx: Context, methods, besides: Check | None = None):
                 yield function, other, result
 
 
-def failing_before(ctx: Context, check: Check) -> str | None:
+def failing_before(ctx: Context, check: Check) -> Said | None:
     """'... fix X first' for the first method ``check`` depends on (the template's order) whose own check fails."""
     for function, other, result in own_results(ctx, check.depends_on, besides=check):
         if not result.passed:
-            return (f"{function} fails its own check ({other.id}, above), and {check.id} runs through it: "
-                    f"fix {function} first.")
+            return ERRORS.depends_on_failing(method=function, check=other.id, this=check.id)
     return None
 
 
 def hangs(ctx: Context, check: Check) -> str | None:
     """The first method ``check`` runs through whose own check found an endless loop (it timed out)."""
     for function, _other, result in own_results(ctx, check.depends_on, besides=check):
-        if any("did not finish within" in line for line in result.lines):
+        if result.has("error.timeout"):
             return function
     return None
 
 
-def fix_first(ctx: Context, error: dict, method: str | None) -> str | None:
+def fix_first(ctx: Context, error: dict, method: str | None) -> Said | None:
     """When the error happened inside another method of the contract whose own check fails: fix that one first."""
     inner_first = [function for function in reversed(error.get("functions", [])) if function != method]
     for function, other, result in own_results(ctx, inner_first):
         if not result.passed:
-            return (f"It went wrong inside {function}, which fails its own check ({other.id}, above): "
-                    f"fix {function} first.")
+            return ERRORS.fix_first(method=function, check=other.id)
     return None
 
 
@@ -251,17 +308,14 @@ def call(ctx: Context, result: Result, operation: Callable, arguments: dict, tim
     outcome = ctx.sandbox.call(operation, arguments, timeout=timeout, envs=envs)
     if outcome.output:
         result.output += outcome.output
-    if outcome.init_failure and not any(line.startswith(BUILT_BARE) for line in result.lines):
+    if outcome.init_failure and not result.has(ERRORS.built_bare.id):
         failure = outcome.init_failure
-        result.lines.append(f"{BUILT_BARE}: Agent(env) raised {failure.get('type')}: {failure.get('message')}, so "
-                            "this check ran on an agent built without your __init__ (the init check says more).")
+        result.fail(ERRORS.built_bare(type=failure.get("type"), message=failure.get("message")))
     if outcome.output_chars > OUTPUT_LIMIT:
-        result.fail(f"{what} printed {outcome.output_chars:,} characters (the limit is {OUTPUT_LIMIT:,}): "
-                    "print a summary line, not every step.")
+        result.fail(ERRORS.printed_too_much(call=what, chars=outcome.output_chars, limit=OUTPUT_LIMIT))
         return None
     if not outcome.ok:
-        for line in explain_error(outcome, what, ctx, method):
-            result.fail(line)
+        result.fail(*explain_error(outcome, what, ctx, method))
         return None
     return outcome
 

@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 from grader import wire
-from grader.envs import make_env
+from kitcore.envs import make_env
 
 OUTPUT_KEPT = 4000
 """Characters of a submission's printed output kept per operation."""
@@ -317,7 +317,7 @@ def describe_error(error: BaseException, path: str) -> dict:
     elif isinstance(error, RemoteEnvError):
         kind = "env"
     elif isinstance(error, KeyboardInterrupt):
-        kind = "interrupt"
+        kind = "interrupted"
     described = {"type": type(error).__name__, "message": message[:1000], "traceback": lines, "kind": kind,
                  "in_student_code": bool(frames), "functions": [frame.name for frame in frames]}
     if isinstance(error, AttributeError) and getattr(error, "obj", None) is not None:

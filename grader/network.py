@@ -21,8 +21,8 @@ from typing import Callable
 
 import numpy as np
 
-from grader.envs import make_env
-from grader.policy import are_probability_rows, policy_of, sample_actions
+from kitcore.envs import make_env
+from kitcore.policy import are_probability_rows, policy_of, sample_actions
 
 _KERAS = threading.Lock()
 """Keras is imported here only when a network is first rebuilt (about 3 s), once per grader process."""

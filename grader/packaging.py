@@ -18,6 +18,8 @@ KIT = Path(__file__).resolve().parent.parent
 COMMANDS = ("bundle", "handout", "classroom")
 """``python -m grader bundle ...``, ``python -m grader handout ...`` and ``python -m grader classroom ...``."""
 GRADER = KIT / "grader"
+SHIPPED_PACKAGES = (GRADER, KIT / "kitcore")
+"""What the grader runs on: itself and the neutral core it shares with the lecture's tooling."""
 
 SETUP_SH = """#!/usr/bin/env bash
 # Gradescope runs this once, as root, when it builds the autograder image.
@@ -39,9 +41,9 @@ SOLUTION_MARKERS = (_SOLUTION_MODULE, "elite_observations" + ".extend", "play_in
 
 
 def grader_files() -> dict[str, bytes]:
-    """The grader's source, by its path in the kit (grader/...): what the bundle, the handout and a Classroom
-    template repository all carry."""
-    paths = sorted(p for p in GRADER.rglob("*.py") if "__pycache__" not in p.parts)
+    """The grader's source and the core it runs on, by path in the kit (grader/..., kitcore/...): what the
+    bundle, the handout and a Classroom template repository all carry."""
+    paths = sorted(p for package in SHIPPED_PACKAGES for p in package.rglob("*.py") if "__pycache__" not in p.parts)
     return {path.relative_to(KIT).as_posix(): path.read_bytes() for path in paths}
 
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from grader import wire
-from grader.envs import make_env
+from kitcore.envs import make_env
 
 
 class RecordedEnv:

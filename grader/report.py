@@ -6,16 +6,7 @@ import json
 import textwrap
 
 from grader.check import Result
-
-
-SPARKS = "▁▂▃▄▅▆▇█"
-
-
-def sparkline(values, top: float) -> str:
-    """One block per value, from ▁ (0) to █ (top): a round's iteration means at a glance, on a fixed scale so
-    that the rounds of a report compare (a plateau is a flat run of the same block)."""
-    levels = len(SPARKS)
-    return "".join(SPARKS[min(levels - 1, max(0, int(value / top * levels)))] for value in values)
+from kitcore.sparkline import SPARKS, sparkline  # noqa: F401 - the report shows them
 
 
 def printable_everywhere(stream) -> None:

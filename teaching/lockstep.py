@@ -19,7 +19,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from grader.policy import policy_of, sample_actions
+from kitcore.policy import policy_of, sample_actions
 
 def live_agent_class(agent_class: type, *, hidden_units: int, learning_rate: float) -> type:
     """A subclass of ``agent_class`` with these settings, sampling in lockstep when given a vector env.

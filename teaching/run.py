@@ -19,7 +19,7 @@ import gymnasium as gym
 import keras
 import numpy as np
 
-from grader.envs import make_env
+from kitcore.envs import make_env
 from gym_basics import save_gif
 from teaching.lockstep import live_agent_class, play_in_lockstep
 from teaching.plots import plot_learning_curve

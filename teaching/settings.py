@@ -14,7 +14,7 @@ import os
 
 import gymnasium as gym
 
-from grader.envs import ENV_ID, make_env
+from kitcore.envs import ENV_ID, make_env
 
 
 @dataclasses.dataclass

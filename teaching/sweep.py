@@ -16,7 +16,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from grader.envs import ENV_ID
+from kitcore.envs import ENV_ID
 from teaching.plots import plot_sweep
 from teaching.run import evaluate, train_agent
 from teaching.settings import Settings, positive_float, positive_int

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from grader.envs import make_env
+from kitcore.envs import make_env
 from grader.stats import hoeffding_tolerance
 from tests.conftest import ROOT, SOLUTION
 

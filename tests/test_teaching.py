@@ -10,9 +10,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from grader.envs import make_env
+from kitcore.envs import make_env
 from grader.stats import hoeffding_tolerance
-from grader.policy import policy_of, sample_actions
+from kitcore.policy import policy_of, sample_actions
 from teaching.lockstep import live_agent_class
 from teaching.run import load_model_for, train_agent
 from teaching.settings import Settings

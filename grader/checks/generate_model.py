@@ -8,7 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.child import Child, operation
-from grader.policy import are_probability_rows
+from kitcore.policy import are_probability_rows
 
 MODEL_SIZES = [(4, 2), (6, 3), (2, 3), (8, 5)]
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call, has_todo
 from grader.child import Child, describe_action, describe_error, operation
-from grader.policy import softmax
+from kitcore.policy import softmax
 from grader.stats import hoeffding_tolerance
 
 SLOW_CALL = 0.020

@@ -8,7 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.child import Child, ProxyEnv, describe_action, operation, type_text
-from grader.envs import ENV_ID
+from kitcore.envs import ENV_ID
 from grader.recorded_env import RecordedEnv, add_env_problems
 
 SAMPLE_RUNS = [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from grader.check import Check, Context, Result, call, has_todo
 from grader.child import Child, describe_number, operation
-from grader.envs import ENV_ID, make_env
+from kitcore.envs import ENV_ID, make_env
 
 INIT_ENVS = [(ENV_ID, 4, 2), ("Acrobot-v1", 6, 3), ("MountainCar-v0", 2, 3)]
 

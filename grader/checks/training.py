@@ -23,9 +23,9 @@ import numpy as np
 from grader import network
 from grader.check import Context, Result, call
 from grader.child import Child, operation, type_text
-from grader.envs import ENV_ID, make_env
-from grader.policy import policy_of, sample_actions
-from grader.report import sparkline
+from kitcore.envs import ENV_ID, make_env
+from kitcore.policy import policy_of, sample_actions
+from kitcore.sparkline import sparkline
 
 TRAIN_SETTINGS = {"percentile": 70, "num_iterations": 5, "num_episodes": 16}
 """One round: train(percentile=70, num_iterations=5, num_episodes=16)."""
@@ -272,7 +272,7 @@ class GraderSampler:
     It stands in for the agent's own get_action (which has its own check)
     while train() runs, so that the network itself plays the episodes it
     learns from, whatever get_action does, and at the cost of a NumPy
-    forward pass for a network of Dense layers (grader.policy). A model that is not a Keras model cannot be sampled:
+    forward pass for a network of Dense layers (kitcore.policy). A model that is not a Keras model cannot be sampled:
     the contract says it is one, and get_action never stands in for it.
     """
 

@@ -107,7 +107,7 @@ def env_id_of(path: Path) -> str:
 
 def test_the_env_id_is_the_same_in_every_file_that_names_it():
     ids = {name: env_id_of(ROOT / name) for name in
-           ["agent_template.py", "agent_solution.py", "gym_basics.py", "grader/envs.py"]}
+           ["agent_template.py", "agent_solution.py", "gym_basics.py", "kitcore/envs.py"]}
     assert set(ids.values()) == {"CartPole-v0"}, ids
 
 
