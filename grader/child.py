@@ -142,6 +142,8 @@ class Child:
         self.samplers: dict[int, Any] = {}
         self.recorders: dict[int, Any] = {}
         """Per agent kept between operations: the grader's sampler and the env that counts its episodes."""
+        self.operations: dict[str, Callable] = {}
+        """What the grader may ask this child to run, by key (grader.worker.resolve_operations)."""
         self.init_failure: dict | None = None
         """Why the student's __init__ could not build the agent of the current operation (then it was built bare)."""
 

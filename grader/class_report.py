@@ -16,7 +16,6 @@ import statistics
 
 import numpy as np
 
-from grader.check import BUILT_BARE
 
 SHOWN_NAMES = 5
 """Submissions named per mistake."""
@@ -33,7 +32,7 @@ def mistake(lines: list[str]) -> str:
     quoted values taken out.
     """
     hint = next((line for line in lines if line.startswith("Hint: ")), None)
-    first = next((line for line in lines if line.strip() and not line.startswith(BUILT_BARE)), "no message")
+    first = next((line for line in lines if line.strip() and not line.startswith("Note: ")), "no message")
     first = " ".join(first.split("\n")[0].split())
     if hint is None and " Hint: " in first:
         hint = first[first.index(" Hint: ") + 1:]

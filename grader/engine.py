@@ -103,7 +103,7 @@ class Alongside:
 
     def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool, deadline: float):
         self.check = check
-        self.sandbox = Sandbox(path, seed)
+        self.sandbox = Sandbox(path, seed, registry.operations())
         self.lines: queue.Queue[str] = queue.Queue()
         self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put, registry.CHECKS)
         self.sandbox.deadline = deadline
@@ -195,7 +195,7 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
 
     print(f"Grading {path} ({'the secret seed' if secret_seed else f'seed {seed}'})", file=out, flush=True)
     path, problem, scratch = _notebook_as_file(path, progress)
-    sandbox = Sandbox(path, seed)
+    sandbox = Sandbox(path, seed, registry.operations())
     results: list[Result] = []
     slow = next((check for check in checks if check.slow), None)
     background: Alongside | None = None

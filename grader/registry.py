@@ -14,6 +14,7 @@ from typing import Callable
 from grader.check import Check
 from grader.checks import filter_episodes, generate_model, get_action, get_samples, init, play, solved, train
 from grader.child import describe_submission
+from grader.sandbox import operation_key
 
 CHECKS: list[Check] = [
     init.CHECK,
@@ -30,10 +31,6 @@ ENGINE_OPERATIONS: tuple[Callable, ...] = (describe_submission,)
 """Operations of the grading engine itself, not of one check."""
 
 
-class Unregistered(Exception):
-    """The grader asked the child for an operation that no registered check names: the grader's own bug."""
-
-
 def check_ids(checks: list[Check] | None = None) -> list[str]:
     return [check.id for check in (CHECKS if checks is None else checks)]
 
@@ -48,13 +45,5 @@ def operations() -> dict[str, Callable]:
     """Every operation the child may run, by its key: the engine's and those of the registered checks."""
     table: dict[str, Callable] = {}
     for operation in ENGINE_OPERATIONS + tuple(op for check in CHECKS for op in check.operations):
-        table[f"{operation.__module__}.{operation.__qualname__}"] = operation
+        table[operation_key(operation)] = operation
     return table
-
-
-def operation_key(operation: Callable) -> str:
-    """The key the child finds ``operation`` by; Unregistered if no registered check names it."""
-    key = f"{getattr(operation, '__module__', '?')}.{getattr(operation, '__qualname__', repr(operation))}"
-    if operations().get(key) is not operation:
-        raise Unregistered(f"the operation {key} is not named by any registered check (grader.registry.CHECKS)")
-    return key

@@ -19,9 +19,9 @@ import sys
 import tempfile
 import threading
 import time
-from typing import Any
+from typing import Any, Callable, Mapping
 
-from grader import registry, wire, worker
+from grader import wire, worker
 from grader.check import derive_seed
 
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -210,11 +210,26 @@ class Outcome:
         return self.error is None
 
 
-class Sandbox:
-    """The child process of one submission, restarted when an operation kills it."""
+class Unregistered(Exception):
+    """The grader asked the child for an operation that is not in its table: the grader's own bug."""
 
-    def __init__(self, path: str, seed: int):
+
+def operation_key(operation: Callable) -> str:
+    """The name the child finds an operation by: its module and its name."""
+    return f"{getattr(operation, '__module__', '?')}.{getattr(operation, '__qualname__', repr(operation))}"
+
+
+class Sandbox:
+    """The child process of one submission, restarted when an operation kills it.
+
+    ``operations``: what the child may be asked to run, by ``operation_key``
+    (the engine passes ``grader.registry.operations()``; this layer knows no
+    list of checks).
+    """
+
+    def __init__(self, path: str, seed: int, operations: Mapping[str, Callable] | None = None):
         self.path = os.path.abspath(path)
+        self.operations = dict(operations or {})
         self.seed = derive_seed(seed, "child")
         """The child's own seed: derived from the grader's, which the child never receives."""
         self.process = None
@@ -240,7 +255,8 @@ class Sandbox:
             user = {"uid": self.user.uid, "home": self.user.home, "path": self.user.path}
         else:
             user = None
-        self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT, user),
+        self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT, user,
+                                                                 sorted(self.operations)),
                                        daemon=True, name="grader-submission")
         with _SPAWNING:  # the spawned interpreter inherits os.environ as it is now: without the grader's seed
             secret = os.environ.pop(SEED_VARIABLE, None)
@@ -311,11 +327,13 @@ class Sandbox:
              envs: dict | None = None) -> Outcome:
         """Run ``operation`` in the child, serving its env calls (``envs``: handle -> RecordedEnv), within ``timeout`` s.
 
-        ``operation`` is the function itself, one that a registered check
-        names: anything else is the grader's own bug (``registry.Unregistered``),
+        ``operation`` is the function itself, one of the sandbox's
+        ``operations``: anything else is the grader's own bug (``Unregistered``),
         raised here, before the child is asked.
         """
-        name = registry.operation_key(operation)
+        name = operation_key(operation)
+        if self.operations.get(name) is not operation:
+            raise Unregistered(f"the operation {name} is not named by any registered check (grader.registry)")
         left = float("inf") if self.deadline is None else self.deadline - time.monotonic()
         if left <= 1.0:
             return Outcome(error=dict(DEADLINE))

@@ -10,13 +10,13 @@ and is trusted with nothing: the grader's process draws every conclusion.
 from __future__ import annotations
 
 import builtins
+import importlib
 import importlib.util
 import os
 import sys
 import time
 from typing import Any
 
-from grader import registry
 from grader.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
 
 
@@ -29,7 +29,7 @@ def run_operation(child: Child, name: str, arguments: dict) -> dict:
     result: dict[str, Any] = {}
     child.init_failure = None
     try:
-        operation = registry.operations()[name]
+        operation = child.operations[name]
         if getattr(operation, "reseed", True):
             child.seed_everything(child.seed)
         result["value"] = operation(child, **arguments)
@@ -122,11 +122,25 @@ def contain(user: dict | None) -> None:
             pass
 
 
-def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None) -> None:
+def resolve_operations(keys: list[str]) -> dict:
+    """The grader's operations by key (``module.function``), imported from the kit before any student code runs."""
+    table = {}
+    for key in keys:
+        module, _dot, name = key.rpartition(".")
+        try:
+            table[key] = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError):
+            continue  # asked for, it is reported as an unknown operation: the grader's own bug
+    return table
+
+
+def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None,
+         operations: list[str] = ()) -> None:
     """Entry point of the child process (started with the spawn method).
 
     ``user``: the unprivileged user to become ({"uid", "home", "path"}: its
     id, its home, the copy of the file it can read), when the grader runs as root.
+    ``operations``: the keys of what the grader may ask it to run (``grader.sandbox.operation_key``).
     """
     contain(user)
     if user is not None and user["path"] != path:
@@ -166,6 +180,7 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
     except Exception:  # the import error is reported when the submission needs it
         pass
     child = Child(channel, path, seed)
+    child.operations = resolve_operations(list(operations))
     load: dict[str, Any] = {}
     start = time.perf_counter()
     try:

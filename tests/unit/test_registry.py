@@ -13,7 +13,7 @@ import pytest
 from grader import batch, cli, gradescope, registry
 from grader.check import Check, Context, Result
 from grader.engine import run_check
-from grader.sandbox import Sandbox
+from grader.sandbox import Sandbox, operation_key
 from grader.worker import run_operation
 
 GRADER = Path(__file__).resolve().parents[2] / "grader"
@@ -70,7 +70,7 @@ def test_operations_are_found_by_the_function_itself():
     table = registry.operations()
     for check in registry.CHECKS:
         for operation in check.operations:
-            assert table[registry.operation_key(operation)] is operation
+            assert table[operation_key(operation)] is operation
             assert isinstance(getattr(operation, "reseed", None), bool), f"{operation.__name__} is not an @operation"
 
 
@@ -81,7 +81,7 @@ def test_an_unregistered_operation_is_the_graders_error_never_the_students():
     def broken_check(ctx, result):
         ctx.sandbox.call(typo_operation, {})
 
-    sandbox = Sandbox("never_started.py", seed=1)  # refused before any child is started
+    sandbox = Sandbox("never_started.py", seed=1, operations=registry.operations())  # refused before any child is started
     result = Result("broken", 10)
     run_check(Check("broken", 10, "", None, broken_check), Context(sandbox, 1, 10, False, print), result)
     assert result.score == 0
@@ -94,6 +94,7 @@ def test_the_child_refuses_an_unknown_operation_as_the_graders_error():
     class FakeChild:
         seed = 1
         path = "/nowhere.py"
+        operations = registry.operations()
 
     answer = run_operation(FakeChild(), "grader.checks.init.no_such_operation", {})
     assert answer["error"]["kind"] == "grader" and "unknown operation" in answer["error"]["message"]
