@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from typing import Callable
 
-from grader.check import Check
+from grader.check import ERRORS, Check
 from grader.checks import filter_episodes, generate_model, get_action, get_samples, init, play, solved, train
 from grader.child import describe_submission
+from grader.messages import Messages
 from grader.sandbox import operation_key
 
 CHECKS: list[Check] = [
@@ -47,3 +48,10 @@ def operations() -> dict[str, Callable]:
     for operation in ENGINE_OPERATIONS + tuple(op for check in CHECKS for op in check.operations):
         table[operation_key(operation)] = operation
     return table
+
+
+def message_tables(checks: list[Check] | None = None) -> list[Messages]:
+    """Every table of messages the grader can say: the shared ones, then each check's (``--list-messages``)."""
+    shared = [ERRORS]
+    own = [check.messages for check in (CHECKS if checks is None else checks) if check.messages is not None]
+    return list(dict.fromkeys([*shared, *own]))
