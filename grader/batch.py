@@ -21,17 +21,27 @@ from pathlib import Path
 
 from grader import class_report, engine, plots, sandbox
 from grader.check import Result
+from grader.messages import Messages, Said
 from grader.report import gradescope, write_json
 
 CANDIDATE_SUFFIXES = (".py", ".ipynb")
 PREFERRED_NAME = "agent_template.py"
+
+BATCH = Messages(
+    "batch",
+    no_file="no .py or .ipynb file in {folder}/",
+    several_files="{count} candidate files in {folder}/ ({names}) and no {preferred}: not guessed, rename the one "
+                  "to grade",
+    grader_failed="the grader failed on this submission ({type}: {message}); please tell your lecturer",
+)
+"""Why a submission of a class could not be graded at all."""
 
 
 @dataclasses.dataclass
 class Submission:
     name: str
     path: str | None
-    problem: str | None = None
+    problem: Said | None = None
     file_stem: str = ""
     """What its results.json and report are called: from the name, and unique (also where case does not count)."""
 
@@ -104,13 +114,13 @@ def _from_folder(folder: Path) -> Submission:
     if len(candidates) == 1:
         return Submission(folder.name, str(candidates[0]))
     if not candidates:
-        return Submission(folder.name, None, f"no .py or .ipynb file in {folder.name}/")
-    names = ", ".join(p.name for p in candidates)
-    return Submission(folder.name, None, f"{len(candidates)} candidate files in {folder.name}/ ({names}) and no "
-                                         f"{PREFERRED_NAME}: not guessed, rename the one to grade")
+        return Submission(folder.name, None, BATCH.no_file(folder=folder.name))
+    return Submission(folder.name, None, BATCH.several_files(count=len(candidates), folder=folder.name,
+                                                             names=", ".join(p.name for p in candidates),
+                                                             preferred=PREFERRED_NAME))
 
 
-def problem_results(checks, problem: str) -> list:
+def problem_results(checks, problem: Said) -> list:
     results = []
     for check in checks:
         result = Result(check.id, check.points)
@@ -182,9 +192,8 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
                 results, elapsed = engine.grade(submission.path, checks, seed, budget, False, out=report,
                                                 alongside=jobs == 1)
             except Exception as error:  # the grader's own failure costs this row, never the batch or its CSV
-                results, elapsed = problem_results(checks, f"the grader failed on this submission "
-                                                           f"({type(error).__name__}: {error}); please tell your "
-                                                           "lecturer"), time.monotonic() - start
+                results = problem_results(checks, BATCH.grader_failed(type=type(error).__name__, message=error))
+                elapsed = time.monotonic() - start
             if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
                 return {"name": submission.name, "interrupted": True}
             if json_dir:
@@ -235,7 +244,7 @@ def _row(name: str, results, seconds: float) -> dict:
     return {"name": name, "total": sum(r.score for r in results), "max": sum(r.max_score for r in results),
             "points": {r.id: r.score for r in results}, "seconds": seconds,
             "reasons": {r.id: short_reason(r) for r in results if not r.passed},
-            "mistakes": {r.id: class_report.mistake(r.lines) for r in results if not r.passed}}
+            "mistakes": {r.id: class_report.mistake(r) for r in results if not r.passed}}
 
 
 def _row_from_json(name: str, path: str, checks) -> dict:
@@ -245,8 +254,8 @@ def _row_from_json(name: str, path: str, checks) -> dict:
             "points": {c.id: tests[c.id]["score"] for c in checks if c.id in tests},
             "seconds": data["execution_time"],
             "reasons": {k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"},
-            "mistakes": {k: class_report.mistake(t["output"].split("\n")) for k, t in tests.items()
-                         if t["status"] != "passed"}}
+            "mistakes": {k: class_report.mistake_from_data(t.get("extra_data", {}).get("said", []))
+                         for k, t in tests.items() if t["status"] != "passed"}}
 
 
 def write_csv(path: str, rows: list[dict], checks) -> None:

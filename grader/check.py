@@ -109,7 +109,7 @@ class Check:
     """What ``function`` may ask the child to run: the registry's table of operations is made of these."""
     slow: bool = False
     """Left out by --quick; run in a second child, alongside the others, when the cores allow."""
-    precondition: Callable[[Context], str | None] | None = None
+    precondition: Callable[[Context], Said | None] | None = None
     """Why the check cannot run for what earlier checks found (then it is not attempted), or None."""
     depends_on: tuple[str, ...] = ()
     """The contract's methods it runs through: when it falls short and one of them fails its own check, the
@@ -118,6 +118,8 @@ class Check:
     """Seconds of training it may take beyond GRADE_MARGIN; None: the --budget (see ``time_limit``)."""
     messages: Messages | None = None
     """What it can say (its module's table), for ``--list-messages`` and the tests."""
+    budget_share: float = 1.0
+    """Its share of the --budget, beside the other selected checks that train for the budget (training_time None)."""
 
 
 def time_limit(checks, budget: float) -> float:

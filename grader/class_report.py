@@ -1,8 +1,8 @@
 """What a class got wrong: after a batch, the totals, the pass rate of each check, the commonest mistakes.
 
-A lost check is grouped by the mistake it names: the words of its hint
-(``Hint: ...``, the same for every student who made that mistake), else its
-first line with the numbers and quoted values taken out. A group counts
+A lost check is grouped by the mistake it names, by message id (its hint,
+the same for every student who made that mistake, else its first problem),
+and shown in the words the group's values share. A group counts
 submissions, not checks: one student whose old-gym ``step()`` costs four
 checks is one student who needs the five-value ``step()`` re-taught.
 """
@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import collections
 import os
-import re
 import statistics
 
 import numpy as np
+
+from grader import registry
+from grader.report import plain
 
 
 SHOWN_NAMES = 5
@@ -23,35 +25,35 @@ SHOWN_MISTAKES = 10
 """Mistakes in the terminal's summary (the Markdown report lists them all)."""
 
 
-def mistake(lines: list[str]) -> str:
-    """The mistake a lost check's message names, in words that are the same for every student who made it.
-
-    Its hint (a ``Hint: ...`` line, or one inside the first line), else the
-    sentences of its first line that hold no detail of this student's (no
-    number, no quoted value), else its first sentence with the numbers and
-    quoted values taken out.
-    """
-    hint = next((line for line in lines if line.startswith("Hint: ")), None)
-    first = next((line for line in lines if line.strip() and not line.startswith("Note: ")), "no message")
-    first = " ".join(first.split("\n")[0].split())
-    if hint is None and " Hint: " in first:
-        hint = first[first.index(" Hint: ") + 1:]
-    if hint is not None:
-        return _short(" ".join(hint[len("Hint: "):].split()))
-    sentences = re.split(r"(?<=[.?!])\s+", first)
-    if _detail_free(sentences[0]):
-        return _short(first)
-    general = [sentence for sentence in sentences[1:] if _detail_free(sentence)]
-    if general:
-        return _short(" ".join(general))
-    text = re.sub(r"'[^']*'|\"[^\"]*\"", "'…'", sentences[0])
-    text = re.sub(r"-?\d+(\.\d+)?(e-?\d+)?", "#", text)
-    return _short(re.sub(r"#(, #)+", "#, …", text))
+def mistake(result) -> dict:
+    """The mistake a lost check names, by message id: its hint (the same for every student who made that
+    mistake, whichever check it cost), else its first problem. {"id", "values"}: what the class report groups
+    by (the id) and shows (the words the group's values share)."""
+    said = result.first("hint") or result.first("problem")
+    if said is None:
+        return {"id": "", "values": {}}
+    return {"id": said.id, "values": {name: plain(value) for name, value in said.values.items()}}
 
 
-def _detail_free(sentence: str) -> bool:
-    """No number and no quoted value: words any student's message of this kind shares."""
-    return not re.search(r"\d|'[^']*'|\"", sentence.replace("'s ", " "))
+def mistake_from_data(said: list[dict]) -> dict:
+    """The same, from a results.json's record of what a check said (``report.said_data``)."""
+    kinds = [(item, registry.find_message(item.get("id", ""))) for item in said]
+    for wanted in ("hint", "problem"):
+        for item, message in kinds:
+            if message is not None and message.kind == wanted:
+                return {"id": item["id"], "values": item.get("values", {})}
+    return {"id": "", "values": {}}
+
+
+def described(key: str, members: list[dict]) -> str:
+    """A group's mistake in words: its message with the values all its members share, '…' for the others."""
+    message = registry.find_message(key)
+    if message is None:
+        return "no message"
+    shared = dict(members[0]) if members else {}
+    for values in members[1:]:
+        shared = {name: value for name, value in shared.items() if values.get(name) == value}
+    return _short(" ".join(message.partly(shared).split()))
 
 
 def _short(text: str) -> str:
@@ -70,11 +72,15 @@ def summarise(rows: list[dict], checks) -> dict:
                       "share": passed / len(graded) if graded else 0.0})
     groups: dict[str, dict] = {}
     for row in rows:
-        for check_id, key in row.get("mistakes", {}).items():
-            group = groups.setdefault(key, {"mistake": key, "names": [], "checks": collections.Counter()})
+        for check_id, found in row.get("mistakes", {}).items():
+            group = groups.setdefault(found["id"], {"id": found["id"], "names": [], "values": [],
+                                                    "checks": collections.Counter()})
             group["checks"][check_id] += 1
+            group["values"].append(found["values"])
             if row["name"] not in group["names"]:
                 group["names"].append(row["name"])
+    for group in groups.values():
+        group["mistake"] = described(group["id"], group["values"])
     mistakes = sorted(groups.values(), key=lambda g: (-len(g["names"]), -sum(g["checks"].values()), g["mistake"]))
     # The totals in bins of a tenth of the maximum, for the Markdown table and the histogram alike.
     counts, edges = np.histogram(np.clip(totals, 0, maximum), bins=np.linspace(0, maximum or 1.0, 11))
@@ -137,7 +143,7 @@ def markdown(summary: dict, histogram: str | None) -> str:
         lines.append(f"| `{rate['id']}` | {rate['points']:g} | {rate['passed']} of {rate['graded']} | "
                      f"{rate['share']:.0%} |")
     lines += ["", "## The commonest mistakes", "",
-              "Grouped by the mistake the grader's message names (its hint, or its first line without numbers); "
+              "Grouped by the mistake the grader names (by message id: its hint, else what went wrong), in the words its members share; "
               "a submission counts once per mistake, whichever checks it cost.", ""]
     if not summary["mistakes"]:
         lines.append("None: every submission earned every point.")

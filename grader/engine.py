@@ -20,7 +20,8 @@ import time
 import traceback
 
 from grader import notebook, registry
-from grader.check import Check, Context, Result, failing_before, suggest, time_limit
+from grader.check import ERRORS, Check, Context, Result, failing_before, suggest, time_limit
+from grader.messages import Messages, Said, hint
 from grader.child import describe_submission
 from grader.report import check_block, next_step, summary_table, wrapped
 from grader.sandbox import Sandbox
@@ -29,26 +30,61 @@ DEFAULT_SEED = 2026
 CLOSING_TIME = 15.0
 """Seconds of the grade's time limit kept for ending its child processes and writing the report."""
 
+FILE = Messages(
+    "file",
+    syntax_error="The file has a syntax error on line {line}: {msg}\n  {text}",
+    import_failed="Importing the file failed: {message}{where}",
+    import_raised="Importing the file failed: {type}: {message}{where}",
+    exit_at_import="The file called {message} while being imported{where}",
+    input_at_import="The file called input() while being imported{where}",
+    trains_at_import="{message}: the file trains or plays at import time.",
+    not_inspected="The file could not be inspected: {message}",
+    no_agent="The file defines no class Agent (classes found: {found}); the contract names it Agent.",
+    notebook="{message}",
+    not_graded="not graded: {short} (see the top of the report)",
+    fix_gym=hint("gym is the slides' old package; write import gymnasium as gym (its maintained successor). The "
+                 "README's table \"Old gym (the slides) versus gymnasium (this kit)\" lists what else changed: "
+                 "reset() returns (observation, info), step() returns five values."),
+    fix_unknown_module=hint("{name} is not part of the kit, which has gymnasium, keras (TensorFlow), numpy and "
+                            "matplotlib: remove the import, or write what you need with those."),
+    fix_main_guard=hint("put the code that runs the agent under if __name__ == \"__main__\":"),
+    fix_no_keyboard=hint("there is no keyboard when grading; remove it."),
+    fix_import_time=hint("put that under if __name__ == \"__main__\": so that importing the file runs nothing."),
+)
+"""Why the file as a whole cannot be graded (told once, at the top of the report)."""
+
 
 class FileProblem:
-    """Why the file as a whole cannot be graded: told once at the top, one line in each check."""
+    """Why the file as a whole cannot be graded: told once at the top, one line in each check.
 
-    def __init__(self, block: str, short: str):
-        self.block = block
-        self.line = f"not graded: {short} (see the top of the report)"
-        fix = next((line for line in block.splitlines() if line.startswith("Fix: ")), None)
-        self.next_step = "Next step: " + (fix[len("Fix: "):] if fix else f"see the top of the report: {short}.")
+    ``said``: what went wrong (the file's messages); ``fix``: how to fix it, when known.
+    """
+
+    def __init__(self, said: Said, short: str, fix: Said | None = None):
+        self.said = said
+        self.short = short
+        self.fix = fix
+
+    @property
+    def block(self) -> str:
+        return self.said.text + (f"\nFix: {self.fix.text}" if self.fix else "")
+
+    @property
+    def next_step(self) -> str:
+        return "Next step: " + (self.fix.text if self.fix else f"see the top of the report: {self.short}.")
+
+    def result(self, check: Check, first: bool) -> Result:
+        """The check's result: not graded; the first check also carries the whole story (its JSON and -v)."""
+        result = Result(check.id, check.points).fail(FILE.not_graded(short=self.short))
+        if first:
+            result.details.append(self.block)
+        return result
 
 
-def missing_module_fix(message: str) -> str:
+def missing_module_fix(message: str) -> Said:
     """The fix for 'No module named X': gym is the slides' package; anything else is not part of the kit."""
     name = message.split("No module named", 1)[-1].strip(" '\"").split(".")[0]
-    if name == "gym":
-        return ("Fix: gym is the slides' old package; write import gymnasium as gym (its maintained successor). "
-                "The README's table \"Old gym (the slides) versus gymnasium (this kit)\" lists what else changed: "
-                "reset() returns (observation, info), step() returns five values.")
-    return (f"Fix: {name} is not part of the kit, which has gymnasium, keras (TensorFlow), numpy and matplotlib: "
-            "remove the import, or write what you need with those.")
+    return FILE.fix_gym() if name == "gym" else FILE.fix_unknown_module(name=name)
 
 
 def load_problem(load: dict) -> FileProblem | None:
@@ -58,24 +94,21 @@ def load_problem(load: dict) -> FileProblem | None:
         return None
     kind = error.get("kind")
     where = ("\n" + error["traceback"].rstrip()) if error.get("traceback") else ""
+    fix = None
     if "syntax" in error:
         syntax = error["syntax"]
-        block = (f"The file has a syntax error on line {syntax['line']}: {syntax['msg']}\n"
-                 f"  {syntax['text']}")
+        said = FILE.syntax_error(line=syntax["line"], msg=syntax["msg"], text=syntax["text"])
     elif error.get("type") == "ModuleNotFoundError":
-        block = f"Importing the file failed: {error['message']}{where}\n{missing_module_fix(error['message'])}"
+        said, fix = FILE.import_failed(message=error["message"], where=where), missing_module_fix(error["message"])
     elif kind == "exit":
-        block = (f"The file called {error['message']} while being imported{where}\nFix: put the code that runs the "
-                 "agent under if __name__ == \"__main__\":")
+        said, fix = FILE.exit_at_import(message=error["message"], where=where), FILE.fix_main_guard()
     elif kind == "input":
-        block = (f"The file called input() while being imported{where}\nFix: there is no keyboard when grading; "
-                 "remove it.")
+        said, fix = FILE.input_at_import(where=where), FILE.fix_no_keyboard()
     elif kind == "import_timeout":
-        block = (f"{error['message']}: the file trains or plays at import time.\nFix: put that under "
-                 "if __name__ == \"__main__\": so that importing the file runs nothing.")
+        said, fix = FILE.trains_at_import(message=error["message"]), FILE.fix_import_time()
     else:
-        block = f"Importing the file failed: {error.get('type')}: {error.get('message')}{where}"
-    return FileProblem(block, "the file could not be imported")
+        said = FILE.import_raised(type=error.get("type"), message=error.get("message"), where=where)
+    return FileProblem(said, "the file could not be imported", fix)
 
 
 def run_check(check: Check, context: Context, result: Result) -> None:
@@ -84,10 +117,9 @@ def run_check(check: Check, context: Context, result: Result) -> None:
         check.function(context, result)
     except Exception as error:  # a grader bug must not cost the student the report
         result.score = 0
-        result.fail(f"the grader could not finish this check ({type(error).__name__}: {error}); "
-                    "please tell your lecturer.")
+        result.fail(ERRORS.crashed(type=type(error).__name__, message=error))
         if context.verbose:
-            result.fail(traceback.format_exc())
+            result.fail(ERRORS.grader_traceback(traceback=traceback.format_exc()))
 
 
 class Alongside:
@@ -101,17 +133,18 @@ class Alongside:
     its turn in the report.
     """
 
-    def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool, deadline: float):
+    def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool, deadline: float,
+                 sandbox_factory=Sandbox):
         self.check = check
-        self.sandbox = Sandbox(path, seed, registry.operations())
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.context = Context(self.sandbox, seed, budget, verbose, self.lines.put, registry.CHECKS)
+        self.sandbox = sandbox_factory(path, seed, registry.operations())
+        self.progress_lines: queue.Queue[str] = queue.Queue()
+        self.context = Context(self.sandbox, seed, budget, verbose, self.progress_lines.put, registry.CHECKS)
         self.sandbox.deadline = deadline
         self.result = Result(check.id, check.points)
         self.started = time.monotonic()
         self.decided = threading.Event()
         """Set by begin() or cancel(); cancel() sets the sandbox's stop first."""
-        self.thread = threading.Thread(target=self._run, daemon=True, name="grader-alongside")
+        self.thread = threading.Thread(target=self._run, daemon=True, name=f"grader-alongside-{check.id}")
         self.thread.start()
 
     def _run(self) -> None:
@@ -125,15 +158,16 @@ class Alongside:
             self.sandbox.close()
 
     def begin(self, description: dict) -> None:
-        """The file defines the method: run the check."""
+        """The file defines the method: run the check (on its own context: what the checks beside it find
+        reaches it only through its precondition, read before its result is taken)."""
         self.context.description = description
         self.decided.set()
 
     def finish(self, progress) -> Result:
         """Pass its progress lines on as they come, until the check is done."""
-        while self.thread.is_alive() or not self.lines.empty():
+        while self.thread.is_alive() or not self.progress_lines.empty():
             try:
-                progress(self.lines.get(timeout=0.2))
+                progress(self.progress_lines.get(timeout=0.2))
             except queue.Empty:
                 pass
         return self.result
@@ -144,6 +178,14 @@ class Alongside:
         self.thread.join(timeout=10.0)
 
 
+def budget_shares(checks: list[Check], budget: float) -> dict[str, float]:
+    """Each selected check that trains for the budget (``training_time`` None) gets its share of it
+    (``Check.budget_share``, relative to the others selected)."""
+    trainers = [check for check in checks if check.training_time is None]
+    total = sum(check.budget_share for check in trainers) or 1.0
+    return {check.id: budget * check.budget_share / total for check in trainers}
+
+
 def _notebook_as_file(path: str, progress) -> tuple[str, FileProblem | None, tempfile.TemporaryDirectory | None]:
     """A notebook's agent code written to a .py file: (path to grade, why it cannot be graded, its folder)."""
     if not path.endswith(".ipynb"):
@@ -152,7 +194,7 @@ def _notebook_as_file(path: str, progress) -> tuple[str, FileProblem | None, tem
     try:
         source, note = notebook.convert(path)
     except notebook.NotebookError as error:
-        return path, FileProblem(str(error), "the notebook could not be read"), scratch
+        return path, FileProblem(FILE.notebook(message=str(error)), "the notebook could not be read"), scratch
     converted = os.path.join(scratch.name, os.path.splitext(os.path.basename(path))[0] + ".py")
     with open(converted, "w", encoding="utf-8") as handle:
         handle.write(source)
@@ -161,27 +203,122 @@ def _notebook_as_file(path: str, progress) -> tuple[str, FileProblem | None, tem
     return converted, None, scratch
 
 
-def _describe(sandbox: Sandbox, context: Context, checks: list[Check]) -> FileProblem | None:
+def _describe(sandbox, context: Context, checks: list[Check]) -> FileProblem | None:
     """Ask the child what the file defines (into context.description); why it cannot be graded, or None."""
     outcome = sandbox.call(describe_submission, {"methods": registry.methods(checks)}, timeout=30)
     if not outcome.ok:
-        return FileProblem(f"The file could not be inspected: {outcome.error.get('message')}",
-                           "the file could not be inspected")
+        return FileProblem(FILE.not_inspected(message=outcome.error.get("message")), "the file could not be inspected")
     context.description = outcome.value
     if not outcome.value["has_agent"]:
         found = ", ".join(outcome.value["classes"]) or "none"
-        return FileProblem(f"The file defines no class Agent (classes found: {found}); the contract names it Agent.",
-                           "the file defines no class Agent")
+        return FileProblem(FILE.no_agent(found=found), "the file defines no class Agent")
     return None
 
 
+def open_submission(sandbox, context: Context, checks: list[Check], progress) -> FileProblem | None:
+    """Import the file in its child and ask what it defines; why it cannot be graded, or None."""
+    load = sandbox.start()
+    problem = load_problem(load) or _describe(sandbox, context, checks)
+    if load.get("output_chars", 0) > 0 and context.verbose:
+        progress(f"  (importing the file printed {load['output_chars']} characters)")
+    return problem
+
+
+def attempt(check: Check, context: Context, header: str, alongside: Alongside | None, progress) -> Result:
+    """One check of a file that could be imported: not attempted, run here, or collected from its child alongside.
+
+    Checks the file defines nothing for, and checks whose precondition says
+    they can no longer be earned (``Check.precondition``), are not run; a
+    check that falls short through a method whose own check failed says to
+    fix that one first.
+    """
+    start = time.monotonic()
+    methods = context.description.get("methods", {})
+    not_attempted = None
+    if check.method is not None and check.method not in methods:
+        result = Result(check.id, check.points).fail(
+            ERRORS.no_method(method=check.method, suggestion=suggest(context, check.method)))
+        if alongside is not None:
+            alongside.cancel()
+    else:
+        not_attempted = check.precondition(context) if check.precondition else None
+        result = _attempted(check, context, header, alongside, progress, not_attempted)
+    if alongside is None:
+        result.seconds = time.monotonic() - start
+    if not (result.passed or not_attempted or result.has(ERRORS.fix_first.id)):
+        first = failing_before(context, check)
+        if first:
+            result.fail(first)
+    return result
+
+
+def _attempted(check: Check, context: Context, header: str, alongside: Alongside | None, progress,
+               not_attempted: Said | None) -> Result:
+    if alongside is not None:
+        progress(f"{header} {check.id}: started alongside the checks above")
+        result = alongside.finish(progress)
+        if not_attempted:  # the same failure again: say where it was found
+            result = Result(check.id, check.points, seconds=result.seconds).fail(not_attempted)
+        return result
+    result = Result(check.id, check.points)
+    if not_attempted:
+        return result.fail(not_attempted)
+    if check.slow:
+        progress(f"{header} {check.id}: running")
+    run_check(check, context, result)
+    return result
+
+
+class SlowChecks:
+    """The slow checks run alongside, each in a child of its own started with the first one."""
+
+    def __init__(self, checks: list[Check], path: str, seed: int, budget: float, verbose: bool, deadline: float,
+                 sandbox_factory):
+        shares = budget_shares(checks, budget)
+        self.running: dict[str, Alongside] = {
+            check.id: Alongside(check, path, seed, shares.get(check.id, budget), verbose, deadline, sandbox_factory)
+            for check in checks if check.slow}
+
+    def begin(self, context: Context, problem: FileProblem | None) -> None:
+        """Run those the file defines the method for; cancel the others (and every one when the file has a problem)."""
+        methods = context.description.get("methods", {})
+        for check_id, alongside in list(self.running.items()):
+            if problem is None and (alongside.check.method is None or alongside.check.method in methods):
+                alongside.begin(context.description)
+            else:
+                self.cancel(check_id)
+
+    def get(self, check: Check) -> Alongside | None:
+        return self.running.get(check.id)
+
+    def done(self, check: Check) -> None:
+        self.running.pop(check.id, None)
+
+    def cancel_hopeless(self, context: Context) -> None:
+        """Cancel those that can no longer be earned, for what the checks so far found: do not wait for them."""
+        for check_id, alongside in list(self.running.items()):
+            if alongside.check.precondition and alongside.check.precondition(context):
+                self.cancel(check_id)
+
+    def cancel(self, check_id: str) -> None:
+        alongside = self.running.pop(check_id, None)
+        if alongside is not None:
+            alongside.cancel()
+
+    def cancel_all(self) -> None:
+        for check_id in list(self.running):
+            self.cancel(check_id)
+
+
 def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: bool, out=None,
-          alongside: bool = True, secret_seed: bool = False) -> tuple[list[Result], float]:
+          alongside: bool = True, secret_seed: bool = False, sandbox_factory=Sandbox) -> tuple[list[Result], float]:
     """Grade one file; prints the report as it goes. Never raises for anything the file does.
 
-    ``alongside``: run the slow check in a second child, next to the others
-    (off in batch mode with several jobs, where the cores are already busy).
-    ``secret_seed``: the seed is a hosted grader's secret; the report does not print it.
+    ``alongside``: run the slow checks in children of their own, next to the
+    others (off in batch mode with several jobs, where the cores are already
+    busy). ``secret_seed``: the seed is a hosted grader's secret; the report
+    does not print it. ``sandbox_factory``: what runs the file (the unit
+    tests give a scripted one).
     """
     out = out or sys.stdout
     start = time.monotonic()
@@ -195,65 +332,33 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
 
     print(f"Grading {path} ({'the secret seed' if secret_seed else f'seed {seed}'})", file=out, flush=True)
     path, problem, scratch = _notebook_as_file(path, progress)
-    sandbox = Sandbox(path, seed, registry.operations())
+    sandbox = sandbox_factory(path, seed, registry.operations())
+    sandbox.deadline = deadline
+    shares = budget_shares(checks, budget)
+    context = Context(sandbox, seed, budget, verbose, progress, registry.CHECKS)
     results: list[Result] = []
-    slow = next((check for check in checks if check.slow), None)
-    background: Alongside | None = None
+    slow = SlowChecks(checks if alongside and problem is None and len(checks) > 1 else [], path, seed, budget,
+                      verbose, deadline, sandbox_factory)
     try:
-        if alongside and problem is None and slow is not None and len(checks) > 1:
-            background = Alongside(slow, path, seed, budget, verbose, deadline)
-        context = Context(sandbox, seed, budget, verbose, progress, registry.CHECKS)
-        sandbox.deadline = deadline
         if problem is None:
-            load = sandbox.start()
-            problem = load_problem(load) or _describe(sandbox, context, checks)
-            if load.get("output_chars", 0) > 0 and verbose:
-                progress(f"  (importing the file printed {load['output_chars']} characters)")
+            problem = open_submission(sandbox, context, checks, progress)
         if problem is not None:
             progress(wrapped(problem.block))
-        methods = context.description.get("methods", {})
-        if background is not None:
-            if problem is None and (slow.method is None or slow.method in methods):
-                background.begin(context.description)
-            else:
-                background.cancel()
-                background = None
+        slow.begin(context, problem)
         for number, check in enumerate(checks, 1):
-            result = Result(check.id, check.points)
-            check_start = time.monotonic()
-            not_attempted = check.precondition(context) if check.precondition and not problem else None
-            if problem:
-                result.fail(problem.line)
-                if not results:  # the whole story once, with the first check (its JSON and -v)
-                    result.details.append(problem.block)
-            elif check.method is not None and check.method not in methods:
-                result.fail(f"Agent has no method {check.method}; the contract names it {check.method}."
-                            + suggest(context, check.method))
-            elif not_attempted and not (check is slow and background):
-                result.fail(not_attempted)
-            elif check is slow and background:
-                progress(f"[{number}/{len(checks)}] {check.id}: started alongside the checks above")
-                result = background.finish(progress)
-                if not_attempted:  # the same failure again: say where it was found
-                    result = Result(check.id, check.points, seconds=result.seconds).fail(not_attempted)
+            header = f"[{number}/{len(checks)}]"
+            if problem is not None:
+                result = problem.result(check, first=not results)
             else:
-                if check.slow:
-                    progress(f"[{number}/{len(checks)}] {check.id}: running")
-                run_check(check, context, result)
-            if not (check is slow and background):
-                result.seconds = time.monotonic() - check_start
-            first = failing_before(context, check) if not (result.passed or problem or not_attempted) else None
-            if first and not any(line.startswith("It went wrong inside") for line in result.lines):
-                result.lines.append(first)
+                context.budget = shares.get(check.id, budget)
+                result = attempt(check, context, header, slow.get(check), progress)
+                slow.done(check)
             context.results[check.id] = result
             results.append(result)
-            if background is not None and check is not slow and slow.precondition and slow.precondition(context):
-                background.cancel()  # it can no longer be earned: do not wait for it
-                background = None
-            print(f"[{number}/{len(checks)}] " + check_block(result, verbose), file=out, flush=True)
+            slow.cancel_hopeless(context)
+            print(f"{header} " + check_block(result, verbose), file=out, flush=True)
     finally:
-        if background is not None:
-            background.cancel()
+        slow.cancel_all()
         sandbox.close()
         if scratch is not None:
             scratch.cleanup()

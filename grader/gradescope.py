@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from grader import engine, registry, sandbox
-from grader.batch import PREFERRED_NAME
+from grader.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
 from grader.report import gradescope
 
 VISIBILITY = "visible"
@@ -31,7 +31,7 @@ def find_candidate(folder: Path) -> tuple[Path | None, str | None]:
     """The file to grade, or why there is none."""
     if not folder.is_dir():
         return None, f"no submission folder ({folder})"
-    files = [p for p in folder.rglob("*") if p.is_file() and p.suffix in (".py", ".ipynb")
+    files = [p for p in folder.rglob("*") if p.is_file() and p.suffix in CANDIDATE_SUFFIXES
              and not any(part.startswith((".", "__")) for part in p.relative_to(folder).parts)]
     preferred = [p for p in files if p.name == PREFERRED_NAME]
     if len(preferred) == 1:

@@ -52,11 +52,22 @@ class Message:
         """The names of the values the text shows."""
         return {name for _text, name, _spec, _conversion in string.Formatter().parse(self.text) if name}
 
+    def partly(self, values: dict) -> str:
+        """The text with the values given filled in and every other shown as '…' (a group's shared words)."""
+        def field(match: re.Match) -> str:
+            name = match.group(1)
+            return ("{" + match.group(0)[1:-1] + "}") if name in values else "…"
+
+        text = _FIELD.sub(field, self.text)
+        try:
+            return text.format(**values)
+        except (ValueError, KeyError, IndexError):  # a value of another type than the text's format expects
+            return self.summary
+
     @property
     def summary(self) -> str:
         """The text with every value shown as '…': the same for every student it is said to."""
-        text = _FIELD.sub("…", self.text).replace("{{", "{").replace("}}", "}")
-        return ("Hint: " if self.kind == "hint" else "") + text
+        return _FIELD.sub("…", self.text).replace("{{", "{").replace("}}", "}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,6 +108,11 @@ def code(text: str) -> tuple[str, str]:
     return ("code", text)
 
 
+ALL: dict[str, "Messages"] = {}
+"""Every table made, by its area (a table registers itself when its module is imported, as a pylint checker
+registers its messages)."""
+
+
 class Messages:
     """One module's table of messages: ``Messages(area, name=text, other=hint(text), ...)``.
 
@@ -111,6 +127,7 @@ class Messages:
         for name, entry in entries.items():
             kind, text = ("problem", entry) if isinstance(entry, str) else entry
             self.table[name] = Message(f"{area}.{name.replace('_', '-')}", text, kind)
+        ALL[area] = self
 
     def __getattr__(self, name: str) -> Message:
         try:

@@ -6,7 +6,7 @@ import json
 import textwrap
 
 from grader.check import Result
-from kitcore.sparkline import SPARKS, sparkline  # noqa: F401 - the report shows them
+from kitcore.sparkline import SPARKS
 
 
 def printable_everywhere(stream) -> None:
@@ -75,12 +75,13 @@ def summary_table(results: list[Result]) -> str:
 
 
 def next_step(results: list[Result]) -> str:
-    """One line: the first check that falls short, in report order (the template's), with its one-line hint."""
+    """One line: the first check that falls short, in report order (the template's), with its hint, else what
+    went wrong (read by the kind of each message said, never by its words)."""
     short = next((result for result in results if not result.passed), None)
     if short is None:
         return "Next step: none, every check passed."
-    hint = next((line for line in short.lines if line.startswith("Hint: ")), None)
-    text = hint[len("Hint: "):] if hint else (short.lines[0] if short.lines else "see its report above")
+    said = short.first("hint") or short.first("problem")
+    text = said.text if said is not None else "see its report above"
     text = " ".join(text.split("\n")[0].split())
     if len(text) > 200:  # whole sentences where they fit
         cut = text.rfind(". ", 0, 200)
@@ -88,11 +89,29 @@ def next_step(results: list[Result]) -> str:
     return f"Next step: fix {short.id}: {text}"
 
 
+def plain(value):
+    """A message's value as JSON can hold it (a NumPy number as a number, anything else as text)."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (list, tuple)):
+        return [plain(item) for item in value]
+    try:
+        return value.item()  # a NumPy scalar
+    except (AttributeError, ValueError):
+        return str(value)
+
+
+def said_data(result: Result) -> list[dict]:
+    """What a check said, by id and values (the student's own code left out): for --resume and the class report."""
+    return [{"id": said.id, "values": {name: plain(value) for name, value in said.values.items()}}
+            for said in result.said if said.kind != "code"]
+
+
 def gradescope(results: list[Result], execution_time: float, header: str = "") -> dict:
     """Gradescope's autograder results.json schema: one test per check, named by its id."""
     tests = []
     for result in results:
-        output = "\n".join(result.lines + result.details)
+        output = "\n".join([*result.lines, *result.details])
         tests.append({
             "name": result.id,
             "score": result.score,
@@ -100,6 +119,7 @@ def gradescope(results: list[Result], execution_time: float, header: str = "") -
             "status": "passed" if result.passed else "failed",
             "output": output,
             "execution_time": round(result.seconds, 3),
+            "extra_data": {"said": said_data(result)},
         })
     return {
         "score": sum(r.score for r in results),

@@ -1,5 +1,8 @@
 """One module per check: the grader's side (``check_*``) and the child's operations, side by side.
 
-Each module ends with its ``CHECK``; ``grader.registry`` lists them in report
-order. ``training`` is not a check: what ``train`` and ``solved`` share.
+Each module ends with its ``CHECK``; ``grader.registry`` finds them (every module here
+that defines one) and puts them in report order. ``training`` is not a check: what ``train`` and ``solved`` share.
 """
+
+CONTRACT_METHODS = ("__init__", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "play")
+"""The contract's methods in the template's order: the report's order of the checks that grade them."""

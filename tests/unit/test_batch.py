@@ -5,8 +5,8 @@ from __future__ import annotations
 import csv
 import io
 
-from grader import batch, registry
-from grader.check import Result
+from grader import batch, class_report, registry
+from grader.check import ERRORS, Result
 
 
 def make_files(folder, names):
@@ -38,10 +38,11 @@ def test_a_student_folder_is_graded_by_its_one_file_or_said_why_not(tmp_path):
     make_files(tmp_path / "class" / "erin", ["solution.ipynb"])
     (tmp_path / "class" / "frank").mkdir()
     found = {s.name: s for s in batch.find_submissions([str(tmp_path / "class")])}
-    assert "2 candidate files" in found["carol"].problem and found["carol"].path is None
+    assert found["carol"].problem.id == "batch.several-files" and found["carol"].path is None
+    assert "2 candidate files" in found["carol"].problem.text
     assert found["dave"].path.endswith("agent_template.py")
     assert found["erin"].path.endswith("solution.ipynb")
-    assert "no .py or .ipynb file" in found["frank"].problem
+    assert found["frank"].problem.id == "batch.no-file" and "no .py or .ipynb file" in found["frank"].problem.text
 
 
 def test_jobs_follow_the_memory_as_well_as_the_cores(monkeypatch):
@@ -76,11 +77,15 @@ def test_a_grade_that_raises_costs_only_its_row(tmp_path, monkeypatch):
 
 
 def test_a_result_read_back_by_resume_names_the_same_mistake_as_when_it_was_graded(tmp_path):
-    lost = Result("get_samples", 15).fail("get_samples(5) raised ValueError: too many values to unpack (expected 4)")
-    lost.fail("Hint: old gym API: gymnasium's env.step() returns 5 values")
+    lost = Result("get_samples", 15).fail(ERRORS.raised(call="get_samples(5)", type="ValueError",
+                                                        message="too many values to unpack (expected 4)"))
+    lost.fail(ERRORS.old_gym_step(), ERRORS.traceback(traceback='  File "a.py", line 40'))
     results = [Result("init", 10, score=10), lost]
     graded = batch._row("alice", results, 3.0)
     path = tmp_path / "alice.json"
     batch.write_json(str(path), batch.gradescope(results, 3.0))
     resumed = batch._row_from_json("alice", str(path), [c for c in registry.CHECKS if c.id in ("init", "get_samples")])
-    assert graded["mistakes"] == resumed["mistakes"] == {"get_samples": "old gym API: gymnasium's env.step() returns 5 values"}
+    assert graded["mistakes"] == resumed["mistakes"] == {"get_samples": {"id": "error.old-gym-step", "values": {}}}
+    # and the words the class report shows for it are the hint's
+    summary = class_report.summarise([graded], registry.CHECKS)
+    assert summary["mistakes"][0]["mistake"].startswith("old gym API: gymnasium's env.step() returns 5 values")
