@@ -227,9 +227,12 @@ class Sandbox:
     list of checks).
     """
 
-    def __init__(self, path: str, seed: int, operations: Mapping[str, Callable] | None = None):
+    def __init__(self, path: str, seed: int, operations: Mapping[str, Callable] | None = None,
+                 child_main: Callable = worker.main):
         self.path = os.path.abspath(path)
         self.operations = dict(operations or {})
+        self.child_main = child_main
+        """What the child process runs: grader.worker.main (a test gives a scripted stand-in)."""
         self.seed = derive_seed(seed, "child")
         """The child's own seed: derived from the grader's, which the child never receives."""
         self.process = None
@@ -255,7 +258,7 @@ class Sandbox:
             user = {"uid": self.user.uid, "home": self.user.home, "path": self.user.path}
         else:
             user = None
-        self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT, user,
+        self.process = context.Process(target=self.child_main, args=(child_end, self.path, self.seed, KIT_ROOT, user,
                                                                  sorted(self.operations)),
                                        daemon=True, name="grader-submission")
         with _SPAWNING:  # the spawned interpreter inherits os.environ as it is now: without the grader's seed
