@@ -98,7 +98,6 @@ class ProxyEnv:
         self.render_mode = None
         self.metadata = {"render_modes": []}
         self.reward_range = (-float("inf"), float("inf"))
-        self.render_calls = 0
 
     def _call(self, method: str, *arguments: Any) -> Any:
         self._channel.send(("env", self._handle, method, list(arguments)))
@@ -116,8 +115,7 @@ class ProxyEnv:
         return observation, reward, terminated, truncated, info
 
     def render(self):
-        self.render_calls += 1
-        return None
+        return None  # no frames when grading: play(render=True) still runs
 
     def close(self) -> None:
         pass

@@ -2,25 +2,71 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
-from grader.check import Check, Context, Result, call, has_todo
+from grader.check import ERRORS, Check, Context, Result, call, has_todo
 from grader.child import Child, describe_action, describe_error, operation
-from kitcore.policy import softmax
+from grader.messages import Messages, Said, hint, note
 from grader.stats import hoeffding_tolerance
+from kitcore.policy import softmax
 
 SLOW_CALL = 0.020
 """Seconds per get_action call above which the check costs points (model.predict is ~0.057 s)."""
+SLOW_SCORE = 0.6
+"""The share of the points a correct but slow get_action earns."""
 FALSE_FAIL = 1e-6
 """The probability that a correct get_action fails the frequency test, at most."""
 
 
 GET_ACTION_BUDGET = 40.0
 """Seconds of get_action calls for the frequency test; a slow agent gets fewer draws (1000, 300 or 100 per case)."""
-PREDICT_HINT = ("model.predict costs ~57 ms per call here; model.predict_on_batch(x) or model(x) answers in "
-                "~0.6-1.6 ms, about 100x faster.")
+COMPARISON = ("{case}: model probabilities {probabilities}, your frequencies {frequencies} over {calls} calls "
+              "(tolerance ±{tolerance:.3f})")
+"""One case's frequencies beside its model's probabilities, in the report (wrong) and in -v (ok)."""
+
+MESSAGES = Messages(
+    "get_action",
+    too_slow="get_action takes {milliseconds:.0f} ms per call: too slow to test its frequencies in {budget:.0f} s, "
+             "and solving CartPole needs tens of thousands of calls.",
+    slow="get_action is correct but takes {milliseconds:.0f} ms per call (the limit is {limit:.0f} ms): solving "
+         "CartPole needs tens of thousands of calls.",
+    predict_on_batch=hint("model.predict costs ~57 ms per call here; model.predict_on_batch(x) or model(x) answers "
+                          "in ~0.6-1.6 ms, about 100x faster."),
+    case_raised="{case}: get_action raised {type}: {message}",
+    not_an_int="get_action returned {bad}; expected one int in range({num_actions}): return int(action).",
+    out_of_range="get_action returned {action} with {num_actions} actions; expected an int in range({num_actions}).",
+    wrong_frequencies="Frequencies do not follow the model: " + COMPARISON,
+    argmax=hint("it always picks the same action: argmax takes the most likely action; sample instead with "
+                "np.random.choice(self.actions, p=probabilities)."),
+    uniform=hint("the actions look uniformly random (env.action_space.sample()?): ask self.model for the "
+                 "probabilities and draw with them."),
+    kept_model=hint("a swapped-in or retrained model has no effect: ask self.model itself at every call, do not keep "
+                    "an old copy of it or of its weights."),
+    two_actions=hint("with 3 actions the draws are wrong: use self.actions, not a hard-coded 2."),
+    todo_marker=note("(Agent.get_action still has its TODO(student) marker: not implemented yet.)"),
+)
+
+
+@dataclasses.dataclass
+class Drawn:
+    """One case's draws beside its model: the frequencies of each action (None: get_action raised)."""
+
+    case: str
+    probabilities: np.ndarray | None = None
+    frequencies: np.ndarray | None = None
+    calls: int = 0
+
+    def comparison(self, tolerance: float) -> dict:
+        """The values of COMPARISON."""
+        return {"case": self.case, "probabilities": np.round(self.probabilities, 3).tolist(),
+                "frequencies": np.round(self.frequencies, 3).tolist(), "calls": self.calls, "tolerance": tolerance}
+
+    def follows(self, tolerance: float) -> bool:
+        """Every action's frequency within the tolerance of its probability."""
+        return bool(np.abs(self.frequencies - self.probabilities).max() <= tolerance)
 
 
 def check_get_action(ctx: Context, result: Result) -> None:
@@ -40,70 +86,102 @@ def check_get_action(ctx: Context, result: Result) -> None:
         return
     value = outcome.value
     seconds = value["seconds_per_call"]
-    draws = value["draws"]
+    milliseconds = seconds * 1000
     if value.get("too_slow"):
-        result.fail(f"get_action takes {seconds * 1000:.0f} ms per call: too slow to test its frequencies in "
-                    f"{GET_ACTION_BUDGET:.0f} s, and solving CartPole needs tens of thousands of calls. "
-                    + PREDICT_HINT)
+        result.fail(MESSAGES.too_slow(milliseconds=milliseconds, budget=GET_ACTION_BUDGET), MESSAGES.predict_on_batch())
         return
     total_tests = sum(case["num_actions"] for case in value["cases"])
-    tolerance = hoeffding_tolerance(draws, FALSE_FAIL / total_tests)
-    wrong = []
-    for case in value["cases"]:
-        if "error" in case:
-            error = case["error"]
-            result.fail(f"{case['case']}: get_action raised {error['type']}: {error['message']}")
-            if error.get("traceback"):
-                result.fail("Your code, where it happened:\n" + error["traceback"].rstrip())
-            wrong.append((case, None, None, ""))
-            continue
-        actions = case["actions"]
-        bad = [a for a in actions if not isinstance(a, int)]
-        if bad:
-            result.fail(f"get_action returned {bad[0]['bad']}; expected one int in range({case['num_actions']}): "
-                        "return int(action).")
-            return
-        out_of_range = [a for a in actions if not 0 <= a < case["num_actions"]]
-        if out_of_range:
-            result.fail(f"get_action returned {out_of_range[0]} with {case['num_actions']} actions; expected "
-                        f"an int in range({case['num_actions']}).")
-            return
-        probabilities = expected_probabilities(case["case"], third_observation)
-        frequencies = np.bincount(actions, minlength=case["num_actions"]) / len(actions)
-        gap = np.abs(frequencies - probabilities).max()
-        line = (f"{case['case']}: model probabilities {np.round(probabilities, 3).tolist()}, your frequencies "
-                f"{np.round(frequencies, 3).tolist()} over {len(actions)} calls (tolerance ±{tolerance:.3f})")
-        if gap > tolerance:
-            wrong.append((case, frequencies, probabilities, line))
-        else:
-            result.details.append("ok: " + line)
-    for case, frequencies, probabilities, line in wrong:
-        if line:
-            result.fail("Frequencies do not follow the model: " + line)
-    if wrong:
-        sampled = [(c, f, p, l) for c, f, p, l in wrong if f is not None]
-        if sampled and all(f.max() > 1 - tolerance for _c, f, _p, _l in sampled):
-            result.fail("Hint: it always picks the same action: argmax takes the most likely action; sample instead "
-                        "with np.random.choice(self.actions, p=probabilities).")
-        elif sampled and all(np.abs(f - 1 / len(f)).max() < tolerance for _c, f, _p, _l in sampled):
-            result.fail("Hint: the actions look uniformly random (env.action_space.sample()?): ask self.model for "
-                        "the probabilities and draw with them.")
-        elif any(c["case"].startswith("model B") for c, _f, _p, _l in wrong) and not any(
-                c["case"].startswith("model A") for c, _f, _p, _l in wrong):
-            result.fail("Hint: a swapped-in or retrained model has no effect: ask self.model itself at every call, "
-                        "do not keep an old copy of it or of its weights.")
-        elif any(c["case"].startswith("3 actions") for c, _f, _p, _l in wrong):
-            result.fail("Hint: with 3 actions the draws are wrong: use self.actions, not a hard-coded 2.")
-        if has_todo(ctx, "get_action"):
-            result.fail("(Agent.get_action still has its TODO(student) marker: not implemented yet.)")
+    tolerance = hoeffding_tolerance(value["draws"], FALSE_FAIL / total_tests)
+    wrong = wrong_cases(result, value["cases"], third_observation, tolerance)
+    if wrong is None:  # an action that is no action: told, and no frequency to compare
         return
-    result.details.append(f"{seconds * 1000:.2f} ms per call")
+    if wrong:
+        result.fail(*(MESSAGES.wrong_frequencies(**drawn.comparison(tolerance)) for drawn in wrong
+                      if drawn.frequencies is not None))
+        likely = likely_mistake(wrong, tolerance)
+        if likely is not None:
+            result.fail(likely)
+        if has_todo(ctx, "get_action"):
+            result.fail(MESSAGES.todo_marker())
+        return
+    result.details.append(f"{milliseconds:.2f} ms per call")
     if seconds > SLOW_CALL:
-        result.score = result.max_score * 0.6
-        result.fail(f"get_action is correct but takes {seconds * 1000:.0f} ms per call (the limit is "
-                    f"{SLOW_CALL * 1000:.0f} ms): solving CartPole needs tens of thousands of calls. " + PREDICT_HINT)
+        result.score = result.max_score * SLOW_SCORE
+        result.fail(MESSAGES.slow(milliseconds=milliseconds, limit=SLOW_CALL * 1000), MESSAGES.predict_on_batch())
         return
     result.score = result.max_score
+
+
+def wrong_cases(result: Result, cases: list[dict], third_observation: np.ndarray,
+                tolerance: float) -> list[Drawn] | None:
+    """The cases whose frequencies do not follow their model, or whose draws raised (those told at once).
+
+    None when a case returned an action that is not one int in range: that
+    is told, and the frequencies say nothing more. The cases that follow
+    their model go to the details.
+    """
+    wrong = []
+    for case in cases:
+        if "error" in case:
+            error = case["error"]
+            result.fail(MESSAGES.case_raised(case=case["case"], type=error["type"], message=error["message"]))
+            if error.get("traceback"):
+                result.fail(ERRORS.traceback(traceback=error["traceback"].rstrip()))
+            wrong.append(Drawn(case["case"]))
+            continue
+        invalid = invalid_action(case["actions"], case["num_actions"])
+        if invalid is not None:
+            result.fail(invalid)
+            return None
+        drawn = drawn_case(case, third_observation)
+        if drawn.follows(tolerance):
+            result.details.append("ok: " + COMPARISON.format(**drawn.comparison(tolerance)))
+        else:
+            wrong.append(drawn)
+    return wrong
+
+
+def invalid_action(actions: list, num_actions: int) -> Said | None:
+    """Expected: every action one int (the child described any other value as {"bad": ...}) in range(num_actions)."""
+    not_ints = [action for action in actions if not isinstance(action, int)]
+    if not_ints:
+        return MESSAGES.not_an_int(bad=not_ints[0]["bad"], num_actions=num_actions)
+    out_of_range = [action for action in actions if not 0 <= action < num_actions]
+    if out_of_range:
+        return MESSAGES.out_of_range(action=out_of_range[0], num_actions=num_actions)
+    return None
+
+
+def drawn_case(case: dict, third_observation: np.ndarray) -> Drawn:
+    """One case's frequencies beside the probabilities its model gives, computed here."""
+    actions = case["actions"]
+    return Drawn(case["case"], expected_probabilities(case["case"], third_observation),
+                 np.bincount(actions, minlength=case["num_actions"]) / len(actions), len(actions))
+
+
+def likely_mistake(wrong: list[Drawn], tolerance: float) -> Said | None:
+    """The hint for what the wrong cases have in common, if they show a known mistake."""
+    sampled = [drawn.frequencies for drawn in wrong if drawn.frequencies is not None]
+    names = [drawn.case for drawn in wrong]
+    if sampled and all(always_the_same(frequencies, tolerance) for frequencies in sampled):
+        return MESSAGES.argmax()
+    if sampled and all(uniform(frequencies, tolerance) for frequencies in sampled):
+        return MESSAGES.uniform()
+    if any(name.startswith("model B") for name in names) and not any(name.startswith("model A") for name in names):
+        return MESSAGES.kept_model()  # the first model right, the swapped-in or retrained one not
+    if any(name.startswith("3 actions") for name in names):
+        return MESSAGES.two_actions()
+    return None
+
+
+def always_the_same(frequencies: np.ndarray, tolerance: float) -> bool:
+    """One action drawn (nearly) every time."""
+    return bool(frequencies.max() > 1 - tolerance)
+
+
+def uniform(frequencies: np.ndarray, tolerance: float) -> bool:
+    """Every action drawn as often as any other, whatever the model says."""
+    return bool(np.abs(frequencies - 1 / len(frequencies)).max() < tolerance)
 
 
 KNOWN_MODELS = {
@@ -194,4 +272,4 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
 
 
 CHECK = Check("get_action", 10, "samples actions with the model's probabilities (statistical test), fast", "get_action",
-              check_get_action, operations=(draw_actions,))
+              check_get_action, operations=(draw_actions,), messages=MESSAGES)

@@ -8,45 +8,61 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.child import Child, ProxyEnv, operation, type_text
-from kitcore.envs import ENV_ID
+from grader.messages import Messages, Said
 from grader.recorded_env import RecordedEnv, add_env_problems
+from kitcore.envs import ENV_ID
+
+EPISODES = 3
+"""Episodes play is asked for: each must have happened on self.env, to its end."""
+
+MESSAGES = Messages(
+    "play",
+    not_a_list="{call} {returned}: return the list of the episodes' total rewards.",
+    changed_model="{call} changed the model: play must not learn (no fit, no train, no new model).",
+    env_recorded="{call}: the env recorded: {problem}",
+    episode_count="{call} played {played} episodes on self.env (each to its end?), expected {expected}.",
+    wrong_totals="{call} returned {rewards}, but the env's episodes paid {totals}.",
+    not_get_action="{call} did not choose every action with self.get_action.",
+)
 
 
 def check_play(ctx: Context, result: Result) -> None:
     """play returns the totals of the episodes that really happened and leaves the model as it was."""
-    episodes = 3
     recorded = RecordedEnv(ENV_ID, ctx.derived_seed("play"))
-    what = f"play({episodes})"
+    what = f"play({EPISODES})"
     outcome = call(ctx, result, play_episodes, {"env_handle": 0, "description": recorded.description(),
-                                         "num_episodes": episodes}, 60, what, "play", envs={0: recorded})
+                                                "num_episodes": EPISODES}, 60, what, "play", envs={0: recorded})
     if outcome is None:
         add_env_problems(result, recorded)
         return
-    value = outcome.value
+    problem = play_problem(outcome.value, recorded, what)
+    if problem is not None:
+        result.fail(problem)
+        return
+    result.details.append(f"{what} returned {outcome.value['returned']['rewards']}, as the env recorded; model "
+                          "unchanged")
+    result.score = result.max_score
+
+
+def play_problem(value: dict, recorded: RecordedEnv, what: str) -> Said | None:
+    """The first way play fell short (None: it did not): what it returned, the model, the env's record."""
     returned = value["returned"]
     if "error" in returned:
-        result.fail(f"{what} {returned['error']}: return the list of the episodes' total rewards.")
-        return
+        return MESSAGES.not_a_list(call=what, returned=returned["error"])
     if not value["model_unchanged"]:
-        result.fail(f"{what} changed the model: play must not learn (no fit, no train, no new model).")
-        return
-    played = recorded.episodes()
-    totals = [float(sum(e["rewards"])) for e in played]
+        return MESSAGES.changed_model(call=what)
     if recorded.problems:
-        result.fail(f"{what}: the env recorded: {recorded.problems[0]}")
-        return
-    if len(played) != episodes or any(not (e["terminated"] or e["truncated"]) for e in played):
-        result.fail(f"{what} played {len(played)} episodes on self.env (each to its end?), expected {episodes}.")
-        return
+        return MESSAGES.env_recorded(call=what, problem=recorded.problems[0])
+    played = recorded.episodes()
+    if len(played) != EPISODES or not all(episode["terminated"] or episode["truncated"] for episode in played):
+        return MESSAGES.episode_count(call=what, played=len(played), expected=EPISODES)
+    totals = [float(sum(episode["rewards"])) for episode in played]
     rewards = returned["rewards"]
-    if len(rewards) != episodes or not all(math.isclose(a, b, abs_tol=1e-6) for a, b in zip(rewards, totals)):
-        result.fail(f"{what} returned {rewards}, but the env's episodes paid {totals}.")
-        return
-    if value["get_action_calls"] != sum(len(e["actions"]) for e in played):
-        result.fail(f"{what} did not choose every action with self.get_action.")
-        return
-    result.details.append(f"{what} returned {rewards}, as the env recorded; model unchanged")
-    result.score = result.max_score
+    if len(rewards) != EPISODES or not all(math.isclose(a, b, abs_tol=1e-6) for a, b in zip(rewards, totals)):
+        return MESSAGES.wrong_totals(call=what, rewards=rewards, totals=totals)
+    if value["get_action_calls"] != sum(len(episode["actions"]) for episode in played):
+        return MESSAGES.not_get_action(call=what)
+    return None
 
 
 @operation
@@ -69,13 +85,12 @@ def play_episodes(child: Child, env_handle: int, description: dict, num_episodes
 
     agent.get_action = recording_get_action
     returned = agent.play(num_episodes)
-    same_model = agent.model is model
-    unchanged = same_model and all(np.array_equal(a, b) for a, b in zip(weights_before, model.get_weights()))
-    return {"returned": describe_rewards(returned), "model_unchanged": unchanged, "same_model": same_model,
-            "get_action_calls": len(asked), "render_calls": proxy.render_calls}
+    unchanged = agent.model is model and all(np.array_equal(a, b) for a, b in zip(weights_before, model.get_weights()))
+    return {"returned": describe_rewards(returned), "model_unchanged": unchanged, "get_action_calls": len(asked)}
 
 
-def describe_rewards(returned):
+def describe_rewards(returned) -> dict:
+    """The totals play returned, as floats, or what it returned instead."""
     if returned is None:
         return {"error": "returned None"}
     try:
@@ -85,4 +100,4 @@ def describe_rewards(returned):
 
 
 CHECK = Check("play", 5, "returns the totals of the episodes that happened, without learning", "play", check_play,
-              operations=(play_episodes,))
+              operations=(play_episodes,), messages=MESSAGES)
