@@ -13,7 +13,19 @@ from typing import Any
 import numpy as np
 
 from grader import wire
+from grader.messages import Messages, Said
 from kitcore.envs import make_env
+
+MESSAGES = Messages(
+    "env",
+    invalid_action="env.step() got {action}; an action is one int in range({actions})",
+    step_before_reset="env.step() was called before env.reset()",
+    recorded="The env recorded: {problem}",
+)
+"""What the grader's env refuses, and the line a check adds when a call it refused made the submission fail."""
+STEP_BEFORE_RESET_ERROR = "Cannot call env.step() before calling env.reset()"
+"""What the submission's code is raised for a step before any reset: gymnasium's own words, so that the hint for
+them (error.reset-first) follows."""
 
 
 class RecordedEnv:
@@ -27,7 +39,8 @@ class RecordedEnv:
         self.seed = seed
         self.resets = 0
         self.events: list[dict] = []
-        self.problems: list[str] = []
+        self.refused: list[Said] = []
+        """What the env refused, in order (env.invalid-action, env.step-before-reset)."""
         self.episode_over = True
 
     def description(self) -> dict:
@@ -48,13 +61,12 @@ class RecordedEnv:
             action = arguments[0] if arguments else None
             valid = as_action(action, int(self.env.action_space.n))
             if valid is None:
-                problem = (f"env.step() got {action_text(action)}; an action is one int in "
-                           f"range({int(self.env.action_space.n)})")
-                self.problems.append(problem)
-                return "env_error", problem
+                refusal = MESSAGES.invalid_action(action=action_text(action), actions=int(self.env.action_space.n))
+                self.refused.append(refusal)
+                return "env_error", refusal.text
             if not self.events:
-                self.problems.append("env.step() was called before env.reset()")
-                return "env_error", "Cannot call env.step() before calling env.reset()"
+                self.refused.append(MESSAGES.step_before_reset())
+                return "env_error", STEP_BEFORE_RESET_ERROR
             with warnings.catch_warnings():  # stepping past the end is recorded, not warned about
                 warnings.simplefilter("ignore")
                 observation, reward, terminated, truncated, _info = self.env.step(valid)
@@ -65,6 +77,11 @@ class RecordedEnv:
                 self.episode_over = True
             return "env_reply", (observation, float(reward), bool(terminated), bool(truncated), {})
         return "env_error", f"the grader's env has no method {method!r}"
+
+    @property
+    def problems(self) -> list[str]:
+        """What the env refused, in words."""
+        return [refusal.text for refusal in self.refused]
 
     def episodes(self) -> list[dict]:
         """The record cut into episodes: observations seen, actions, rewards, how each ended."""
@@ -105,5 +122,5 @@ def action_text(action: Any) -> str:
 
 def add_env_problems(result, recorded: RecordedEnv) -> None:
     """The first thing the env refused (an invalid action, a step before reset), as a line of the check's result."""
-    for problem in recorded.problems[:1]:
-        result.fail("The env recorded: " + problem)
+    for refusal in recorded.refused[:1]:
+        result.fail(MESSAGES.recorded(problem=refusal.text))
