@@ -148,5 +148,5 @@ def listing(tables: Iterable[Messages]) -> str:
     width = max((len(message.id) for message in messages), default=2) + 2
     lines = [f"{'id':<{width}}{'kind':<9}text ({{name}}: a value of the submission's)"]
     for message in messages:
-        lines.append(f"{message.id:<{width}}{message.kind:<9}{message.text}")
+        lines.append(f"{message.id:<{width}}{message.kind:<9}{message.text.replace(chr(10), ' / ')}")
     return "\n".join(lines)

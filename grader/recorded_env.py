@@ -78,11 +78,6 @@ class RecordedEnv:
             return "env_reply", (observation, float(reward), bool(terminated), bool(truncated), {})
         return "env_error", f"the grader's env has no method {method!r}"
 
-    @property
-    def problems(self) -> list[str]:
-        """What the env refused, in words."""
-        return [refusal.text for refusal in self.refused]
-
     def episodes(self) -> list[dict]:
         """The record cut into episodes: observations seen, actions, rewards, how each ended."""
         episodes: list[dict] = []

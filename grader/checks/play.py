@@ -51,8 +51,8 @@ def play_problem(value: dict, recorded: RecordedEnv, what: str) -> Said | None:
         return MESSAGES.not_a_list(call=what, returned=returned["error"])
     if not value["model_unchanged"]:
         return MESSAGES.changed_model(call=what)
-    if recorded.problems:
-        return MESSAGES.env_recorded(call=what, problem=recorded.problems[0])
+    if recorded.refused:
+        return MESSAGES.env_recorded(call=what, problem=recorded.refused[0].text)
     played = recorded.episodes()
     if len(played) != EPISODES or not all(episode["terminated"] or episode["truncated"] for episode in played):
         return MESSAGES.episode_count(call=what, played=len(played), expected=EPISODES)
