@@ -1,70 +1,221 @@
-"""``python -m grader``: the command line. It parses the arguments and prints; ``grader.engine`` grades.
+"""``python -m grader``: the command line. It parses the arguments and prints; ``grader.engine`` grades and
+``grader.packaging`` writes what the kit hands out (``bundle``, ``handout``, ``classroom``).
 
 ``main(argv) -> int`` runs in-process for the tests: 0 on full marks, 1 when
-any check falls short, 2 on a usage error.
+any check falls short, 2 on a usage error (one line, ``python -m grader: error:
+...``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
 import os
 import sys
+from typing import Callable
 
-from grader import batch, engine, packaging, plots, registry, sandbox
+from grader import batch, classroom, engine, messages, packaging, plots, registry, sandbox
 from grader.report import gradescope, printable_everywhere, write_json
+
+DEFAULT_SUBMISSION = "agent_template.py"
 
 
 class UsageError(Exception):
-    pass
+    """A usage problem found outside argparse (the seed file, $GRADER_SEED): exit code 2, one line."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, with a usage error told in one line, ``python -m grader: error: ...``, and exit code 2; the
+    usage itself is --help's."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+# argparse types: each turns one argument's text into its value, or says in one line why it cannot
+# (argparse prints "python -m grader: error: argument --budget: must be ...").
+
+def positive_seconds(text: str) -> float:
+    """A training budget: a positive, finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """A count such as --jobs: a whole number of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def submission_path(text: str) -> str:
+    """What can be graded: a .py file, a notebook, or a folder of submissions; it must exist."""
+    if not os.path.exists(text):
+        raise argparse.ArgumentTypeError(f"no such file: {text}")
+    if not os.path.isdir(text) and not text.endswith(batch.CANDIDATE_SUFFIXES):
+        raise argparse.ArgumentTypeError(f"{text} is neither a .py file nor a notebook (.ipynb)")
+    return text
+
+
+def file_ending_in(suffix: str) -> Callable[[str], str]:
+    """The type of a file to write whose name must end in suffix (any case): --plot's .png, --report's .md."""
+    def named(text: str) -> str:
+        if not text.lower().endswith(suffix):
+            raise argparse.ArgumentTypeError(f"must name a {suffix} file, got {text}")
+        return text
+
+    named.__name__ = f"{suffix[1:]}_file"
+    return named
+
+
+def zip_file(text: str) -> str:
+    """bundle's --out: Gradescope takes the autograder as a .zip."""
+    if not text.endswith(".zip"):
+        raise argparse.ArgumentTypeError(f"must name a .zip file, got {text}")
+    return text
+
+
+def handout_destination(text: str) -> str:
+    """handout's --out: a .zip, or a folder that is new or empty, so that nothing is overwritten."""
+    if text.endswith(".zip"):
+        return text
+    if os.path.isfile(text):
+        raise argparse.ArgumentTypeError(f"{text} is a file: name a folder (or a .zip)")
+    if os.path.isdir(text) and any(os.scandir(text)):
+        raise argparse.ArgumentTypeError(f"{text} is a folder that is not empty: name a new one, so that nothing "
+                                         "is overwritten")
+    return text
+
+
+def repository_folder(text: str) -> str:
+    """classroom's --out: the template repository's folder (written into, what it has kept)."""
+    if text.endswith(".zip"):
+        raise argparse.ArgumentTypeError("names the template repository's folder, not a .zip")
+    if os.path.isfile(text):
+        raise argparse.ArgumentTypeError(f"{text} is a file: name a folder")
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """``python -m grader [PATH ...]``: grade files, or a class."""
     ids = registry.check_ids()
     quick = [check.id for check in registry.CHECKS if check.slow]
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="python -m grader",
         description="Grade a cross-entropy agent (a .py file defining class Agent) method by method.",
         epilog="For hosting it: python -m grader bundle (Gradescope), handout (the students' kit, a .zip or a "
                "repository) and classroom (GitHub Classroom's workflow); each takes --help.",
     )
-    parser.add_argument("paths", nargs="*", metavar="PATH", default=None,
-                        help="the .py files (or .ipynb notebooks) to grade (default: agent_template.py)")
+    parser.add_argument("paths", nargs="*", metavar="PATH", type=submission_path,
+                        help=f"the .py files (or .ipynb notebooks) to grade, or a folder of them "
+                             f"(default: {DEFAULT_SUBMISSION})")
     parser.add_argument("--check", action="append", metavar="ID", choices=ids,
                         help="run only this check; repeat for more (ids: " + ", ".join(ids) + ")")
     parser.add_argument("--list", action="store_true", help="list the checks, their points and what each proves")
+    parser.add_argument("--markdown", action="store_true", help="with --list: the table in Markdown (the README's)")
+    parser.add_argument("--list-messages", action="store_true",
+                        help="list every message the grader can say: its id, kind and text")
     parser.add_argument("--quick", action="store_true", help="every check except " + " and ".join(quick))
     parser.add_argument("--seed", type=int, default=None,
                         help=f"the grader's seed (default: ${sandbox.SEED_VARIABLE}, else {engine.DEFAULT_SEED}); "
                              "same file and seed, same report")
-    parser.add_argument("--budget", type=float, default=600.0, metavar="SECONDS",
+    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
                         help="training time allowed for the solved check (default: 600)")
     parser.add_argument("-v", "--verbose", action="store_true", help="also show what passed and what the code printed")
     parser.add_argument("--seed-file", metavar="PATH",
                         help="read the grader's seed from this file (empty: the default seed); GitHub Classroom's "
                              "workflow writes its secret there, where a step's environment cannot carry it")
     parser.add_argument("--json", metavar="PATH", help="write Gradescope's results.json schema to PATH")
-    parser.add_argument("--plot", metavar="PATH.png",
+    parser.add_argument("--plot", metavar="PATH.png", type=file_ending_in(".png"),
                         help="draw what the solved check saw of the training (mean and bound per iteration, the "
                              "check-ups, the evaluation) to PATH.png")
     group = parser.add_argument_group("grading a class (a folder of submissions, or several PATHs)")
-    group.add_argument("--jobs", type=int, default=None,
+    group.add_argument("--jobs", type=positive_int, default=None,
                        help=f"submissions graded at once (default: what the cores and the memory allow, "
                             f"{batch.default_jobs()} here)")
     group.add_argument("--csv", metavar="PATH", help="write one row per submission: total, points per check, reasons")
     group.add_argument("--json-dir", metavar="DIR", help="write each submission's results.json (and report) here")
     group.add_argument("--resume", action="store_true", help="skip submissions whose result is in --json-dir already")
-    group.add_argument("--report", metavar="PATH.md",
+    group.add_argument("--report", metavar="PATH.md", type=file_ending_in(".md"),
                        help="write what the class got wrong (totals and their histogram, pass rates, the commonest "
                             "mistakes with who made them) as Markdown to PATH.md")
     return parser
 
 
-def list_checks() -> str:
+def bundle_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog="python -m grader bundle",
+        description="Gradescope's autograder zip: the grader, its requirements and a secret seed.")
+    parser.add_argument("--out", required=True, metavar="PATH.zip", type=zip_file)
+    parser.add_argument("--seed", type=int, default=None,
+                        help=f"the instructor's grading seed (default: ${sandbox.SEED_VARIABLE}, else a new secret one)")
+    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
+                        help="training seconds for the solved check (default: 600)")
+    return parser
+
+
+def handout_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog="python -m grader handout",
+        description="The students' kit (no solution): a .zip, or a folder laid out as a repository.")
+    parser.add_argument("--out", required=True, metavar="PATH.zip or DIR", type=handout_destination)
+    parser.add_argument("--classroom", action="store_true",
+                        help=f"include GitHub Classroom's workflow ({classroom.WORKFLOW})")
+    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
+                        help="training seconds for the solved check (default: 600)")
+    return parser
+
+
+def classroom_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog="python -m grader classroom",
+        description="GitHub Classroom's autograding workflow, written into a template repository (a folder).")
+    parser.add_argument("--out", required=True, metavar="DIR", type=repository_folder)
+    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
+                        help="training seconds for the solved check (default: 600)")
+    return parser
+
+
+COMMANDS: dict[str, Callable[[], argparse.ArgumentParser]] = {
+    "bundle": bundle_parser, "handout": handout_parser, "classroom": classroom_parser}
+"""``python -m grader COMMAND ...``: what the kit hands out. A first argument that is none of these is a PATH."""
+
+
+def list_checks(markdown: bool = False) -> str:
+    """``--list``: each check's id, points and what it proves, and the total; with ``markdown``, the README's
+    table."""
+    total = sum(check.points for check in registry.CHECKS)
+    if markdown:
+        lines = ["| id | points | what it proves |", "|---|---|---|"]
+        lines += [f"| `{check.id}` | {check.points:g} | {markdown_cell(check.summary)} |" for check in registry.CHECKS]
+        lines.append(f"| total | {total:g} | |")
+        return "\n".join(lines)
     lines = [f"{'id':<17}{'points':>6}  what it proves"]
-    for check in registry.CHECKS:
-        lines.append(f"{check.id:<17}{check.points:>6g}  {check.summary}")
-    lines.append(f"{'total':<17}{sum(c.points for c in registry.CHECKS):>6g}")
+    lines += [f"{check.id:<17}{check.points:>6g}  {check.summary}" for check in registry.CHECKS]
+    lines.append(f"{'total':<17}{total:>6g}")
     return "\n".join(lines)
+
+
+def markdown_cell(text: str) -> str:
+    """Text that stays in its table cell: a '|' would end it."""
+    return text.replace("|", "\\|")
+
+
+def seed_of(text: str, source: str) -> int:
+    try:
+        return int(text)
+    except ValueError as error:
+        raise UsageError(f"{source} must hold an integer, got {text[:20]!r}") from error
 
 
 def resolve_seed(seed: int | None, seed_file: str | None = None) -> int:
@@ -79,21 +230,77 @@ def resolve_seed(seed: int | None, seed_file: str | None = None) -> int:
             raise UsageError(f"cannot read the seed file {seed_file}: {error.strerror}") from error
     else:
         text, source = os.environ.get(sandbox.SEED_VARIABLE, "").strip(), f"${sandbox.SEED_VARIABLE}"
-    if not text:
-        return engine.DEFAULT_SEED
+    return seed_of(text, source) if text else engine.DEFAULT_SEED
+
+
+def in_batch_mode(arguments: argparse.Namespace) -> bool:
+    """Several submissions (or a folder), or a class's outputs asked for: graded as a class."""
+    return (len(arguments.paths) > 1 or any(os.path.isdir(path) for path in arguments.paths)
+            or bool(arguments.csv or arguments.json_dir or arguments.jobs))
+
+
+def combination_problem(arguments: argparse.Namespace) -> str | None:
+    """Why these flags cannot go together (each is fine alone), or None."""
+    batch_mode = in_batch_mode(arguments)
+    if arguments.json and batch_mode:
+        return "--json writes one submission's results; for several, use --json-dir DIR"
+    if arguments.resume and not arguments.json_dir:
+        return "--resume needs --json-dir, where the finished results are"
+    if arguments.plot and batch_mode:
+        return ("--plot draws one submission's training; in a batch, each picture goes beside its results.json in "
+                "--json-dir DIR")
+    if arguments.report and not batch_mode:
+        return "--report is the report of a class: give a folder of submissions (or several files)"
+    return None
+
+
+def parse_grading(argv: list[str]) -> argparse.Namespace:
+    """The grading command line, checked as a whole: the paths (agent_template.py when none) and ``seed``
+    resolved. A problem exits through argparse (SystemExit 2, after its one-line error)."""
+    parser = build_parser()
+    arguments = parser.parse_args(argv)
+    if arguments.markdown and not arguments.list:
+        parser.error("--markdown formats --list's table: give both")
+    if arguments.list or arguments.list_messages:
+        return arguments
     try:
-        return int(text)
-    except ValueError as error:
-        raise UsageError(f"{source} must hold an integer, got {text[:20]!r}") from error
+        arguments.paths = arguments.paths or [submission_path(DEFAULT_SUBMISSION)]
+    except argparse.ArgumentTypeError as error:
+        parser.error(str(error))
+    problem = combination_problem(arguments)
+    if problem:
+        parser.error(problem)
+    try:
+        seed = resolve_seed(arguments.seed, arguments.seed_file)
+    except UsageError as error:
+        parser.error(str(error))
+    # A seed from $GRADER_SEED or a seed file is a hosted grader's secret: the report does not print it.
+    arguments.secret_seed = arguments.seed is None and seed != engine.DEFAULT_SEED
+    arguments.seed = seed
+    return arguments
 
 
-def validate_path(path: str) -> None:
-    if not os.path.exists(path):
-        raise UsageError(f"no such file: {path}")
-    if os.path.isdir(path):
-        return  # a folder of submissions
-    if not path.endswith((".py", ".ipynb")):
-        raise UsageError(f"{path} is neither a .py file nor a notebook (.ipynb)")
+def main(argv: list[str] | None = None, out=None, err=None) -> int:
+    """The command line; ``out`` and ``err`` default to sys.stdout and sys.stderr."""
+    out = out or sys.stdout
+    err = err or sys.stderr
+    printable_everywhere(out)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv[0] if argv and argv[0] in COMMANDS else None
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):  # argparse's --help and errors
+            arguments = parse_command(command, argv[1:]) if command else parse_grading(argv)
+    except SystemExit as exit_request:  # argparse has printed --help, or a one-line error
+        return int(exit_request.code or 0)
+    if command:
+        for line in hand_out(command, arguments):
+            print(line, file=out)
+        return 0
+    if arguments.list or arguments.list_messages:
+        print(list_checks(arguments.markdown) if arguments.list else messages.listing(registry.message_tables()),
+              file=out)
+        return 0
+    return grade(arguments, selected_checks(arguments), out)
 
 
 def selected_checks(arguments) -> list:
@@ -104,57 +311,16 @@ def selected_checks(arguments) -> list:
     return list(registry.CHECKS)
 
 
-def main(argv: list[str] | None = None, out=None, err=None) -> int:
-    """The command line; ``out`` and ``err`` default to sys.stdout and sys.stderr."""
-    out = out or sys.stdout
-    err = err or sys.stderr
-    printable_everywhere(out)
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in packaging.COMMANDS:
-        return packaging.main(argv, out=out, err=err)
-    parser = build_parser()
-    try:
-        arguments = parser.parse_args(argv)
-    except SystemExit as exit_request:  # argparse has printed its one-line error (or --help)
-        return int(exit_request.code or 0)
-    if arguments.list:
-        print(list_checks(), file=out)
-        return 0
-    try:
-        paths = arguments.paths or ["agent_template.py"]
-        for path in paths:
-            validate_path(path)
-        if arguments.budget <= 0:
-            raise UsageError("--budget must be a positive number of seconds")
-        batch_mode = len(paths) > 1 or any(os.path.isdir(p) for p in paths) or bool(
-            arguments.csv or arguments.json_dir or arguments.jobs)
-        if arguments.json and batch_mode:
-            raise UsageError("--json writes one submission's results; for several, use --json-dir DIR")
-        if arguments.resume and not arguments.json_dir:
-            raise UsageError("--resume needs --json-dir, where the finished results are")
-        if arguments.jobs is not None and arguments.jobs < 1:
-            raise UsageError("--jobs must be a positive integer")
-        if arguments.plot and batch_mode:
-            raise UsageError("--plot draws one submission's training; in a batch, each picture goes beside its "
-                             "results.json in --json-dir DIR")
-        if arguments.report and not batch_mode:
-            raise UsageError("--report is the report of a class: give a folder of submissions (or several files)")
-        for option, suffix in (("plot", ".png"), ("report", ".md")):
-            value = getattr(arguments, option)
-            if value and not value.lower().endswith(suffix):
-                raise UsageError(f"--{option} must name a {suffix} file, got {value}")
-        seed = resolve_seed(arguments.seed, arguments.seed_file)
-    except UsageError as error:
-        print(f"python -m grader: error: {error}", file=err)
-        return 2
-    checks = selected_checks(arguments)
-    if batch_mode:
-        return batch.grade_batch(paths, checks, seed, arguments.budget, arguments.jobs or batch.default_jobs(),
-                                 arguments.csv, arguments.json_dir, arguments.resume, out, arguments.report)
+def grade(arguments: argparse.Namespace, checks: list, out) -> int:
+    """Grade the paths (as a class in batch mode); the exit code: 0 when every check earned all its points."""
+    if in_batch_mode(arguments):
+        return batch.grade_batch(arguments.paths, checks, arguments.seed, arguments.budget,
+                                 arguments.jobs or batch.default_jobs(), arguments.csv, arguments.json_dir,
+                                 arguments.resume, out, arguments.report)
     all_full = True
-    for path in paths:
-        results, elapsed = engine.grade(path, checks, seed, arguments.budget, arguments.verbose, out=out,
-                                        secret_seed=arguments.seed is None and seed != engine.DEFAULT_SEED)
+    for path in arguments.paths:
+        results, elapsed = engine.grade(path, checks, arguments.seed, arguments.budget, arguments.verbose, out=out,
+                                        secret_seed=arguments.secret_seed)
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
             write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))
@@ -164,3 +330,31 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
                   f"No plot: the solved check did not train this agent (nothing written to {arguments.plot}).",
                   file=out)
     return 0 if all_full else 1
+
+
+def parse_command(command: str, argv: list[str]) -> argparse.Namespace:
+    """``bundle``, ``handout`` or ``classroom``'s arguments, checked as a whole (SystemExit 2 on a problem)."""
+    parser = COMMANDS[command]()
+    arguments = parser.parse_args(argv)
+    if command == "classroom" or getattr(arguments, "classroom", False):
+        problem = classroom.budget_refusal(arguments.budget)
+        if problem:
+            parser.error(problem)
+    if command == "bundle" and arguments.seed is None:
+        text = os.environ.get(sandbox.SEED_VARIABLE, "").strip()
+        try:
+            arguments.seed = seed_of(text, f"${sandbox.SEED_VARIABLE}") if text else None
+        except UsageError as error:
+            parser.error(str(error))
+    return arguments
+
+
+def hand_out(command: str, arguments: argparse.Namespace) -> list[str]:
+    """Write what ``command`` hands out; what was written, one line each."""
+    if command == "bundle":
+        return [packaging.bundle(arguments.out, arguments.seed, arguments.budget)]
+    if command == "handout":
+        return [packaging.handout(arguments.out, arguments.classroom, arguments.budget)]
+    return [*packaging.classroom_into(arguments.out, arguments.budget),
+            f"Commit and push {arguments.out} as the assignment's template repository, and add the secret "
+            f"{sandbox.SEED_VARIABLE} (a number) to the repository or the organisation."]

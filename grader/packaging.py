@@ -1,13 +1,10 @@
 """What the kit hands out: ``python -m grader bundle`` (Gradescope's autograder zip), ``python -m grader handout``
 (the students' kit, as a .zip or as a repository folder) and ``python -m grader classroom`` (GitHub Classroom's
-workflow, written into a template repository)."""
+workflow, written into a template repository). ``grader.cli`` parses their command lines."""
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
-import re
 import secrets
 import zipfile
 from pathlib import Path
@@ -15,8 +12,6 @@ from pathlib import Path
 from grader import classroom
 
 KIT = Path(__file__).resolve().parent.parent
-COMMANDS = ("bundle", "handout", "classroom")
-"""``python -m grader bundle ...``, ``python -m grader handout ...`` and ``python -m grader classroom ...``."""
 GRADER = KIT / "grader"
 SHIPPED_PACKAGES = (GRADER, KIT / "kitcore")
 """What the grader runs on: itself and the neutral core it shares with the lecture's tooling."""
@@ -81,55 +76,20 @@ def bundle(out: str, seed: int | None, budget: float) -> str:
     return f"Wrote {out} (seed {seed}, budget {budget:g} s): upload it as the assignment's autograder."
 
 
-def _section(markdown: str, heading: str) -> str:
-    """One '## ' section of the kit's README, heading included."""
-    match = re.search(rf"^## {re.escape(heading)}\n.*?(?=^## |\Z)", markdown, flags=re.M | re.S)
-    if not match:
-        raise ValueError(f"README.md has no section '## {heading}'")
-    return match.group(0).rstrip() + "\n"
+STUDENT_README = KIT / "docs" / "student.md"
+"""The students' README (the handout's README.md), a file of its own; its GitHub Classroom section stands
+between the two marker lines below and is shipped only in a Classroom handout."""
+CLASSROOM_ONLY = ("<!-- GitHub Classroom only -->", "<!-- end of GitHub Classroom only -->")
 
 
 def student_readme(on_classroom: bool = False) -> str:
-    readme = (KIT / "README.md").read_text(encoding="utf-8")
-    return "\n".join([
-        "# Implementing an intelligent agent: your CartPole kit\n",
-        "Your task: fill in `agent_template.py` so that the agent learns CartPole-v0 by the cross-entropy",
-        "method with a Keras network, reaching an average of 195 over 100 episodes. Work in the `.py`",
-        "file, or in a Jupyter notebook if you prefer: the grader takes both.\n",
-        "## Set up\n",
-        "Python 3.10 to 3.13, in a fresh virtual environment or an Anaconda shell:\n",
-        "```bash\npip install -r requirements.txt\npython agent_template.py\n```\n",
-        "or with conda: `conda env create -f environment.yml`, then `conda activate cartpole-kit`.\n",
-        "## Check your work, method by method\n",
-        "```bash\npython -m grader                       # grades agent_template.py",
-        "python -m grader --check get_samples   # one method",
-        "python -m grader --quick               # everything but the long 'solved' check",
-        "python -m grader --plot curve.png      # also draws the training the solved check saw",
-        "python -m grader my_agent.ipynb        # a notebook\n```\n",
-        "Work through the TODOs in order: `__init__`, `generate_model`, `get_action`, `get_samples`,",
-        "`filter_episodes`, `train`. Each failing check says what was called, what was expected and",
-        "what came back.\n",
-        *([CLASSROOM_README] if on_classroom else []),
-        _section(readme, "CartPole-v0, as the env itself says"),
-        _section(readme, "The cross-entropy method"),
-        _section(readme, "The contract"),
-        _section(readme, "Old gym (the slides) versus gymnasium (this kit)"),
-        "## The gym basics of the lectorial\n",
-        "`python gym_basics.py random | loop | spaces | play` runs the lectorial's demos; "
-        "`python gym_basics.py play pong` needs `pip install ale-py`.\n",
-    ])
-
-
-CLASSROOM_README = """## Your grade on GitHub
-
-Every push runs the same grader on GitHub (the repository's **Actions** tab, workflow "Autograding
-Tests"): one step per check, each earning its points when the check passes and none otherwise, so a
-check with partial points here is worth nothing there until it passes. The step's log is the grader's
-report; the picture of your training is the run's `learning-curve` artifact. Run `python -m grader`
-here first: it is the same report, in seconds instead of a push. GitHub grades `agent_template.py`
-only: if you work in a notebook, copy your finished agent into that file before you push. Do not edit
-`.github/` or `grader/`: your lecturer sees the changes.
-"""
+    """docs/student.md as the students get it: its GitHub Classroom section only in a Classroom handout, and
+    never the marker lines themselves."""
+    text = STUDENT_README.read_text(encoding="utf-8")
+    opening, closing = CLASSROOM_ONLY
+    begin, end = text.index(opening), text.index(closing) + len(closing)
+    section = text[begin + len(opening):end - len(closing)].strip("\n") + "\n\n"
+    return text[:begin] + (section if on_classroom else "") + text[end:].lstrip("\n")
 
 
 def handout_files(on_classroom: bool = False, budget: float = 600.0) -> dict[str, bytes | str]:
@@ -206,60 +166,3 @@ def classroom_into(folder: str, budget: float) -> list[str]:
         done.append(f"note: there is no {classroom.STUDENT_FILE}, the file the workflow grades "
                     "(python -m grader handout --out DIR --classroom lays out the whole kit)")
     return done
-
-
-def _budget(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError("must be a positive number of seconds")
-    return value
-
-
-def main(argv: list[str], out, err) -> int:
-    command = argv[0]
-    parser = argparse.ArgumentParser(prog=f"python -m grader {command}", description={
-        "bundle": "Gradescope's autograder zip: the grader, its requirements and a secret seed.",
-        "handout": "The students' kit (no solution): a .zip, or a folder laid out as a repository.",
-        "classroom": "GitHub Classroom's autograding workflow, written into a template repository (a folder)."}[command])
-    parser.add_argument("--out", required=True, metavar={"bundle": "PATH.zip", "handout": "PATH.zip or DIR",
-                                                          "classroom": "DIR"}[command])
-    if command == "bundle":
-        parser.add_argument("--seed", type=int, default=None,
-                            help="the instructor's grading seed (default: $GRADER_SEED, else a new secret one)")
-    if command == "handout":
-        parser.add_argument("--classroom", action="store_true",
-                            help="include GitHub Classroom's workflow (.github/workflows/classroom.yml)")
-    parser.add_argument("--budget", type=_budget, default=600.0,
-                        help="training seconds for the solved check (default: 600)")
-    try:
-        arguments = parser.parse_args(argv[1:])
-    except SystemExit as exit_request:
-        return int(exit_request.code or 0)
-    zipped = arguments.out.endswith(".zip")
-    problem = None
-    if command == "bundle" and not zipped:
-        problem = "--out must name a .zip file"
-    elif command != "bundle" and not zipped and os.path.isfile(arguments.out):
-        problem = f"--out {arguments.out} is a file: name a folder (or, for handout, a .zip)"
-    elif command == "handout" and not zipped and os.path.isdir(arguments.out) and any(Path(arguments.out).iterdir()):
-        problem = f"--out {arguments.out} is a folder that is not empty: name a new one, so that nothing is overwritten"
-    elif command == "classroom" and zipped:
-        problem = "--out names the template repository's folder, not a .zip"
-    elif command == "classroom" or getattr(arguments, "classroom", False):
-        problem = classroom.budget_refusal(arguments.budget)
-    if problem:
-        print(f"python -m grader {command}: error: {problem}", file=err)
-        return 2
-    if command == "bundle":
-        seed = arguments.seed
-        if seed is None and os.environ.get("GRADER_SEED", "").strip():
-            seed = int(os.environ["GRADER_SEED"])
-        print(bundle(arguments.out, seed, arguments.budget), file=out)
-    elif command == "handout":
-        print(handout(arguments.out, arguments.classroom, arguments.budget), file=out)
-    else:
-        for line in classroom_into(arguments.out, arguments.budget):
-            print(line, file=out)
-        print(f"Commit and push {arguments.out} as the assignment's template repository, and add the secret "
-              "GRADER_SEED (a number) to the repository or the organisation.", file=out)
-    return 0

@@ -114,19 +114,12 @@ def test_the_env_id_is_the_same_in_every_file_that_names_it():
 def test_the_readme_map_names_every_top_level_folder_and_file():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     map_section = readme.split("\n## Where things live\n", 1)[1].split("\n## ", 1)[0]
-    tracked = ["agent_template.py", "agent_solution.py", "gym_basics.py", "grader/", "teaching/", "tests/",
-               "benchmarks/", "docs/", "requirements.txt", "environment.yml", ".ci/run"]
+    tracked = ["agent_template.py", "agent_solution.py", "gym_basics.py", "grader/", "teaching/", "kitcore/",
+               "tests/", "benchmarks/", "docs/", "requirements.txt", "environment.yml", ".ci/run"]
     for name in tracked:
         assert f"`{name}" in map_section, name
     for path in ROOT.iterdir():
         if path.is_dir() and not path.name.startswith((".", "_")) and path.name not in ("venv",):
             assert f"`{path.name}/" in map_section, f"README's map lacks {path.name}/"
-
-
-def test_the_readme_table_of_checks_follows_the_registry():
-    from grader import registry
-
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    rows = re.findall(r"^\| `(\w+)` \| (\d+) \|", readme, re.M)
-    assert [(check_id, float(points)) for check_id, points in rows] == [
-        (check.id, float(check.points)) for check in registry.CHECKS], "update the README's table of checks"
+    for path in sorted((ROOT / "docs").glob("*.md")):
+        assert f"(docs/{path.name})" in map_section, f"README's map does not link docs/{path.name}"

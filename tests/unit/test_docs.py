@@ -1,0 +1,213 @@
+"""The documents against the code: every flag of every command is listed where the command is described, no
+document names a flag that does not exist, the README's table of checks is the registry's, links lead
+somewhere, and the students' README is docs/student.md.
+
+No TensorFlow: the parsers of modules that import it (the sweep, the template, the benchmarks) are read from
+their source, every ``add_argument`` call; the others are built, as argparse builds them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+import gym_basics
+from grader import cli, packaging, registry
+from teaching import settings
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "benchmarks" / "README.md"]
+README_LIMIT = 250
+"""Lines: a README each reader can finish."""
+FOREIGN_FLAGS = {
+    "--no-cache-dir": "pip's, in the fresh install the Classroom benchmark times",
+    "--quiet": "pip's, in the Classroom step's setup-command",
+}
+"""Flags the documents quote from other programs."""
+FLAG = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
+HELP = {"-h", "--help"}
+"""Every command has them; the documents may name them."""
+
+
+class Built(Exception):
+    """Raised in place of parsing, carrying the parser that was about to parse."""
+
+
+def parser_built_by(function, monkeypatch) -> argparse.ArgumentParser:
+    """The parser that ``function([])`` builds and parses with, for a module that builds its parser inline."""
+    def stop(parser, *args, **kwargs):
+        raise Built(parser)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(argparse.ArgumentParser, "parse_known_args", stop)
+        with pytest.raises(Built) as built:
+            function([])
+    return built.value.args[0]
+
+
+def lecture_agent_stand_in() -> type:
+    """A class holding the lecture Agent's settings (its annotated class attributes that hold a number), read
+    from agent_solution.py's source: importing the lecture imports Keras."""
+    tree = ast.parse((ROOT / "agent_solution.py").read_text(encoding="utf-8"))
+    agent = next(node for node in tree.body if isinstance(node, ast.ClassDef) and node.name == "Agent")
+    values = {node.target.id: node.value.value for node in agent.body
+              if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+              and isinstance(node.value, ast.Constant) and type(node.value.value) in (int, float)}
+    return type("Agent", (), {"__annotations__": {name: type(value) for name, value in values.items()}, **values})
+
+
+def options_of(parser: argparse.ArgumentParser) -> set[str]:
+    """Every option string of the parser and of its sub-commands, and every choice of a positional
+    argument (gym_basics' games), but not --help."""
+    found = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub_parser in action.choices.values():
+                found |= options_of(sub_parser)
+        elif action.help is not argparse.SUPPRESS:
+            found.update(action.option_strings)
+            if not action.option_strings and action.choices:
+                found.update(action.choices)
+    return found - HELP
+
+
+def options_in_source(path: Path) -> set[str]:
+    """The option strings of every ``add_argument`` call in a file (for files that import TensorFlow)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                and node.func.attr == "add_argument"):
+            continue
+        hidden = any(keyword.arg == "help" and isinstance(keyword.value, ast.Attribute)
+                     and keyword.value.attr == "SUPPRESS" for keyword in node.keywords)
+        if not hidden:
+            found.update(arg.value for arg in node.args
+                         if isinstance(arg, ast.Constant) and str(arg.value).startswith("-"))
+    return found - HELP
+
+
+def section(path: Path, heading: str) -> str:
+    """A '## ' section of a Markdown file, its '### ' subsections included."""
+    text = path.read_text(encoding="utf-8")
+    match = re.search(rf"^## {re.escape(heading)}\n.*?(?=^## |\Z)", text, flags=re.M | re.S)
+    assert match, f"{path.name} has no section '## {heading}'"
+    return match.group(0)
+
+
+def kit_commands(monkeypatch) -> dict[str, tuple[set[str], list[tuple[Path, str]]]]:
+    """Each command: its options, and the sections that describe it (which must name every one)."""
+    readme = ROOT / "README.md"
+    student, lecturer, staff = "For the student", "For the lecturer in class", "For course staff grading"
+    return {
+        "python -m grader": (options_of(cli.build_parser()), [(readme, student), (readme, staff)]),
+        **{f"python -m grader {name}": (options_of(build()), [(readme, staff)]) for name, build in cli.COMMANDS.items()},
+        "python agent_template.py": (options_in_source(ROOT / "agent_template.py"), [(readme, student)]),
+        "python agent_solution.py": (options_of(parser_built_by(
+            lambda argv: settings.parse_settings(lecture_agent_stand_in(), argv), monkeypatch)), [(readme, lecturer)]),
+        "python agent_solution.py sweep": (options_in_source(ROOT / "teaching" / "sweep.py"), [(readme, lecturer)]),
+        "python gym_basics.py": (options_of(gym_basics.build_parser()), [(readme, lecturer)]),
+    }
+
+
+def benchmark_commands() -> dict[str, tuple[set[str], list[tuple[Path, str]]]]:
+    """Each benchmark script: its options, and its section of benchmarks/README.md."""
+    readme = ROOT / "benchmarks" / "README.md"
+    headings = re.findall(r"^## (.*)$", readme.read_text(encoding="utf-8"), re.M)
+    commands = {}
+    for script in sorted((ROOT / "benchmarks").glob("*.py")):
+        options = options_in_source(script)
+        if options:
+            heading = next((h for h in headings if f"`benchmarks/{script.name}`" in h), None)
+            assert heading, f"benchmarks/README.md has no section for {script.name}"
+            commands[f"python benchmarks/{script.name}"] = (options, [(readme, heading)])
+    return commands
+
+
+def test_every_flag_of_every_command_is_listed_where_the_command_is_described(monkeypatch):
+    missing = {}
+    for command, (options, places) in {**kit_commands(monkeypatch), **benchmark_commands()}.items():
+        described = "".join(section(path, heading) for path, heading in places)
+        lacking = sorted(option for option in options if f"`{option}" not in described and f" {option}" not in described)
+        if lacking:
+            missing[command] = lacking
+    assert not missing, f"list these flags where their command is described: {missing}"
+
+
+def test_every_flag_the_documents_name_exists(monkeypatch):
+    known = set(FOREIGN_FLAGS) | HELP
+    for options, _places in [*kit_commands(monkeypatch).values(), *benchmark_commands().values()]:
+        known |= options
+    unknown = {path.relative_to(ROOT).as_posix(): sorted(set(FLAG.findall(path.read_text(encoding="utf-8"))) - known)
+               for path in DOCUMENTS}
+    assert not {path: flags for path, flags in unknown.items() if flags}, "no command has these flags"
+
+
+def test_the_readmes_table_of_checks_is_the_registrys():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
+    start = readme.index("| id | points | what it proves |")
+    end = next(i for i in range(start, len(readme) + 1) if i == len(readme) or not readme[i].startswith("|"))
+    assert "\n".join(readme[start:end]) == cli.list_checks(markdown=True), (
+        "paste the output of python -m grader --list --markdown over the README's table")
+
+
+def test_the_detailed_table_of_checks_follows_the_registry():
+    text = section(ROOT / "docs" / "grader.md", "What each check proves")
+    rows = re.findall(r"^\| `(\w+)` \| (\d+) \|", text, re.M)
+    assert [(check_id, float(points)) for check_id, points in rows] == [
+        (check.id, float(check.points)) for check in registry.CHECKS], "update docs/grader.md's table of checks"
+
+
+def slug(heading: str) -> str:
+    """GitHub's anchor for a heading."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_every_relative_link_leads_to_a_file_and_heading_that_exist():
+    broken = []
+    for path in DOCUMENTS:
+        for target in re.findall(r"\]\(([^)\s]+)\)", path.read_text(encoding="utf-8")):
+            if re.match(r"\w+://", target):
+                continue
+            file_part, _, anchor = target.partition("#")
+            linked = (path.parent / file_part).resolve() if file_part else path
+            if not linked.exists():
+                broken.append(f"{path.name}: {target}")
+            elif anchor and linked.suffix == ".md":
+                headings = re.findall(r"^#+ (.*)$", linked.read_text(encoding="utf-8"), re.M)
+                if anchor not in {slug(heading) for heading in headings}:
+                    broken.append(f"{path.name}: {target}")
+    assert not broken
+
+
+def test_the_readme_is_short_and_keeps_the_test_command_ci_runs():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(readme.splitlines()) <= README_LIMIT
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert re.search(r"^python -m pytest$", ci, re.M)
+    assert re.search(r"^python -m pytest( |$)", readme, re.M)
+
+
+@pytest.mark.parametrize("path", DOCUMENTS, ids=lambda path: path.relative_to(ROOT).as_posix())
+def test_no_document_points_at_history_its_reader_cannot_see(path):
+    text = path.read_text(encoding="utf-8")
+    for pattern in (r"\bissues? \d+", r"\buntil 20\d\d", r"\.\./shared/", r"FACTS\.md"):
+        assert not re.search(pattern, text, re.I), f"{path.name}: {re.search(pattern, text, re.I).group(0)}"
+
+
+def test_the_students_readme_is_docs_student_md_with_its_classroom_section_only_on_classroom():
+    plain, on_classroom = packaging.student_readme(), packaging.student_readme(on_classroom=True)
+    source = packaging.STUDENT_README.read_text(encoding="utf-8")
+    for readme in (plain, on_classroom):
+        assert not any(marker in readme for marker in packaging.CLASSROOM_ONLY)
+        assert "## The contract" in readme and "python -m grader" in readme and "notebook" in readme
+        assert "## Old gym (the slides) versus gymnasium (this kit)" in readme  # the grader's gym hint names it
+        assert not any(marker in readme for marker in packaging.SOLUTION_MARKERS)
+        assert "\n\n\n" not in readme
+    assert "## Your grade on GitHub" in on_classroom and "## Your grade on GitHub" not in plain
+    assert on_classroom.index("## Your grade on GitHub") < on_classroom.index("## CartPole-v0, as the env itself says")
+    shown = [line for line in source.splitlines() if line not in packaging.CLASSROOM_ONLY]
+    assert on_classroom.splitlines() == shown
