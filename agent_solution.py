@@ -58,17 +58,20 @@ class Agent:
         self.model.train_on_batch(x, y) or self.model.fit(x, y),
         np.percentile, np.random.choice
     Class settings (change them to try other designs):
-        hidden_units, learning_rate
+        hidden_units, learning_rate, gradient_steps
     """
 
     # Design: one hidden layer of 128 ReLU units is plenty for CartPole's four
     # numbers; the lectorial's "increase the number of nodes" is this knob.
     hidden_units: int = 128
-    # Design: Adam at 0.02 with a few full-batch steps per iteration moves the
-    # policy far enough each time; Keras' default 0.001 learns, but slowly.
-    learning_rate: float = 0.02
+    """units in the hidden layer."""
+    # Design: Adam at 0.01, the template's value; with four full-batch steps
+    # per iteration (gradient_steps) that learns in about ten iterations.
+    learning_rate: float = 0.01
+    """Adam's learning rate."""
     # Design: gradient steps on each iteration's elite (see train).
     gradient_steps: int = 4
+    """full-batch gradient steps on each iteration's elite."""
 
     def __init__(self, env):
         """Store the env, read its dimensions, and build the network.
@@ -253,7 +256,7 @@ class Agent:
         for iteration in range(1, num_iterations + 1):
             rewards, episodes = self.get_samples(num_episodes)
             x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
-            # Design: four full-batch gradient steps on the elite per iteration.
+            # Design: a few full-batch gradient steps on the elite per iteration.
             # train_on_batch is one compiled step (~3 ms here), where fit builds
             # a data pipeline at every call (~80 ms); one step per iteration
             # learns too little, many would memorise one batch's luck.

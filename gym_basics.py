@@ -8,6 +8,11 @@
     python gym_basics.py random --record random.gif   # no display? frames go to a GIF
 
 Every figure printed is read from the env, not copied from the slides.
+
+This file is handed out and runs alone, so it keeps its own copies of the
+kit's GIF writer and display probe (``save_gif``, ``display_available``: the
+same text as ``kitcore/frames.py`` and ``kitcore/display.py``, which
+``tests/unit/test_architecture.py`` compares), and nothing imports it.
 """
 
 from __future__ import annotations
@@ -55,7 +60,8 @@ def save_gif(frames, path: str, fps: int) -> int:
 
 
 def display_available() -> bool:
-    """A window can open: a display on Linux, or another desktop OS."""
+    """A window can open: SDL's dummy driver (off-screen, as headless tests run pygame), a display on Linux,
+    or another desktop OS."""
     if os.environ.get("SDL_VIDEODRIVER") == "dummy":
         return True  # the tests' headless SDL
     if sys.platform.startswith("linux"):

@@ -7,7 +7,7 @@ uniform kernels, zero biases) gives probabilities close to 1/2 for every
 CartPole observation, so it plays about like random actions. This script
 measures that distribution over many initialisations and the network sizes a
 student is likely to choose, exactly as the grader measures one agent (the
-mean of 10 episodes, sampled actions), and prints a table for the README:
+mean of 10 episodes, sampled actions), and prints the table in benchmarks/README.md:
 
     python benchmarks/fresh_networks.py                  # 50,000 networks per row: 31 minutes here (beside other work)
     python benchmarks/fresh_networks.py --networks 2000  # a quick look: 47 s

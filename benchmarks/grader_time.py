@@ -1,6 +1,6 @@
 """Wall time of ``python -m grader``: the template, ``--quick``, and four submissions over several seeds.
 
-    python benchmarks/grader_time.py                      # the table of the README
+    python benchmarks/grader_time.py                      # the table in benchmarks/README.md
     python benchmarks/grader_time.py --seeds 2026 7       # the solution on other seeds
     git worktree add /tmp/before afc19f0                  # an older version of the kit, then
     python benchmarks/grader_time.py --compare /tmp/before --pairs 3
@@ -10,7 +10,7 @@ a correct student-style agent (``benchmarks/student_style_agent.py``: one
 eager ``model(x)`` per step, one ``fit`` per iteration; seeds 1-3), an agent
 whose ``train`` never fits and one whose ``get_samples`` never ends (both
 from the catalogue, ``tests/catalogue.py``). Each row shows beside it the
-figure issue 16 measured before the grader sampled with the agent's network
+figure measured before the grader sampled with the agent's network
 itself (at 1.3 ms per ``predict_on_batch`` call).
 
 With ``--compare DIR`` it times the template, ``--quick`` and the default
@@ -170,7 +170,7 @@ def main() -> None:
                              f"median {statistics.median(walls):.1f} s, max {max(walls):.1f} s over {len(walls)} "
                              f"seed{'s' if len(walls) > 1 else ''} | "
                              f"{', '.join(format(row['score'], 'g') for row in rows)} |")
-    print("\n| submission | run | before (issue 16, 1.3 ms per call) | now | scores |\n|---|---|---|---|---|")
+    print("\n| submission | run | before the grader sampled itself (1.3 ms per call) | now | scores |\n|---|---|---|---|---|")
     print("\n".join(summaries))
     print("\n" + speed_line(before))
 

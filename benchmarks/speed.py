@@ -60,7 +60,7 @@ def iteration_seconds(episode_counts: list[int], repeats: int = 5) -> dict:
     from teaching.lockstep import live_agent_class
 
     # The live run's agent: the lecture's Agent, sampling in lockstep (teaching/lockstep.py).
-    live = live_agent_class(agent_solution.Agent, hidden_units=128, learning_rate=0.02)
+    live = live_agent_class(agent_solution.Agent)
 
     def agent_on(copies: int):
         return live(make_env(), gym.make_vec(ENV_ID, num_envs=copies))

@@ -1,6 +1,6 @@
 """The kit's grader: ``python -m grader [PATH ...]`` grades agents method by method.
 
-It knows the contract (README, "The contract") and checks behaviour; it holds
+It knows the contract (docs/student.md, "The contract") and checks behaviour; it holds
 no solution. The rooms: ``cli`` (arguments, printing), ``engine`` (one
 submission: the loop over the checks), ``registry`` (the one list of checks),
 ``checks/`` (one module per check, both its sides), ``check`` and ``child``

@@ -33,7 +33,7 @@ STUDENT_FILE = "agent_template.py"
 PLOT = "learning-curve.png"
 STARTUP_SECONDS = 60.0
 """Allowed for Python, the grader and the first child's TensorFlow import, on top of a check's time limit:
-about 5 s here (see the README's table), a dozen times that for a slow runner."""
+about 5 s here (benchmarks/README.md has the table), a dozen times that for a slow runner."""
 SEED_FILE_NAME = "grader-seed"
 SEED_FILE = "${{ runner.temp }}/" + SEED_FILE_NAME
 """Where the seed step writes the secret: an Actions expression, filled in before the step runs, so it works

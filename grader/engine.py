@@ -43,7 +43,7 @@ FILE = Messages(
     notebook="{message}",
     not_graded="not graded: {short} (see the top of the report)",
     fix_gym=hint("gym is the slides' old package; write import gymnasium as gym (its maintained successor). The "
-                 "README's table \"Old gym (the slides) versus gymnasium (this kit)\" lists what else changed: "
+                 "student README's table \"Old gym (the slides) versus gymnasium (this kit)\" lists what else changed: "
                  "reset() returns (observation, info), step() returns five values."),
     fix_unknown_module=hint("{name} is not part of the kit, which has gymnasium, keras (TensorFlow), numpy and "
                             "matplotlib: remove the import, or write what you need with those."),

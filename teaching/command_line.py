@@ -14,7 +14,7 @@ def main(agent_class: type, argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["sweep"]:
         return sweep_main(agent_class, argv[1:])
-    settings = parse_settings(argv)
+    settings = parse_settings(agent_class, argv)
     problem = check_env(settings.env)
     if problem:
         print(f"agent_solution.py: error: --env: {problem}", file=sys.stderr)

@@ -21,20 +21,22 @@ import numpy as np
 
 from kitcore.policy import policy_of, sample_actions
 
-def live_agent_class(agent_class: type, *, hidden_units: int, learning_rate: float) -> type:
-    """A subclass of ``agent_class`` with these settings, sampling in lockstep when given a vector env.
 
-    The settings are the subclass's own class attributes, so nothing is set on
-    ``agent_class`` itself and one run's settings never leak into the next.
+def live_agent_class(agent_class: type, **chosen) -> type:
+    """A subclass of ``agent_class`` with the chosen settings, sampling in lockstep when given a vector env.
+
+    ``chosen``: class settings by name (``hidden_units=8``); the class's own
+    values stand for the rest. They are the subclass's own class attributes,
+    so nothing is set on ``agent_class`` itself and one run's settings never
+    leak into the next; a name the class does not have is a TypeError, not a
+    setting silently ignored.
     """
-
-    chosen = {"hidden_units": hidden_units, "learning_rate": learning_rate}
+    unknown = sorted(name for name in chosen if not hasattr(agent_class, name))
+    if unknown:
+        raise TypeError(f"{agent_class.__name__} has no setting {', '.join(unknown)}")
 
     class LiveAgent(agent_class):
         """The lecture's Agent with the run's settings; lockstep sampling when given a vector env."""
-
-        hidden_units = chosen["hidden_units"]
-        learning_rate = chosen["learning_rate"]
 
         def __init__(self, env, vector_env: gym.vector.VectorEnv | None = None):
             # The lecture's __init__ reads the sizes of one env; the copies of
@@ -47,6 +49,8 @@ def live_agent_class(agent_class: type, *, hidden_units: int, learning_rate: flo
                 return super().get_samples(num_episodes)
             return play_in_lockstep(self, self.vector_env, num_episodes)
 
+    for name, value in chosen.items():
+        setattr(LiveAgent, name, value)
     return LiveAgent
 
 

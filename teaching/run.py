@@ -1,9 +1,10 @@
 """The lecturer's live run of an agent class: train, evaluate, plot, save or load, film, play.
 
 ``python agent_solution.py`` hands its ``Agent`` class to
-``teaching.command_line``, which calls ``run`` here. The agent is trained by its own ``train()``, with the episodes of each iteration
-played in lockstep (``teaching.lockstep``), then evaluated over 100 fresh
-episodes against the env's threshold.
+``teaching.command_line``, which calls ``run`` here. The agent is trained by
+its own ``train()``, with the episodes of each iteration played in lockstep
+(``teaching.lockstep``), then evaluated over 100 fresh episodes against the
+env's threshold.
 """
 
 from __future__ import annotations
@@ -12,25 +13,18 @@ import contextlib
 import io
 import json
 import os
-import sys
 import time
 
 import gymnasium as gym
 import keras
 import numpy as np
 
+from kitcore.display import display_available, offscreen
 from kitcore.envs import make_env
-from gym_basics import save_gif
+from kitcore.frames import save_gif
+from kitcore.plots import plot_learning_curve
 from teaching.lockstep import live_agent_class, play_in_lockstep
-from teaching.plots import plot_learning_curve
-from teaching.settings import Settings
-
-
-def display_available() -> bool:
-    """A window can open: a display on Linux, or another desktop OS."""
-    if sys.platform.startswith("linux"):
-        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    return True
+from teaching.settings import Settings, agent_settings
 
 
 class ModelFileError(Exception):
@@ -55,8 +49,7 @@ def load_model_for(path: str, agent) -> keras.Model:
 
 def new_agent(agent_class: type, settings: Settings, vector_env=None):
     """An agent of ``agent_class`` with the run's settings (a subclass: the class itself is left as it is)."""
-    live_class = live_agent_class(agent_class, hidden_units=settings.hidden, learning_rate=settings.learning_rate)
-    return live_class(make_env(settings.env), vector_env)
+    return live_agent_class(agent_class, **settings.agent)(make_env(settings.env), vector_env)
 
 
 def train_agent(agent_class: type, settings: Settings, max_seconds: float | None = None, quiet: bool = False):
@@ -102,16 +95,25 @@ def evaluate(agent, env_id: str, episodes: int, seed: int) -> list[float]:
 
 def record_gif(agent, env_id: str, path: str, episodes: int = 1) -> int:
     """Film the agent playing, off-screen (gymnasium's RenderCollection keeps the frames)."""
-    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # off-screen frames need no window system
-    env = gym.wrappers.RenderCollection(make_env(env_id, render_mode="rgb_array"), reset_clean=False)
-    env.reset(seed=0)
-    training_env, agent.env = agent.env, env
-    with contextlib.redirect_stdout(io.StringIO()):
-        agent.play(episodes)
-    agent.env = training_env
-    frames = env.render()
-    env.close()
+    with offscreen():
+        env = gym.wrappers.RenderCollection(make_env(env_id, render_mode="rgb_array"), reset_clean=False)
+        env.reset(seed=0)
+        training_env, agent.env = agent.env, env
+        with contextlib.redirect_stdout(io.StringIO()):
+            agent.play(episodes)
+        agent.env = training_env
+        frames = env.render()
+        env.close()
     return save_gif(frames, path, env.metadata.get("render_fps", 50))
+
+
+def described(settings: Settings, agent_class: type) -> list[str]:
+    """The run's settings in words: the batch, then every setting of the agent as it trains (the class's own
+    values, save those the run chose)."""
+    chosen = agent_settings(agent_class) | settings.agent
+    agent_words = ", ".join(f"{name.replace('_', ' ')} {value:g}" for name, value in chosen.items())
+    return [f"{settings.env}: {settings.episodes} episodes per iteration, percentile {settings.percentile:g}",
+            *([agent_words] if agent_words else [])]
 
 
 def run(agent_class: type, settings: Settings) -> dict:
@@ -124,8 +126,7 @@ def run(agent_class: type, settings: Settings) -> dict:
         reward_means, reward_bounds, train_seconds = [], [], 0.0
         print(f"Loaded {settings.load}: no training")
     else:
-        print(f"Training on {settings.env}: {settings.episodes} episodes per iteration, "
-              f"percentile {settings.percentile:g}, {settings.hidden} hidden units")
+        print("Training on " + "; ".join(described(settings, agent_class)))
         agent, reward_means, reward_bounds, train_seconds = train_agent(agent_class, settings)
 
     eval_rewards = evaluate(agent, settings.env, settings.eval_episodes, settings.seed)
@@ -148,9 +149,9 @@ def run(agent_class: type, settings: Settings) -> dict:
             json.dump(results, handle, indent=2)
         print(f"Results written to {settings.json}")
     if reward_means and not settings.no_plot:
-        plot_learning_curve(settings.plot, reward_means, reward_bounds, threshold, eval_mean,
-                            f"{settings.env}: {settings.episodes} episodes per iteration, percentile "
-                            f"{settings.percentile:g}, {settings.hidden} hidden units")
+        plot_learning_curve(settings.plot, reward_means, reward_bounds,
+                            title="\n".join(described(settings, agent_class)), percentile=settings.percentile,
+                            bar=threshold, evaluation=eval_mean, evaluation_episodes=settings.eval_episodes)
         print(f"Learning curve saved to {os.path.abspath(settings.plot)}")
     if settings.save:
         agent.model.save(settings.save)

@@ -65,7 +65,7 @@ def sweep_main(agent_class: type, argv: list[str]) -> int:
     for hidden, episodes, percentile in settings_grid:
         for seed in range(1, arguments.seeds + 1):
             settings = Settings(env=arguments.env, seed=seed, iterations=arguments.iterations, episodes=episodes,
-                                percentile=percentile, hidden=hidden)
+                                percentile=percentile, agent={"hidden_units": hidden})
             agent, means, _bounds, seconds = train_agent(agent_class, settings, max_seconds=arguments.max_seconds, quiet=True)
             eval_mean = float(np.mean(evaluate(agent, arguments.env, arguments.eval_episodes, seed)))
             stopped = len(means) >= 2 and threshold is not None and min(means[-2:]) >= threshold
@@ -85,7 +85,7 @@ def sweep_main(agent_class: type, argv: list[str]) -> int:
     write_sweep_csv(arguments.csv, runs)
     print(f"\nRuns written to {arguments.csv}")
     if not arguments.no_plot:
-        plot_sweep(arguments.plot, rows, arguments)
+        plot_sweep(arguments.plot, rows, bar=threshold, evaluation_episodes=arguments.eval_episodes)
         print(f"Comparison plot saved to {os.path.abspath(arguments.plot)}")
     return 0
 

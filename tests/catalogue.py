@@ -2,8 +2,9 @@
 
 Each entry is the worked solution with one small edit (``edits``: pairs of
 old and new text, each old text found exactly once), or a small file of its
-own (``source``). ``lose`` names the checks that must lose points and
-``words`` what their messages must say; a correct variant has no ``lose``
+own (``source``). ``lose`` names the checks that must lose points, ``said``
+the ids of the messages they must say (the decision) and ``words`` what
+those messages must say (the wording); a correct variant has no ``lose``
 and keeps full marks on every check it runs. ``args`` are the grader flags:
 one ``--check`` where an entry is about one method, full ``solved`` runs
 only where the mistake is about training or evaluation.
@@ -33,6 +34,8 @@ class Entry:
     args: list[str]
     lose: set[str] = dataclasses.field(default_factory=set)
     words: list[str] = dataclasses.field(default_factory=list)
+    said: list[str] = dataclasses.field(default_factory=list)
+    """Message ids (grader.messages) the lost checks must say: what the grader decided, whatever its words."""
     edits: list[tuple[str, str]] = dataclasses.field(default_factory=list)
     source: str | None = None
     exit_code: int | None = None
@@ -373,8 +376,8 @@ CORRECT: list[Entry] = [
           edits=[(ACTIONS, ACTIONS + "\n        self.rng = np.random.default_rng()  # the agent's own generator"),
                  (SAMPLE_DRAW, "        return int(self.rng.choice(self.actions, p=probabilities))")]),
     Entry("hyperparameters-set-in-init", check("generate_model", "get_action", "filter_episodes", "train"),
-          edits=[("    hidden_units: int = 128\n", ""), ("    learning_rate: float = 0.02\n", ""),
-                 (ACTIONS, ACTIONS + "\n        self.hidden_units = 64\n        self.learning_rate = 0.02")]),
+          edits=[("    hidden_units: int = 128\n", ""), ("    learning_rate: float = 0.01\n", ""),
+                 (ACTIONS, ACTIONS + "\n        self.hidden_units = 64\n        self.learning_rate = 0.01")]),
     Entry("extra-size-names-and-helpers", check("get_action", "get_samples", "filter_episodes", "play"),
           edits=[(ACTIONS, ACTIONS + "\n        self.num_observations = self.observations  # the course code's names"
                             "\n        self.num_actions = self.actions\n        self.batch_size = 64"),
@@ -431,6 +434,11 @@ def verdict(entry: Entry, outcome: dict) -> list[str]:
     extra = lost - entry.lose
     if extra:  # a mistake costs its own check, not another check's points too
         problems.append(f"the mistake also cost {sorted(extra)}")
+    said = {item["id"] for t in results["tests"] if t["name"] in entry.lose
+            for item in t.get("extra_data", {}).get("said", [])}
+    for message_id in entry.said:
+        if message_id not in said:
+            problems.append(f"{sorted(entry.lose)} did not say the message {message_id}")
     messages = " ".join(t["output"] for t in results["tests"] if t["name"] in entry.lose)
     for word in entry.words:
         if word not in messages:

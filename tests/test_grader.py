@@ -92,7 +92,7 @@ def test_list_shows_every_check_and_points_summing_to_100(run_grader):
 @pytest.mark.parametrize("arguments, message", [
     (["no_such_file.py"], "no such file: no_such_file.py"),
     ([str(SOLUTION), "--check", "nonsense"], "invalid choice: 'nonsense'"),
-    ([str(SOLUTION), "--budget", "-5"], "--budget must be a positive number"),
+    ([str(SOLUTION), "--budget", "-5"], "argument --budget: must be a positive number"),
     ([str(SOLUTION.parent / "pytest.ini")], "is neither a .py file nor a notebook"),
 ], ids=["missing-file", "unknown-check", "negative-budget", "not-python"])
 def test_usage_errors_exit_2_with_one_line(run_grader, arguments, message):

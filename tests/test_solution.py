@@ -186,8 +186,9 @@ def test_other_envs_run(env_id):
     (["--percentile", "120"], "--percentile: must be between 0 and 100"),
     (["--env", "NoSuchEnv-v9"], "--env: unknown gymnasium env id"),
     (["--env", "Pendulum-v1"], "the agent needs Discrete"),
-    (["--hidden", "many"], "--hidden: invalid positive_int value"),
-], ids=["episodes", "percentile", "unknown-env", "continuous-env", "not-a-number"])
+    (["--hidden-units", "many"], "--hidden-units: invalid positive_int value"),
+    (["--gradient-steps", "0"], "--gradient-steps: must be a positive integer"),
+], ids=["episodes", "percentile", "unknown-env", "continuous-env", "not-a-number", "agent-setting"])
 def test_bad_flags_get_a_one_line_error(arguments, message):
     completed = run_solution(*arguments, timeout=120)
     assert completed.returncode == 2

@@ -1,4 +1,4 @@
-"""The lecturer's tools: the learning curve, save and load, a GIF, and the sweep."""
+"""The lecturer's tools: the settings, the learning curve, save and load, a GIF, and the sweep."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from grader.stats import hoeffding_tolerance
 from kitcore.policy import policy_of, sample_actions
 from teaching.lockstep import live_agent_class
 from teaching.run import load_model_for, train_agent
-from teaching.settings import Settings
+from teaching.settings import Settings, agent_settings, parse_settings
 from tests.conftest import ROOT, SOLUTION
 from tests.test_solution import RecordingWrapper, assert_matches_record
 
@@ -150,13 +150,66 @@ def test_lockstep_samples_are_the_episodes_that_happened(solution):
 
 
 def test_settings_reach_the_agent_through_a_subclass_and_never_leak(solution):
-    """A run with 8 hidden units leaves solution.Agent as it was: the next agent has the class's own 128."""
+    """A run with 8 hidden units leaves solution.Agent as it was: the next agent has the class's own units."""
+    defaults = agent_settings(solution.Agent)
+    chosen = {"hidden_units": 8, "learning_rate": 0.05, "gradient_steps": 1}
     agent, means, _bounds, _seconds = train_agent(solution.Agent, Settings(seed=3, iterations=1, episodes=4,
-                                                                          hidden=8, learning_rate=0.05), quiet=True)
+                                                                          agent=chosen), quiet=True)
     assert len(means) == 1 and agent.model.layers[0].units == 8 and agent.model.optimizer.learning_rate == 0.05
+    assert agent.gradient_steps == 1 and int(agent.model.optimizer.iterations) == 1  # one step, one iteration
     assert isinstance(agent, solution.Agent) and type(agent) is not solution.Agent
-    assert (solution.Agent.hidden_units, solution.Agent.learning_rate) == (128, 0.02)
-    assert solution.Agent(make_env()).model.layers[0].units == 128
+    assert agent_settings(solution.Agent) == defaults
+    assert solution.Agent(make_env()).model.layers[0].units == defaults["hidden_units"]
+    with pytest.raises(TypeError, match="no setting hidden"):
+        live_agent_class(solution.Agent, hidden=8)  # a misspelt setting is not silently ignored
+
+
+def test_every_agent_setting_is_a_flag_whose_default_is_the_class_value(solution):
+    """The Agent is the one source of its settings: the command line reads them from whatever class it is given."""
+    assert agent_settings(solution.Agent) == {"hidden_units": solution.Agent.hidden_units,
+                                              "learning_rate": solution.Agent.learning_rate,
+                                              "gradient_steps": solution.Agent.gradient_steps}
+    assert parse_settings(solution.Agent, []).agent == agent_settings(solution.Agent)
+
+    class Wider(solution.Agent):
+        hidden_units = 256
+        gradient_steps = 2
+
+    settings = parse_settings(Wider, ["--gradient-steps", "8", "--hidden", "32"])  # --hidden: argparse's short form
+    assert settings.agent == {"hidden_units": 32, "learning_rate": solution.Agent.learning_rate, "gradient_steps": 8}
+    assert parse_settings(Wider, []).agent["hidden_units"] == 256
+
+
+def test_the_help_shows_every_setting_with_its_docstring():
+    completed = run_solution("--help", timeout=120)
+    assert completed.returncode == 0, completed.stderr
+    for flag, words in [("--hidden-units", "units in the hidden layer"), ("--learning-rate", "Adam's learning rate"),
+                        ("--gradient-steps", "gradient steps on each iteration's elite"),
+                        ("--episodes", "episodes played per iteration")]:
+        assert flag in completed.stdout and words in " ".join(completed.stdout.split()), flag
+    sweep = run_solution("sweep", "--help", timeout=120)
+    assert sweep.returncode == 0 and "--hidden" in sweep.stdout, sweep.stderr
+
+
+def test_learning_curves_drawn_in_threads_are_the_pictures_drawn_alone(tmp_path):
+    """kitcore.plots draws Figures of its own under one lock: a batch's threads do not garble each other's."""
+    import concurrent.futures
+
+    from kitcore.plots import plot_learning_curve
+
+    def draw(index: int) -> bytes:
+        path = tmp_path / f"curve{index}.png"
+        means = [10.0 + 20 * step + index for step in range(9)]
+        plot_learning_curve(str(path), means, [mean + 15 for mean in means], title=f"curve {index % 4}",
+                            percentile=70, bar=195.0, evaluation=190.0 + index % 4, evaluation_episodes=100,
+                            checkups=[{"iteration": 5, "mean": 120.0, "passed": False}], top=200.0)
+        return path.read_bytes()
+
+    alone = [draw(index) for index in range(8)]
+    with concurrent.futures.ThreadPoolExecutor(max_workers=8) as pool:
+        together = list(pool.map(draw, range(8)))
+    assert together == alone
+    assert_real_png(tmp_path / "curve0.png", (800, 450))
 
 
 def test_the_numpy_forward_pass_computes_what_keras_computes():
