@@ -115,7 +115,8 @@ def play(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seeds: list[in
         calls = 0
         while running:
             if time.monotonic() - start > timeout:
-                return {"error": f"the evaluation did not finish within {timeout:.0f} s ({calls} steps of the "
+                return {"timed_out": True,
+                        "error": f"the evaluation did not finish within {timeout:.0f} s ({calls} steps of the "
                                  "network)", "totals": totals}
             probabilities = np.asarray(policy(np.asarray([observations[i] for i in running], dtype=np.float32)),
                                        dtype=np.float64)

@@ -6,7 +6,8 @@ import numpy as np
 
 from grader.check import Check, Context, Result, hangs
 from grader.checks import training
-from grader.checks.training import TRAINING_NEEDS, grader_episodes, train_in_rounds
+from grader.checks.training import TRAINING_NEEDS, CheckupResult, TrainingOutcome, grader_episodes, train_in_rounds
+from grader.messages import Messages, Said, hint, note
 
 RANDOM_POLICY_MEAN = 22.4
 """Mean reward of uniformly random actions on CartPole-v0 (measured over 10,000 episodes)."""
@@ -25,6 +26,21 @@ TRAIN_BAR = 50.0
 policy averages 22.4 (standard deviation 12 per episode, 2.7 for a mean of 20):
 50 is ten standard deviations above it."""
 
+MESSAGES = Messages(
+    "train",
+    learnt=note("after {trained_for} the agent averages {mean:.1f} over the grader's {episodes} episodes (random "
+                "actions: {random})"),
+    learns_wrong_return="It learns ({learnt}): {share:.0%} of the points; the rest is for returning (reward_means, "
+                        "reward_bounds), one entry of each per iteration run.",
+    not_learning="after {trained_for} ({seconds:.0f} s) the agent averages {mean:.1f} over the grader's {episodes} "
+                 "episodes; random actions average {random}, and a learning agent passes {bar:.0f}.",
+    fit_the_elite=hint("each iteration must fit self.model on the elite that filter_episodes returns (x_train, "
+                       "y_train), and keep the same model between calls. A learning rate of 0.01 learns CartPole in "
+                       "a few dozen steps."),
+    not_attempted="not attempted: {method} does not finish (see its check above), and train runs through it; fix "
+                  "{method} first.",
+)
+
 
 def check_train(ctx: Context, result: Result) -> None:
     """A short train() from a fresh agent clearly beats random actions on the grader's own episodes.
@@ -35,51 +51,51 @@ def check_train(ctx: Context, result: Result) -> None:
     """
     means: list[float] = []
 
-    def checkup(round_number: int, timeout: float) -> tuple[bool, str] | None:
+    def checkup(round_number: int, timeout: float) -> CheckupResult | None:
         seeds = [ctx.derived_seed(f"train:round{round_number}:{i}") for i in range(TRAIN_EVAL_EPISODES)]
         evaluation = grader_episodes(ctx, result, 1, seeds, timeout, "the grader's episodes")
         if evaluation is None:
             return None
         means.append(float(np.mean(evaluation["totals"])))
-        return (means[-1] >= TRAIN_BAR, f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}",
-                means[-1])
+        return CheckupResult(means[-1] >= TRAIN_BAR,
+                             f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}", means[-1])
 
-    outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, TRAIN_TIME_LIMIT, "train", checkup)
-    if outcome is not None and "balances_untrained" in outcome:
-        result.facts["balances_untrained"] = outcome["balances_untrained"]
-    if outcome is None or outcome["crashed"]:
+    outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, TRAIN_TIME_LIMIT, checkup)
+    if outcome.balances_untrained is not None:
+        result.facts["balances_untrained"] = outcome.balances_untrained
+    if outcome.crashed:
         return
-    result.details.append(training.fresh_detail(outcome["fresh_mean"]))
+    result.details.append(training.fresh_detail(outcome.fresh_mean))
     result.facts["best_mean"] = max(means) if means else 0.0
-    if outcome["return_problem"]:
-        result.fail(outcome["return_problem"])
-    if outcome["passed"]:
-        result.score = result.max_score if not outcome["return_problem"] else result.max_score * LEARNING_SHARE
-        learnt = (f"after {outcome['trained_for']} the agent averages {means[-1]:.1f} over the grader's "
-                  f"{TRAIN_EVAL_EPISODES} episodes (random actions: {RANDOM_POLICY_MEAN})")
-        if outcome["return_problem"]:
-            result.fail(f"It learns ({learnt}): {LEARNING_SHARE:.0%} of the points; the rest is for returning "
-                        "(reward_means, reward_bounds), one entry of each per iteration run.")
-        else:
-            result.details.append(learnt)
-        return
-    result.fail(f"after {outcome['trained_for']} ({outcome['seconds']:.0f} s) the agent averages "
-                f"{means[-1] if means else 0:.1f} over the grader's {TRAIN_EVAL_EPISODES} episodes; random actions "
-                f"average {RANDOM_POLICY_MEAN}, and a learning agent passes {TRAIN_BAR:.0f}.")
-    result.fail(training.training_shape(outcome["curve"]))
-    result.fail("Hint: each iteration must fit self.model on the elite that filter_episodes returns (x_train, y_train), "
-                "and keep the same model between calls. A learning rate of 0.01 learns CartPole in a few dozen steps.")
+    if outcome.return_problem:
+        result.fail(outcome.return_problem)
+    if outcome.passed:
+        learnt(result, outcome, means[-1])
+    else:
+        result.fail(MESSAGES.not_learning(trained_for=outcome.trained_for, seconds=outcome.seconds,
+                                          mean=means[-1] if means else 0, episodes=TRAIN_EVAL_EPISODES,
+                                          random=RANDOM_POLICY_MEAN, bar=TRAIN_BAR),
+                    training.training_shape(outcome.curve), MESSAGES.fit_the_elite())
 
 
-def not_attempted(ctx: Context) -> str | None:
+def learnt(result: Result, outcome: TrainingOutcome, mean: float) -> None:
+    """A check-up passed: full points, or LEARNING_SHARE of them when what train() returns is wrong."""
+    said = MESSAGES.learnt(trained_for=outcome.trained_for, mean=mean, episodes=TRAIN_EVAL_EPISODES,
+                           random=RANDOM_POLICY_MEAN)
+    if outcome.return_problem:
+        result.score = result.max_score * LEARNING_SHARE
+        result.fail(MESSAGES.learns_wrong_return(learnt=said.text, share=LEARNING_SHARE))
+    else:
+        result.score = result.max_score
+        result.details.append(said.line)
+
+
+def not_attempted(ctx: Context) -> Said | None:
     """Why train is not attempted: a method it runs through never returns (its own check timed out)."""
     endless = hangs(ctx, CHECK)
-    if endless:
-        return (f"not attempted: {endless} does not finish (see its check above), and train runs through it; "
-                f"fix {endless} first.")
-    return None
+    return MESSAGES.not_attempted(method=endless) if endless else None
 
 
 CHECK = Check("train", 10, "a short training clearly beats random actions on the grader's episodes", "train", check_train,
               operations=training.OPERATIONS, depends_on=TRAINING_NEEDS,
-              precondition=not_attempted, training_time=TRAIN_TIME_LIMIT)
+              precondition=not_attempted, training_time=TRAIN_TIME_LIMIT, messages=MESSAGES)

@@ -13,22 +13,26 @@ code runs.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
-from typing import Callable
+from typing import Callable, Iterable, NamedTuple
 
 import gymnasium as gym
 import numpy as np
 
 from grader import network
-from grader.check import Context, Result, call
+from grader.check import ERRORS, Context, Result, call
 from grader.child import Child, operation, type_text
+from grader.messages import Messages, Said, note
 from kitcore.envs import ENV_ID, make_env
 from kitcore.policy import policy_of, sample_actions
 from kitcore.sparkline import sparkline
 
 TRAIN_SETTINGS = {"percentile": 70, "num_iterations": 5, "num_episodes": 16}
 """One round: train(percentile=70, num_iterations=5, num_episodes=16)."""
+TRAIN_CALL = "train(percentile={percentile}, num_iterations={num_iterations}, num_episodes={num_episodes})".format(
+    **TRAIN_SETTINGS)
 TRAINING_NEEDS = ("generate_model", "get_samples", "filter_episodes")
 """What train() is made of, in the template's order (get_action is the grader's own while it trains): when one
 fails its own check, fix it first."""
@@ -38,33 +42,77 @@ FRESH_EPISODES = 10
 """The grader's episodes a fresh agent plays before its first train(), to see that it starts untrained."""
 FRESH_BAR = 150.0
 """Above this mean over FRESH_EPISODES, a fresh agent already balances: it did not learn that by training.
-``python benchmarks/fresh_networks.py`` measures untrained networks (the README has its table)."""
+``python benchmarks/fresh_networks.py`` measures untrained networks (benchmarks/README.md has its table)."""
 UNTRAINED_MEAN = 22
 """About what a fresh network averages (benchmarks/fresh_networks.py: 22.2-24.7 by size; random actions 22.4)."""
 SOLVED_BAR = 195.0
 """CartPole-v0's threshold (env.spec.reward_threshold): an average of 195 over 100 consecutive episodes."""
 
+MESSAGES = Messages(
+    "training",
+    no_agent="Without an agent there is nothing to train: fix __init__ first (the init check).",
+    balances_untrained="before any training your agent averaged {mean:.1f} over the grader's {episodes} episodes; an "
+                       "untrained network averages about {untrained:g}, and none of the 500,000 fresh networks the "
+                       "grader was tested with passed {bar:g}. Points are for what train() learns, so there are none "
+                       "here.",
+    likely_causes=note("Likely causes: generate_model starts from hand-set or loaded weights, or __init__ already "
+                       "trains the network. Build it from Keras' own initialisation and let train() do the learning."),
+    fresh=note("before any training the network averaged {mean:.1f} over the grader's {episodes} episodes"),
+    round_cut=note("Round {round} of train() was stopped at the grade's time limit; the network as it was after the "
+                   "round before is evaluated."),
+    round_out_of_time="{call} did not finish within the time left before the grade's time limit (120 s, plus the "
+                      "training budget with solved, or train's 150 s without it): an endless loop, or the checks "
+                      "above took that time.",
+    shape=note("Training, the mean reward of each iteration by round (▁ 0 to █ {top:g}): {shapes}"),
+    # what train() returned is not (reward_means, reward_bounds): named in the child (describe_train_result)
+    return_not_a_pair="train returned {type}, not a tuple (reward_means, reward_bounds)",
+    return_not_numbers="train reward_means and reward_bounds must be sequences of numbers",
+    return_lengths_differ="train returned {means} reward means but {bounds} reward bounds: one of each per "
+                          "iteration.",
+    return_count="train(num_iterations={iterations}) returned {count} entries, expected one per iteration run.",
+    stopped_early="train(num_iterations={iterations}) stopped after {count} iterations at a mean of {mean:.1f}, "
+                  "below the threshold {bar:g}: stop early only when solved (read env.spec.reward_threshold; 500 is "
+                  "v1's and can never be reached in v0).",
+    rebuild_refused="The grader plays {during} with self.model rebuilt in its own process, from its configuration "
+                    "and weights, so that no code of yours runs while they are counted; it could not rebuild "
+                    "self.model: {refusal}.",
+    play_failed="playing {during} with self.model: {error}",
+    play_out_of_time="playing {during} with self.model: {error}",
+)
+"""What training in rounds and the grader's episodes can say, for the train and solved checks alike."""
+DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
+"""Training's messages that say train() never ran to its end (with grader.check.DID_NOT_RUN: solved reads them)."""
 
-def check_train_return(returned: dict, settings: dict) -> str | None:
+
+def check_train_return(returned: dict, settings: dict) -> Said | None:
+    """What is wrong with what one round of train() returned (as describe_train_result read it), or None."""
     if "error" in returned:
-        return "train " + returned["error"]
+        problem = returned["error"]
+        return getattr(MESSAGES, problem["message"])(**problem["values"])
     means, bounds = returned["means"], returned["bounds"]
     iterations = settings["num_iterations"]
     if len(means) != len(bounds):
-        return f"train returned {len(means)} reward means but {len(bounds)} reward bounds: one of each per iteration."
+        return MESSAGES.return_lengths_differ(means=len(means), bounds=len(bounds))
     if not 1 <= len(means) <= iterations:
-        return f"train(num_iterations={iterations}) returned {len(means)} entries, expected one per iteration run."
+        return MESSAGES.return_count(iterations=iterations, count=len(means))
     if len(means) < iterations and means[-1] < SOLVED_BAR:
-        return (f"train(num_iterations={iterations}) stopped after {len(means)} iterations at a mean of "
-                f"{means[-1]:.1f}, below the threshold {SOLVED_BAR:g}: stop early only when solved (read "
-                "env.spec.reward_threshold; 500 is v1's and can never be reached in v0).")
+        return MESSAGES.stopped_early(iterations=iterations, count=len(means), mean=means[-1], bar=SOLVED_BAR)
     return None
 
 
-Checkup = Callable[[int, float], "tuple[bool, str, float | None] | None"]
-"""After training round N, within a timeout, plays the grader's episodes: (passed, a line for the progress,
-the mean of the episodes it played, or None when it gave up before one ended), or None when the network
-could not play them (the reason is in the result)."""
+class CheckupResult(NamedTuple):
+    """What a check-up after a round found."""
+
+    passed: bool
+    line: str
+    """For the progress: what the grader's episodes averaged."""
+    mean: float | None
+    """The mean of the episodes it played, or None when it gave up before one ended."""
+
+
+Checkup = Callable[[int, float], "CheckupResult | None"]
+"""After training round N, within a timeout, plays the grader's episodes; None when the network could not play
+them (the reason is in the result)."""
 
 
 def per_iteration(returns: list[float], settings: dict) -> list[tuple[float, float]]:
@@ -82,136 +130,211 @@ def per_iteration(returns: list[float], settings: dict) -> list[tuple[float, flo
     return [(float(np.mean(chunk)), float(np.percentile(chunk, settings["percentile"]))) for chunk in chunks]
 
 
-def train_in_rounds(ctx: Context, result: Result, handle: int, purpose: str, rounds: int | None, time_limit: float,
-                    label: str, checkup: Checkup) -> dict | None:
+@dataclasses.dataclass
+class TrainingOutcome:
+    """What training a fresh agent in rounds came to (``train_in_rounds``)."""
+
+    crashed: bool = False
+    """No network to evaluate: the agent could not be built, a round or a check-up failed, or it balanced untrained
+    (the reason is in the result)."""
+    passed: bool = False
+    """A check-up passed."""
+    seconds: float = 0.0
+    """Of training, from the first round."""
+    return_problem: Said | None = None
+    """The first thing wrong with what train() returned, for the train check alone to charge."""
+    fresh_mean: float | None = None
+    """What the network averaged over FRESH_EPISODES before any training."""
+    cut: bool = False
+    """A round was stopped at the grade's time limit: the network read after the round before is the one to play."""
+    curve: dict = dataclasses.field(default_factory=dict)
+    """What the grader saw of the training: each iteration's (mean, bound) and each check-up (grader.plots)."""
+    trained_for: str = ""
+    """How much training was done, for the report ('10 iterations')."""
+    stalled: bool = False
+    """Stopped for STALL_ROUNDS rounds in a row without a better training average (rounds=None only)."""
+    best_mean: float = float("-inf")
+    """The best average of one round's training episodes."""
+    balances_untrained: float | None = None
+    """The fresh network's mean when it already balanced before any training (then it crashed)."""
+
+
+def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds: int | None, time_limit: float,
+                    checkup: Checkup) -> TrainingOutcome:
     """Train a fresh agent in rounds of train(), with a check-up on the grader's envs after each.
 
     Stops once a check-up passes, or the time limit or the rounds run out
-    (``rounds=None``: only the time limit). None: the agent could not be built.
-    What train() returns does not stop the rounds: whether it learns is read
-    from the grader's own episodes, and a wrong return value is reported as
-    ``return_problem`` for the train check alone to charge.
+    (``rounds=None``: only the time limit). What train() returns does not stop
+    the rounds: whether it learns is read from the grader's own episodes, and a
+    wrong return value is reported as ``return_problem`` for the train check
+    alone to charge. ``name`` (train, solved) seeds the agent and the episodes
+    and labels the progress lines.
     """
-    outcome = call(ctx, result, new_agent, {"handle": handle, "env_id": ENV_ID, "seed": ctx.derived_seed(purpose)},
+    outcome = call(ctx, result, new_agent, {"handle": handle, "env_id": ENV_ID, "seed": ctx.derived_seed(name)},
                    60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
     if outcome is None:
-        if not any(line.startswith("It went wrong inside") for line in result.lines):
-            result.fail("Without an agent there is nothing to train: fix __init__ first (the init check).")
-        return None
-    fresh_mean, ended = fresh_measurement(ctx, result, handle, purpose, label)
-    if ended is not None:
-        return ended
-    start = time.monotonic()
-    iterations = 0
-    played_rounds = 0
-    return_problem = None
-    passed = cut = False
-    best_mean, stalled = float("-inf"), 0
-    # What the grader saw of the training, for the report's sparklines and --plot (grader.plots).
-    curve: dict = {"iterations": [], "checkups": [], "top": float(gym.spec(ENV_ID).max_episode_steps)}
-    for round_number in itertools.count(1) if rounds is None else range(1, rounds + 1):
-        remaining = time_limit - (time.monotonic() - start)
-        if remaining <= 1:
-            break
-        what = "train(percentile={percentile}, num_iterations={num_iterations}, num_episodes={num_episodes})".format(
-            **TRAIN_SETTINGS)
+        if not result.has(ERRORS.fix_first.id):
+            result.fail(MESSAGES.no_agent())
+        return TrainingOutcome(crashed=True)
+    fresh_mean = fresh_measurement(ctx, result, handle, name)
+    if fresh_mean is None:
+        return TrainingOutcome(crashed=True)
+    if balances_untrained(fresh_mean):
+        result.fail(MESSAGES.balances_untrained(mean=fresh_mean, episodes=FRESH_EPISODES, untrained=UNTRAINED_MEAN,
+                                                bar=FRESH_BAR), MESSAGES.likely_causes())
+        return TrainingOutcome(crashed=True, fresh_mean=fresh_mean, balances_untrained=fresh_mean)
+    return TrainingRounds(ctx, result, handle, name, rounds, time_limit, checkup).run(fresh_mean)
+
+
+def balances_untrained(fresh_mean: float) -> bool:
+    """Whether a network already balances before any training: it did not learn that by training."""
+    return fresh_mean > FRESH_BAR
+
+
+class TrainingRounds:
+    """The rounds of train() of one fresh agent, and what they found so far (``train_in_rounds``)."""
+
+    def __init__(self, ctx: Context, result: Result, handle: int, name: str, rounds: int | None, time_limit: float,
+                 checkup: Checkup):
+        self.ctx, self.result, self.handle, self.name = ctx, result, handle, name
+        self.rounds, self.time_limit = rounds, time_limit
+        self.checkup = checkup
+        self.start = time.monotonic()
+        self.iterations = 0
+        """The iterations train() reported, over all rounds."""
+        self.played_rounds = 0
+        self.return_problem: Said | None = None
+        self.passed = self.cut = self.crashed = False
+        self.best_mean = float("-inf")
+        self.stalled = 0
+        """Rounds in a row whose training episodes averaged no better than the best round before."""
+        # What the grader saw of the training, for the report's sparklines and --plot (grader.plots).
+        self.curve: dict = {"iterations": [], "checkups": [], "top": float(gym.spec(ENV_ID).max_episode_steps)}
+
+    def elapsed(self) -> float:
+        return time.monotonic() - self.start
+
+    def run(self, fresh_mean: float) -> TrainingOutcome:
+        """Round after round until a check-up passes, one fails to run, it stalls, or the time or rounds run out."""
+        numbers: Iterable[int] = itertools.count(1) if self.rounds is None else range(1, self.rounds + 1)
+        for round_number in numbers:
+            remaining = self.time_limit - self.elapsed()
+            if remaining <= 1 or not self.one_round(round_number, remaining):
+                break
+            if self.passed or self.stalled_out():
+                break
+        if self.crashed:
+            return TrainingOutcome(crashed=True)
+        trained = trained_for(self.iterations, self.played_rounds, self.return_problem)
+        return TrainingOutcome(passed=self.passed, seconds=self.elapsed(), return_problem=self.return_problem,
+                               fresh_mean=fresh_mean, cut=self.cut, curve=self.curve, trained_for=trained,
+                               stalled=self.stalled_out(), best_mean=self.best_mean)
+
+    def stalled_out(self) -> bool:
+        """Training for the budget (rounds=None) stops after STALL_ROUNDS rounds in a row without a better training
+        average, so the budget is not waited out."""
+        return self.rounds is None and not self.passed and self.stalled >= STALL_ROUNDS
+
+    def one_round(self, round_number: int, remaining: float) -> bool:
+        """One train() and its check-up; False when training cannot go on (it crashed, or the round was cut)."""
         # The time limit decides whether a round starts; a started round may
         # run over it by a grace period, so the training so far is not lost,
         # but never into the time the grade keeps for the evaluation.
-        grace = max(60.0, 0.25 * time_limit)
-        before_reserve = ctx.remaining() - EVALUATION_RESERVE
-        cut_off = before_reserve <= remaining + grace
-        lines_before = len(result.lines)
-        outcome = call(ctx, result, train_round, {"handle": handle, **TRAIN_SETTINGS},
-                       max(1.0, min(remaining + grace, before_reserve)), what, "train")
+        grace = max(60.0, 0.25 * self.time_limit)
+        before_reserve = self.ctx.remaining() - EVALUATION_RESERVE
+        reserve_first = before_reserve <= remaining + grace
+        said_before = len(self.result.said)
+        outcome = call(self.ctx, self.result, train_round, {"handle": self.handle, **TRAIN_SETTINGS},
+                       max(1.0, min(remaining + grace, before_reserve)), TRAIN_CALL, "train")
         if outcome is None:
-            if cut_off and any("did not finish within" in line for line in result.lines[lines_before:]):
-                del result.lines[lines_before:]  # the grade's time limit, not the round's own, cut it off
-                if played_rounds:
-                    result.lines.append(f"Round {round_number} of train() was stopped at the grade's time limit; "
-                                        "the network as it was after the round before is evaluated.")
-                    cut = True
-                    break
-                result.fail(f"{what} did not finish within the time left before the grade's time limit (120 s, "
-                            "plus the training budget with solved, or train's 150 s without it): an endless loop, "
-                            "or the checks above took that time.")
-            return {"crashed": True}
-        played_rounds += 1
-        problem = check_train_return(outcome.value["returned"], TRAIN_SETTINGS)
-        return_problem = return_problem or problem
-        if "means" in outcome.value["returned"]:
-            iterations += len(outcome.value["returned"]["means"])
+            self.cut = self.cut_off(round_number, reserve_first, said_before)
+            self.crashed = not self.cut
+            return False
+        self.played_rounds += 1
+        returned = outcome.value["returned"]
+        self.return_problem = self.return_problem or check_train_return(returned, TRAIN_SETTINGS)
+        self.iterations += len(returned.get("means", []))
         returns = outcome.value["episode_returns"]
-        round_mean = float(np.mean(returns)) if returns else 0.0
         points = per_iteration(returns, TRAIN_SETTINGS)
-        curve["iterations"] += points
-        checked = checkup(round_number, max(60.0, time_limit - (time.monotonic() - start)))
+        self.curve["iterations"] += points
+        checked = self.checkup(round_number, max(60.0, self.time_limit - self.elapsed()))
         if checked is None:
-            return {"crashed": True}
-        passed, line, checkup_mean = checked
-        curve["checkups"].append({"iteration": len(curve["iterations"]), "mean": checkup_mean, "passed": passed})
-        shape = sparkline([mean for mean, _bound in points], curve["top"]) or "-"
-        ctx.progress(f"  {label} round {round_number}: {trained_for(iterations, played_rounds, return_problem)}, "
-                     f"{time.monotonic() - start:5.1f} s; training {shape} (its {len(returns)} episodes average "
-                     f"{round_mean:.1f}); {line}")
-        if passed:
-            break
-        if returns:  # a train() that played none on self.env tells nothing of a stall (get_samples says more)
-            stalled = 0 if round_mean > best_mean else stalled + 1
-            best_mean = max(best_mean, round_mean)
-        if rounds is None and stalled >= STALL_ROUNDS:
-            break
-    return {"crashed": False, "passed": passed, "seconds": time.monotonic() - start, "return_problem": return_problem,
-            "fresh_mean": fresh_mean, "cut": cut, "curve": curve,
-            "trained_for": trained_for(iterations, played_rounds, return_problem),
-            "stalled": not passed and stalled >= STALL_ROUNDS and rounds is None, "best_mean": best_mean}
+            self.crashed = True
+            return False
+        self.passed = checked.passed
+        self.curve["checkups"].append({"iteration": len(self.curve["iterations"]), "mean": checked.mean,
+                                       "passed": checked.passed})
+        round_mean = float(np.mean(returns)) if returns else 0.0
+        shape = sparkline([mean for mean, _bound in points], self.curve["top"]) or "-"
+        self.ctx.progress(f"  {self.name} round {round_number}: "
+                          f"{trained_for(self.iterations, self.played_rounds, self.return_problem)}, "
+                          f"{self.elapsed():5.1f} s; training {shape} (its {len(returns)} episodes average "
+                          f"{round_mean:.1f}); {checked.line}")
+        if not self.passed:
+            self.count_stall(returns)
+        return True
+
+    def cut_off(self, round_number: int, reserve_first: bool, said_before: int) -> bool:
+        """Whether the round that did not return was cut off by the grade's time limit after a played round: then
+        the network as it was after the round before is evaluated.
+
+        A round whose time was the one left before the evaluation's reserve
+        (``reserve_first``) and that timed out was stopped by the grade's time
+        limit, not its own: that is said instead of the timeout. Any other
+        failure stays as the call said it.
+        """
+        said = self.result.said[said_before:]
+        if not (reserve_first and any(item.id == ERRORS.timeout.id for item in said)):
+            return False
+        del self.result.said[said_before:]
+        if self.played_rounds:
+            self.result.fail(MESSAGES.round_cut(round=round_number))
+            return True
+        self.result.fail(MESSAGES.round_out_of_time(call=TRAIN_CALL))
+        return False
+
+    def count_stall(self, returns: list[float]) -> None:
+        """A round whose training episodes average no better than the best before is one more stalled round."""
+        if not returns:  # a train() that played none on self.env tells nothing of a stall (get_samples says more)
+            return
+        round_mean = float(np.mean(returns))
+        self.stalled = 0 if round_mean > self.best_mean else self.stalled + 1
+        self.best_mean = max(self.best_mean, round_mean)
 
 
-def training_shape(curve: dict) -> str:
-    """One line of a report: the mean reward of every training iteration, a sparkline per round (a plateau
+def training_shape(curve: dict) -> Said:
+    """The report's note of the training: the mean reward of every iteration, a sparkline per round (a plateau
     shows at once)."""
     rounds, start = [], 0
     for checkup in curve["checkups"]:
         rounds.append(sparkline([mean for mean, _bound in curve["iterations"][start:checkup["iteration"]]],
                                 curve["top"]))
         start = checkup["iteration"]
-    return (f"Training, the mean reward of each iteration by round (▁ 0 to █ {curve['top']:g}): "
-            + " ".join(shape for shape in rounds if shape))
+    return MESSAGES.shape(top=curve["top"], shapes=" ".join(shape for shape in rounds if shape))
 
 
-def fresh_measurement(ctx: Context, result: Result, handle: int, purpose: str,
-                      label: str) -> tuple[float | None, dict | None]:
-    """The fresh agent's network plays FRESH_EPISODES of the grader's episodes before any training.
+def fresh_measurement(ctx: Context, result: Result, handle: int, name: str) -> float | None:
+    """What the fresh agent's network averages over FRESH_EPISODES of the grader's episodes before any training.
 
-    (its mean, None) when it plays like an untrained network; else (its mean
-    or None, the outcome that ends the check): a network that already
-    balances did not learn it by training.
+    None when it could not play them (the reason is in result).
     """
-    seeds = [ctx.derived_seed(f"{purpose}:fresh:{i}") for i in range(FRESH_EPISODES)]
+    seeds = [ctx.derived_seed(f"{name}:fresh:{i}") for i in range(FRESH_EPISODES)]
     evaluation = grader_episodes(ctx, result, handle, seeds, 60.0, "the grader's episodes before any training",
                                  method="train")
     if evaluation is None:
-        return None, {"crashed": True}
+        return None
     mean = float(np.mean(evaluation["totals"]))
-    ctx.progress(f"  {label}: before any training, the network averages {mean:.1f} over the grader's "
+    ctx.progress(f"  {name}: before any training, the network averages {mean:.1f} over the grader's "
                  f"{FRESH_EPISODES} episodes")
-    if mean <= FRESH_BAR:
-        return mean, None
-    result.fail(f"before any training your agent averaged {mean:.1f} over the grader's {FRESH_EPISODES} episodes; "
-                f"an untrained network averages about {UNTRAINED_MEAN:g}, and none of the 500,000 fresh networks the "
-                f"grader was tested with passed {FRESH_BAR:g}. Points are for what train() learns, so there are none "
-                "here.")
-    result.fail("Likely causes: generate_model starts from hand-set or loaded weights, or __init__ already "
-                "trains the network. Build it from Keras' own initialisation and let train() do the learning.")
-    return mean, {"crashed": True, "balances_untrained": mean}
+    return mean
 
 
 def fresh_detail(mean: float) -> str:
     """The line of a train or solved report that says what the network scored before any training."""
-    return f"before any training the network averaged {mean:.1f} over the grader's {FRESH_EPISODES} episodes"
+    return MESSAGES.fresh(mean=mean, episodes=FRESH_EPISODES).line
 
 
-def trained_for(iterations: int, rounds: int, return_problem: str | None) -> str:
+def trained_for(iterations: int, rounds: int, return_problem: Said | None) -> str:
     """How much training was done: the iterations train() reported, or the rounds when it reported none."""
     if return_problem is None or iterations:
         return f"{iterations} iterations"
@@ -246,13 +369,14 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
     try:
         policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
     except network.NetworkRefused as refusal:
-        result.fail(f"The grader plays {during} with self.model rebuilt in its own process, from its configuration "
-                    f"and weights, so that no code of yours runs while they are counted; it could not rebuild "
-                    f"self.model: {refusal}.")
+        result.fail(MESSAGES.rebuild_refused(during=during, refusal=str(refusal)))
         return None
     evaluation = network.play(policy, ENV_ID, seeds, min(timeout, ctx.remaining()), give_up_below)
     if "error" in evaluation:
-        result.fail(f"playing {during} with self.model: {evaluation['error']}")
+        # Out of time (a network far too slow, or the grade's deadline): solved reads it as a train() that did
+        # not run to its end.
+        message = MESSAGES.play_out_of_time if evaluation.get("timed_out") else MESSAGES.play_failed
+        result.fail(message(during=during, error=evaluation["error"]))
         return None
     ctx.networks["seconds_per_call"] = max(ctx.networks.get("seconds_per_call", 0.0),
                                            evaluation.get("seconds_per_call", 0.0))
@@ -355,12 +479,14 @@ def export_model(child: Child, handle: int) -> dict:
 
 
 def describe_train_result(returned) -> dict:
+    """train()'s (reward_means, reward_bounds) as data, or why it cannot be read as such: the name of its message
+    (return_not_a_pair, return_not_numbers) and its values, for check_train_return to say."""
     if not isinstance(returned, (tuple, list)) or len(returned) != 2:
-        return {"error": f"returned {type_text(returned)}, not a tuple (reward_means, reward_bounds)"}
+        return {"error": {"message": "return_not_a_pair", "values": {"type": type_text(returned)}}}
     try:
         return {"means": [float(v) for v in returned[0]], "bounds": [float(v) for v in returned[1]]}
     except (TypeError, ValueError):
-        return {"error": "reward_means and reward_bounds must be sequences of numbers"}
+        return {"error": {"message": "return_not_numbers", "values": {}}}
 
 
 OPERATIONS = (new_agent, train_round, export_model)

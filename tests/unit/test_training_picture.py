@@ -27,8 +27,10 @@ CURVE = {"iterations": [(20.0 + 30 * i, 30.0 + 30 * i) for i in range(5)] + [(15
 
 
 def test_the_report_line_has_a_sparkline_per_round():
-    line = training_shape(CURVE)
-    assert line.endswith(": ▁▃▄▅▆ ▇▇▇▇▇ ▂")  # 20, 50, 80, 110, 140; five of 150; 30 (of 200, 8 levels)
+    said = training_shape(CURVE)
+    assert (said.id, said.kind) == ("training.shape", "note")
+    assert said.line == ("Training, the mean reward of each iteration by round (▁ 0 to █ 200): ▁▃▄▅▆ ▇▇▇▇▇ ▂")
+    # 20, 50, 80, 110, 140; five of 150; 30 (of 200, 8 levels)
 
 
 def test_the_picture_is_drawn_only_when_solved_trained(tmp_path):
