@@ -155,9 +155,83 @@ class Progress:
                   f"about {remaining:.0f} s left", file=self.out, flush=True)
 
 
+@dataclasses.dataclass
+class Grading:
+    """How every submission of the batch is graded, and where its results go."""
+
+    checks: list
+    seed: int
+    budget: float
+    jobs: int
+    json_dir: str | None
+
+    def json_path(self, submission: Submission) -> str | None:
+        return os.path.join(self.json_dir, submission.file_stem + ".json") if self.json_dir else None
+
+    def grade_one(self, submission: Submission, progress: Progress) -> dict:
+        """One submission's row; its results.json, report and picture written as soon as it is done."""
+        start = time.monotonic()
+        if submission.problem:
+            results, elapsed = problem_results(self.checks, submission.problem), 0.0
+        else:
+            report = io.StringIO()
+            try:
+                # With several jobs the cores are busy already: no second child for solved.
+                results, elapsed = engine.grade(submission.path, self.checks, self.seed, self.budget, False,
+                                                out=report, alongside=self.jobs == 1)
+            except Exception as error:  # the grader's own failure costs this row, never the batch or its CSV
+                results = problem_results(self.checks, BATCH.grader_failed(type=type(error).__name__, message=error))
+                elapsed = time.monotonic() - start
+            if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
+                return {"name": submission.name, "interrupted": True}
+            if self.json_dir:
+                with open(os.path.join(self.json_dir, submission.file_stem + ".txt"), "w", encoding="utf-8") as handle:
+                    handle.write(report.getvalue())
+        data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
+        json_path = self.json_path(submission)
+        if json_path:
+            write_json(json_path, data)
+            plots.plot_training_of(results, os.path.join(self.json_dir, submission.file_stem + ".png"),
+                                   submission.name)
+        progress.tick(submission.name, data["score"], data["max_score"])
+        return _row(submission.name, results, elapsed)
+
+
+def plan(submissions: list[Submission], grading: Grading, resume: bool) -> tuple[dict[str, dict], list[Submission]]:
+    """The rows read back by --resume, and the submissions still to grade."""
+    rows: dict[str, dict] = {}
+    todo = []
+    for submission in submissions:
+        json_path = grading.json_path(submission)
+        if resume and json_path and os.path.exists(json_path):
+            rows[submission.name] = _row_from_json(submission.name, json_path, grading.checks)
+        else:
+            todo.append(submission)
+    return rows, todo
+
+
+def run_all(todo: list[Submission], grading: Grading, progress: Progress, rows: dict[str, dict]) -> bool:
+    """Grade ``todo``, ``jobs`` at a time, into ``rows``; True when Ctrl-C cut it short (finished rows are kept)."""
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=grading.jobs)
+    futures = [pool.submit(grading.grade_one, submission, progress) for submission in todo]
+    try:
+        for future in concurrent.futures.as_completed(futures):
+            row = future.result()
+            rows[row["name"]] = row
+    except KeyboardInterrupt:
+        sandbox.STOP.set()  # every running child is ended; finished results are on disk
+        for future in futures:
+            future.cancel()
+        return True
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        sandbox.STOP.clear()
+    return False
+
+
 def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, csv_path: str | None,
                 json_dir: str | None, resume: bool, out, report_path: str | None = None) -> int:
-    """Grade every submission found; returns the exit code (0: all full marks).
+    """Grade every submission found; returns the exit code (0: all full marks, 130: interrupted).
 
     With ``json_dir``, each submission's results.json, its report and the
     picture of its training (PNG, when solved trained it) go there. After the
@@ -167,60 +241,12 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     submissions = find_submissions(paths)
     if json_dir:
         os.makedirs(json_dir, exist_ok=True)
-    rows: dict[str, dict] = {}
-    skipped = []
-    todo = []
-    for submission in submissions:
-        json_path = os.path.join(json_dir, submission.file_stem + ".json") if json_dir else None
-        if resume and json_path and os.path.exists(json_path):
-            rows[submission.name] = _row_from_json(submission.name, json_path, checks)
-            skipped.append(submission.name)
-        else:
-            todo.append((submission, json_path))
+    grading = Grading(list(checks), seed, budget, jobs, json_dir)
+    rows, todo = plan(submissions, grading, resume)
+    skipped = len(submissions) - len(todo)
     print(f"Grading {len(todo)} submissions, {jobs} at a time"
-          + (f" ({len(skipped)} already graded, skipped by --resume)" if skipped else ""), file=out, flush=True)
-    progress = Progress(len(todo), out, jobs)
-
-    def grade_one(submission: Submission, json_path: str | None) -> dict:
-        start = time.monotonic()
-        if submission.problem:
-            results, elapsed = problem_results(checks, submission.problem), 0.0
-        else:
-            report = io.StringIO()
-            try:
-                # With several jobs the cores are busy already: no second child for solved.
-                results, elapsed = engine.grade(submission.path, checks, seed, budget, False, out=report,
-                                                alongside=jobs == 1)
-            except Exception as error:  # the grader's own failure costs this row, never the batch or its CSV
-                results = problem_results(checks, BATCH.grader_failed(type=type(error).__name__, message=error))
-                elapsed = time.monotonic() - start
-            if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
-                return {"name": submission.name, "interrupted": True}
-            if json_dir:
-                with open(os.path.join(json_dir, submission.file_stem + ".txt"), "w", encoding="utf-8") as handle:
-                    handle.write(report.getvalue())
-        data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
-        if json_path:
-            write_json(json_path, data)
-            plots.plot_training_of(results, os.path.join(json_dir, submission.file_stem + ".png"), submission.name)
-        progress.tick(submission.name, data["score"], data["max_score"])
-        return _row(submission.name, results, elapsed)
-
-    interrupted = False
-    pool = concurrent.futures.ThreadPoolExecutor(max_workers=jobs)
-    futures = {pool.submit(grade_one, submission, json_path): submission for submission, json_path in todo}
-    try:
-        for future in concurrent.futures.as_completed(futures):
-            row = future.result()
-            rows[row["name"]] = row
-    except KeyboardInterrupt:
-        interrupted = True
-        sandbox.STOP.set()  # every running child is ended; finished results are on disk
-        for future in futures:
-            future.cancel()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        sandbox.STOP.clear()
+          + (f" ({skipped} already graded, skipped by --resume)" if skipped else ""), file=out, flush=True)
+    interrupted = run_all(todo, grading, Progress(len(todo), out, jobs), rows)
     ordered = [rows[s.name] for s in submissions if s.name in rows and not rows[s.name].get("interrupted")]
     if csv_path:
         write_csv(csv_path, ordered, checks)
@@ -231,13 +257,12 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
         if report_path:
             histogram = class_report.write(report_path, class_summary)
             print(f"\nWrote {report_path} (and its histogram, {histogram})", file=out)
-    missing = len(submissions) - len(ordered)
     if interrupted:
-        print(f"Interrupted: {len(ordered)} of {len(submissions)} submissions graded, {missing} missing "
-              "(run again with --resume to grade only those).", file=out, flush=True)
+        print(f"Interrupted: {len(ordered)} of {len(submissions)} submissions graded, "
+              f"{len(submissions) - len(ordered)} missing (run again with --resume to grade only those).",
+              file=out, flush=True)
         return 130
-    full = all(row["total"] >= row["max"] for row in ordered)
-    return 0 if full else 1
+    return 0 if all(row["total"] >= row["max"] for row in ordered) else 1
 
 
 def _row(name: str, results, seconds: float) -> dict:

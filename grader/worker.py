@@ -28,18 +28,23 @@ def run_operation(child: Child, name: str, arguments: dict) -> dict:
     start = time.perf_counter()
     result: dict[str, Any] = {}
     child.init_failure = None
+    operation = child.operations.get(name)
     try:
-        operation = child.operations[name]
+        if operation is None:  # looked up apart: a KeyError of the student's own is the student's
+            result["error"] = {"type": "Unregistered", "kind": "grader", "traceback": "", "in_student_code": False,
+                               "message": f"the grader asked for an unknown operation {name!r}"}
+            return _finished(result, output, start, child)
         if getattr(operation, "reseed", True):
             child.seed_everything(child.seed)
         result["value"] = operation(child, **arguments)
-    except KeyError:
-        result["error"] = {"type": "Unregistered", "kind": "grader", "traceback": "", "in_student_code": False,
-                           "message": f"the grader asked for an unknown operation {name!r}"}
     except BaseException as error:  # noqa: BLE001 - student code may raise anything, SystemExit too
         result["error"] = describe_error(error, child.path)
     finally:
         sys.stdout, sys.stderr = saved
+    return _finished(result, output, start, child)
+
+
+def _finished(result: dict, output: BoundedOutput, start: float, child: Child) -> dict:
     if child.init_failure:
         result["init_failure"] = child.init_failure
     result["seconds"] = time.perf_counter() - start

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from grader import batch, cli, gradescope, registry
+from grader import batch, cli, gradescope, messages, registry
 from grader.check import Check, Context, Result
 from grader.engine import run_check
 from grader.sandbox import Sandbox, operation_key
@@ -98,3 +98,32 @@ def test_the_child_refuses_an_unknown_operation_as_the_graders_error():
 
     answer = run_operation(FakeChild(), "grader.checks.init.no_such_operation", {})
     assert answer["error"]["kind"] == "grader" and "unknown operation" in answer["error"]["message"]
+
+
+def test_a_new_check_is_one_module_in_grader_checks(tmp_path, monkeypatch):
+    """Nothing else to write: the registry finds the module's CHECK and puts it in report order."""
+    import sys
+
+    from grader import checks as check_modules
+
+    (tmp_path / "docstrings_made_up.py").write_text(
+        "from grader.check import Check\n"
+        "from grader.messages import Messages\n"
+        "MESSAGES = Messages('docstrings', missing='{method} has no docstring')\n"
+        "def check(ctx, result):\n"
+        "    result.score = result.max_score\n"
+        "CHECK = Check('docstrings', 7, 'every method has a docstring', None, check, messages=MESSAGES)\n",
+        encoding="utf-8")
+    monkeypatch.setattr(check_modules, "__path__", [*check_modules.__path__, str(tmp_path)])
+    try:
+        found = registry.discover()
+        assert [check.id for check in found] == [*registry.check_ids()[:-1], "docstrings", "solved"]
+        monkeypatch.setattr(registry, "CHECKS", found)
+        out = io.StringIO()
+        assert cli.main(["--list-messages"], out=out) == 0 and "docstrings.missing" in out.getvalue()
+        out = io.StringIO()
+        assert cli.main(["--list"], out=out) == 0
+        assert re.search(r"^total\s+107$", out.getvalue(), re.M)
+    finally:
+        sys.modules.pop("grader.checks.docstrings_made_up", None)
+        messages.ALL.pop("docstrings", None)
