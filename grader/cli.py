@@ -152,6 +152,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def add_budget(parser: argparse.ArgumentParser) -> None:
+    """--budget, as every hosting command takes it: the solved check's training seconds."""
+    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
+                        help="training seconds for the solved check (default: 600)")
+
+
 def bundle_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="python -m grader bundle",
@@ -159,8 +165,7 @@ def bundle_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, metavar="PATH.zip", type=zip_file)
     parser.add_argument("--seed", type=int, default=None,
                         help=f"the instructor's grading seed (default: ${sandbox.SEED_VARIABLE}, else a new secret one)")
-    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
-                        help="training seconds for the solved check (default: 600)")
+    add_budget(parser)
     return parser
 
 
@@ -171,8 +176,7 @@ def handout_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, metavar="PATH.zip or DIR", type=handout_destination)
     parser.add_argument("--classroom", action="store_true",
                         help=f"include GitHub Classroom's workflow ({classroom.WORKFLOW})")
-    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
-                        help="training seconds for the solved check (default: 600)")
+    add_budget(parser)
     return parser
 
 
@@ -181,8 +185,7 @@ def classroom_parser() -> argparse.ArgumentParser:
         prog="python -m grader classroom",
         description="GitHub Classroom's autograding workflow, written into a template repository (a folder).")
     parser.add_argument("--out", required=True, metavar="DIR", type=repository_folder)
-    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
-                        help="training seconds for the solved check (default: 600)")
+    add_budget(parser)
     return parser
 
 
