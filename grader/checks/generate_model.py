@@ -14,6 +14,10 @@ from kitcore.policy import are_probability_rows
 MODEL_SIZES = [(4, 2), (6, 3), (2, 3), (8, 5)]
 """(num_input_dim, num_output_dim): CartPole's sizes and three others, so that hard-coded sizes show."""
 LEARNS = 0.05
+MOVES = 1e-3
+"""A model learns when 30 training steps towards one action make it likelier by LEARNS, or, where its outputs are
+saturated (very large weights), when they move its weights by MOVES at least (Adam at 0.001 moves them by about
+0.03): a learning rate of 0 or frozen layers move nothing."""
 """How much likelier 30 training steps towards one action must make it, at least."""
 
 MESSAGES = Messages(
@@ -97,7 +101,7 @@ def training_problems(value: dict, what: str) -> list[Said]:
     if "label_format" not in value:
         errors = "; ".join(f"{name} labels: {error}" for name, error in value["fit_errors"].items())
         return [MESSAGES.labels_refused(call=what, errors=errors)]
-    if not value["after"] > value["before"] + LEARNS:
+    if not (value["after"] > value["before"] + LEARNS or value.get("moved", 0.0) >= MOVES):
         return [MESSAGES.does_not_learn(call=what, before=value["before"], after=value["after"])]
     return []
 
@@ -130,11 +134,13 @@ def build_model(child: Child, num_inputs: int, num_actions: int) -> dict:
     labels = {"integer": np.full(64, num_actions - 1, dtype=np.int64),
               "one-hot": np.eye(num_actions, dtype=np.float32)[np.full(64, num_actions - 1)]}
     before = float(np.mean(np.asarray(model.predict_on_batch(x))[:, -1]))
+    weights = [np.array(w) for w in model.get_weights()]
     errors = {}
     for attempt, (name, y) in enumerate(labels.items()):
         if attempt:  # a failed first fit can leave the model's compiled step unusable: a fresh model
             model = agent.generate_model(num_input_dim=num_inputs, num_output_dim=num_actions)
             before = float(np.mean(np.asarray(model.predict_on_batch(x))[:, -1]))
+            weights = [np.array(w) for w in model.get_weights()]
         try:
             for _ in range(30):
                 model.train_on_batch(x, y)
@@ -143,7 +149,9 @@ def build_model(child: Child, num_inputs: int, num_actions: int) -> dict:
             errors[name] = f"{type(error).__name__}: {first_line}" if first_line else type(error).__name__
             continue
         after = float(np.mean(np.asarray(model.predict_on_batch(x))[:, -1]))
-        result.update(label_format=name, before=before, after=after)
+        moved = max((float(np.abs(np.asarray(new) - old).max()) for new, old in zip(model.get_weights(), weights)
+                     if np.size(old)), default=0.0)
+        result.update(label_format=name, before=before, after=after, moved=moved)
         break
     result["fit_errors"] = errors
     return result

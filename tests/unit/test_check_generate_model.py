@@ -26,7 +26,7 @@ def model(**changes):
         value = {"type": "Sequential", "is_keras": True, "output_shape": [8, num_actions],
                  "outputs": np.full((8, num_actions), 1.0 / num_actions), "input_shape": [None, num_inputs],
                  "compiled": True, "loss": "sparse_categorical_crossentropy", "label_format": "integer",
-                 "before": 0.5, "after": 0.9, "fit_errors": {}}
+                 "before": 0.5, "after": 0.9, "moved": 0.2, "fit_errors": {}}
         for key, change in changes.items():
             value[key] = change(num_inputs, num_actions) if callable(change) else change
         return {key: change for key, change in value.items() if change is not DROPPED}
@@ -94,7 +94,7 @@ def test_rows_that_are_not_probabilities_ask_for_softmax():
     ({"label_format": DROPPED, "fit_errors": {"integer": "ValueError: rank", "one-hot": "ValueError: shapes"}},
      "generate_model.labels-refused",
      "failed with both label formats (integer labels: ValueError: rank; one-hot labels: ValueError: shapes)."),
-    ({"after": 0.5}, "generate_model.does-not-learn",
+    ({"after": 0.5, "moved": 0.0}, "generate_model.does-not-learn",
      "its probability went from 0.50 to 0.50: the model does not learn"),
 ], ids=["not-compiled", "mean-squared-error", "both-label-formats-fail", "does-not-learn"])
 def test_a_model_that_cannot_be_trained_by_cross_entropy(changes, message, words):
@@ -102,3 +102,12 @@ def test_a_model_that_cannot_be_trained_by_cross_entropy(changes, message, words
     assert result.has(message) and result.score == 0
     assert len(result.said) == len(MODEL_SIZES) == len(sandbox.called(build_model))
     assert words in result.lines[0]
+
+
+def test_a_saturated_model_whose_weights_move_learns_and_one_whose_weights_stay_does_not():
+    """Very large weights (a hand-set network) keep its probabilities where they are for 30 steps; its weights
+    still move, so it is trainable. A learning rate of 0 or frozen layers move nothing."""
+    result, _sandbox = graded(model(after=0.51, moved=0.01))
+    assert result.passed
+    result, _sandbox = graded(model(after=0.51, moved=0.0))
+    assert result.has("generate_model.does-not-learn")
