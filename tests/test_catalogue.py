@@ -18,6 +18,7 @@ def outcomes():
 
 def test_the_catalogue_is_big_enough():
     assert len(MISTAKES) >= 30 and len(CORRECT) >= 8
+    assert all(entry.said for entry in MISTAKES)  # each names the decision by message id, not only by words
     assert {check for entry in MISTAKES for check in entry.lose} >= {
         "init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "play", "solved"}
 

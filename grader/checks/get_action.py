@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from grader.check import ERRORS, Check, Context, Result, call, has_todo
+from grader.check import ERRORS, HINTS, Check, Context, Result, call, has_todo
 from grader.child import Child, describe_action, describe_error, operation
 from grader.messages import Messages, Said, hint, note
 from grader.stats import hoeffding_tolerance
@@ -125,6 +125,9 @@ def wrong_cases(result: Result, cases: list[dict], third_observation: np.ndarray
         if "error" in case:
             error = case["error"]
             result.fail(MESSAGES.case_raised(case=case["case"], type=error["type"], message=error["message"]))
+            known = next((found for needle, found in HINTS if needle in error["message"]), None)
+            if known is not None and not result.has(known.id):  # the library's words name the mistake
+                result.fail(known())
             if error.get("traceback"):
                 result.fail(ERRORS.traceback(traceback=error["traceback"].rstrip()))
             wrong.append(Drawn(case["case"]))
@@ -163,11 +166,12 @@ def likely_mistake(wrong: list[Drawn], tolerance: float) -> Said | None:
     """The hint for what the wrong cases have in common, if they show a known mistake."""
     sampled = [drawn.frequencies for drawn in wrong if drawn.frequencies is not None]
     names = [drawn.case for drawn in wrong]
+    compared = [drawn.case for drawn in wrong if drawn.frequencies is not None]  # a case that raised says its own
     if sampled and all(always_the_same(frequencies, tolerance) for frequencies in sampled):
         return MESSAGES.argmax()
     if sampled and all(uniform(frequencies, tolerance) for frequencies in sampled):
         return MESSAGES.uniform()
-    if any(name.startswith("model B") for name in names) and not any(name.startswith("model A") for name in names):
+    if any(name.startswith("model B") for name in compared) and not any(name.startswith("model A") for name in names):
         return MESSAGES.kept_model()  # the first model right, the swapped-in or retrained one not
     if any(name.startswith("3 actions") for name in names):
         return MESSAGES.two_actions()

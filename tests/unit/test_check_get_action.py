@@ -51,7 +51,8 @@ def two_actions(name: str, probabilities: np.ndarray) -> list:
     return [min(action, 1) for action in in_proportion(probabilities)]
 
 
-def drawn(policy=correct, seconds: float = 0.001, error_in: str | None = None, **replaced):
+def drawn(policy=correct, seconds: float = 0.001, error_in: str | None = None,
+          message: str = "a and p must have same size", **replaced):
     """draw_actions' answer: each case's actions from ``policy`` (``replaced``: a case's actions as given)."""
     def answer(arguments: dict) -> dict:
         cases = []
@@ -61,7 +62,7 @@ def drawn(policy=correct, seconds: float = 0.001, error_in: str | None = None, *
                     "actions": replaced.get(name, policy(name, probabilities))}
             if name == error_in:
                 case["actions"] = case["actions"][:10]
-                case["error"] = {"type": "ValueError", "message": "a and p must have same size", "kind": "error",
+                case["error"] = {"type": "ValueError", "message": message, "kind": "error",
                                  "traceback": '  File "agent.py", line 80, in get_action\n'}
             cases.append(case)
         return {"seconds_per_call": seconds, "draws": DRAWS, "cases": cases}
@@ -144,3 +145,10 @@ def test_one_case_that_raises_is_told_with_its_traceback_and_the_others_are_comp
     assert [said.id for said in result.said] == ["get_action.case-raised", "error.traceback", "get_action.two-actions"]
     assert result.lines[0] == "3 actions, 6 observations: get_action raised ValueError: a and p must have same size"
     assert sum(line.startswith("ok: ") for line in result.details) == len(CASES) - 1
+
+
+def test_a_case_that_raises_a_known_error_gets_that_errors_hint_not_a_guess_from_the_others():
+    """float32 probabilities fail on models B only (their rows do not sum to 1 in float64): the hint is the
+    library's, not 'a swapped-in model has no effect'."""
+    result = graded(drawn(error_in="model B swapped in", message="probabilities do not sum to 1"))
+    assert result.has("error.float32-probabilities") and not result.has("get_action.kept-model")
