@@ -4,7 +4,7 @@
     python benchmarks/classroom_steps.py --fresh-install  # and first a fresh venv's pip install -r requirements.txt,
                                                           # from pip's cache and without it (every wheel downloaded)
 
-The kit is laid out as ``python -m grader handout --classroom`` lays it out,
+The kit is laid out as ``python -m grader handout`` and then ``classroom`` lay it out,
 once with the untouched template and once with the solution as the student's
 ``agent_template.py``. Each step's ``command`` then runs as
 ``autograding-command-grader`` runs it: in a shell, in the repository's
@@ -47,10 +47,10 @@ def graded_steps(steps: list[dict]) -> list[dict]:
 
 def lay_out(folder: Path, student_file: Path | None = None, budget: float = 600.0) -> None:
     """The students' kit with the Classroom workflow in folder; student_file (if given) as their agent_template.py."""
-    completed = subprocess.run([sys.executable, "-m", "grader", "handout", "--out", str(folder), "--classroom",
-                                "--budget", f"{budget:g}"], cwd=ROOT, capture_output=True, text=True)
-    if completed.returncode != 0:
-        raise RuntimeError(completed.stdout + completed.stderr)
+    for command in (["handout", "--out", str(folder)], ["classroom", "--out", str(folder), "--budget", f"{budget:g}"]):
+        completed = subprocess.run([sys.executable, "-m", "grader", *command], cwd=ROOT, capture_output=True, text=True)
+        if completed.returncode != 0:
+            raise RuntimeError(completed.stdout + completed.stderr)
     if student_file is not None:
         shutil.copy(student_file, folder / "agent_template.py")
 

@@ -60,6 +60,7 @@ def run(root: Path) -> int:
         os.chmod(config_path, 0o600)  # the seed: for root alone; student code runs as a user of its own
     seed = int(os.environ.get(sandbox.SEED_VARIABLE) or config.get("seed", engine.DEFAULT_SEED))
     budget = float(config.get("budget", 600.0))
+    alongside = bool(config.get("alongside", True))  # solved in a second child: twice the memory, for two CPUs
     results_dir = root / "results"
     results_dir.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
@@ -68,7 +69,7 @@ def run(root: Path) -> int:
         data = results_for_problem(problem)
     else:
         results, elapsed = engine.grade(str(candidate), registry.CHECKS, seed, budget, False, out=sys.stdout,
-                                        secret_seed=True)
+                                        alongside=alongside, secret_seed=True)
         data = gradescope(results, elapsed, header=f"Graded {candidate.name}")
         data["visibility"] = VISIBILITY
         data["stdout_visibility"] = STDOUT_VISIBILITY

@@ -1,6 +1,8 @@
 """What the kit hands out: ``python -m grader bundle`` (Gradescope's autograder zip), ``python -m grader handout``
-(the students' kit, as a .zip or as a repository folder) and ``python -m grader classroom`` (GitHub Classroom's
-workflow, written into a template repository)."""
+(the students' kit, as a .zip or as a repository folder; ``--classroom``: a Classroom 50 template),
+``python -m grader classroom50`` (Classroom 50's autograder, ``grader.classroom50``), ``python -m grader actions``
+(a plain GitHub Actions workflow, ``grader.actions``) and ``python -m grader classroom`` (the retired GitHub
+Classroom's workflow, written into a template repository)."""
 
 from __future__ import annotations
 
@@ -12,11 +14,11 @@ import secrets
 import zipfile
 from pathlib import Path
 
-from grader import classroom
+from grader import actions, classroom, classroom50, gradescope_defaults
 
 KIT = Path(__file__).resolve().parent.parent
-COMMANDS = ("bundle", "handout", "classroom")
-"""``python -m grader bundle ...``, ``python -m grader handout ...`` and ``python -m grader classroom ...``."""
+COMMANDS = ("bundle", "handout", "classroom", "classroom50", "actions")
+"""``python -m grader bundle ...``, ``handout ...``, ``classroom ...``, ``classroom50 ...`` and ``actions ...``."""
 GRADER = KIT / "grader"
 
 SETUP_SH = """#!/usr/bin/env bash
@@ -64,19 +66,21 @@ def write_zip(path: str, files: dict[str, bytes | str], executable: set[str] = f
             archive.writestr(info, content)
 
 
-def bundle(out: str, seed: int | None, budget: float) -> str:
-    """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements."""
+def bundle(out: str, seed: int | None, budget: float, alongside: bool = False) -> str:
+    """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements; by default
+    fitted to a new assignment's limits (grader.gradescope_defaults)."""
     if seed is None:
         seed = secrets.randbelow(2**31)  # the instructor's secret: it lives only inside the bundle
     files: dict[str, bytes | str] = {
         "setup.sh": SETUP_SH,
         "run_autograder": RUN_AUTOGRADER,
         "requirements.txt": (KIT / "requirements.txt").read_text(encoding="utf-8"),
-        "config.json": json.dumps({"seed": seed, "budget": budget}, indent=2),
+        "config.json": json.dumps({"seed": seed, "budget": budget, "alongside": alongside}, indent=2),
     }
     files.update(grader_files())
     write_zip(out, files, executable={"setup.sh", "run_autograder"})
-    return f"Wrote {out} (seed {seed}, budget {budget:g} s): upload it as the assignment's autograder."
+    return "\n".join([f"Wrote {out} (seed {seed}, budget {budget:g} s): upload it as the assignment's autograder.",
+                      *gradescope_defaults.advice(budget, alongside)])
 
 
 def _section(markdown: str, heading: str) -> str:
@@ -107,7 +111,7 @@ def student_readme(on_classroom: bool = False) -> str:
         "Work through the TODOs in order: `__init__`, `generate_model`, `get_action`, `get_samples`,",
         "`filter_episodes`, `train`. Each failing check says what was called, what was expected and",
         "what came back.\n",
-        *([CLASSROOM_README] if on_classroom else []),
+        *([classroom50.STUDENT_README] if on_classroom else []),
         _section(readme, "CartPole-v0, as the env itself says"),
         _section(readme, "The cross-entropy method"),
         _section(readme, "The contract"),
@@ -118,21 +122,10 @@ def student_readme(on_classroom: bool = False) -> str:
     ])
 
 
-CLASSROOM_README = """## Your grade on GitHub
-
-Every push runs the same grader on GitHub (the repository's **Actions** tab, workflow "Autograding
-Tests"): one step per check, each earning its points when the check passes and none otherwise, so a
-check with partial points here is worth nothing there until it passes. The step's log is the grader's
-report; the picture of your training is the run's `learning-curve` artifact. Run `python -m grader`
-here first: it is the same report, in seconds instead of a push. GitHub grades `agent_template.py`
-only: if you work in a notebook, copy your finished agent into that file before you push. Do not edit
-`.github/` or `grader/`: your lecturer sees the changes.
-"""
-
-
 def handout_files(on_classroom: bool = False, budget: float = 600.0) -> dict[str, bytes | str]:
-    """What students receive: the template, the grader, the demos, the requirements, their README (and, for
-    GitHub Classroom, its workflow); refused if anything names or contains the solution."""
+    """What students receive: the template, the grader, the demos, the requirements, their README (for a
+    Classroom 50 template, with how Classroom 50 grades it, and never the workflow Classroom 50 writes); refused
+    if anything names or contains the solution."""
     files: dict[str, bytes | str] = {
         "agent_template.py": (KIT / "agent_template.py").read_bytes(),
         "gym_basics.py": (KIT / "gym_basics.py").read_bytes(),
@@ -141,9 +134,9 @@ def handout_files(on_classroom: bool = False, budget: float = 600.0) -> dict[str
         "README.md": student_readme(on_classroom),
         ".gitignore": GITIGNORE,
     }
-    if on_classroom:
-        files[classroom.WORKFLOW] = classroom.workflow(budget)
     files.update(grader_files())
+    if on_classroom:
+        classroom50.check_template(files)
     for name, content in files.items():
         text = content.decode("utf-8") if isinstance(content, bytes) else content
         if any(marker in text for marker in SOLUTION_MARKERS):
@@ -171,13 +164,13 @@ def handout(out: str, on_classroom: bool = False, budget: float = 600.0) -> str:
     lines = [f"Wrote {out}/: {len(files)} files for students (no solution, no tests, no benchmarks), laid out as a "
              "repository."]
     if on_classroom:
-        lines.append(f"It includes {classroom.WORKFLOW}. Push it as the assignment's template repository:")
+        lines.append(f"It is a Classroom 50 template (without {classroom50.RESERVED_WORKFLOW}, which Classroom 50 "
+                     "writes). Push it, mark it as a template repository on GitHub, and make the autograder with "
+                     "python -m grader classroom50 --classroom C --assignment SLUG --out YOUR-classroom50-REPO:")
     else:
         lines.append("To push it as a template repository:")
     lines.append(f"  cd {out} && git init -b main && git add . && git commit -m 'The CartPole kit' && "
                  "git remote add origin <the template repository's URL> && git push -u origin main")
-    if on_classroom:
-        lines.append("and add the secret GRADER_SEED (a number) to the repository or the organisation.")
     return "\n".join(lines)
 
 
@@ -215,10 +208,15 @@ def _budget(text: str) -> float:
 
 def main(argv: list[str], out, err) -> int:
     command = argv[0]
+    if command == "classroom50":
+        return classroom50.main(argv, out, err, grader_files)
+    if command == "actions":
+        return actions.main(argv, out, err, grader_files)
     parser = argparse.ArgumentParser(prog=f"python -m grader {command}", description={
         "bundle": "Gradescope's autograder zip: the grader, its requirements and a secret seed.",
         "handout": "The students' kit (no solution): a .zip, or a folder laid out as a repository.",
-        "classroom": "GitHub Classroom's autograding workflow, written into a template repository (a folder)."}[command])
+        "classroom": "GitHub Classroom's autograding workflow, written into a template repository (a folder). "
+                     + classroom50.RETIRED}[command])
     parser.add_argument("--out", required=True, metavar={"bundle": "PATH.zip", "handout": "PATH.zip or DIR",
                                                           "classroom": "DIR"}[command])
     if command == "bundle":
@@ -226,9 +224,17 @@ def main(argv: list[str], out, err) -> int:
                             help="the instructor's grading seed (default: $GRADER_SEED, else a new secret one)")
     if command == "handout":
         parser.add_argument("--classroom", action="store_true",
-                            help="include GitHub Classroom's workflow (.github/workflows/classroom.yml)")
-    parser.add_argument("--budget", type=_budget, default=600.0,
-                        help="training seconds for the solved check (default: 600)")
+                            help="lay it out as a Classroom 50 template repository (its student README section; "
+                                 f"never {classroom50.RESERVED_WORKFLOW}, which Classroom 50 writes)")
+    if command == "bundle":
+        parser.add_argument("--alongside", action="store_true",
+                            help="grade solved in a second process, alongside the other checks: faster with "
+                                 f"{gradescope_defaults.ALONGSIDE_CPUS:g} CPU or more, and needs "
+                                 f"{gradescope_defaults.ALONGSIDE_MEMORY_MB} MB (Gradescope's default is "
+                                 f"{gradescope_defaults.MEMORY_MB} MB and {gradescope_defaults.CPUS:g} CPU)")
+    default_budget = gradescope_defaults.BUDGET if command == "bundle" else 600.0
+    parser.add_argument("--budget", type=_budget, default=default_budget,
+                        help=f"training seconds for the solved check (default: {default_budget:g})")
     try:
         arguments = parser.parse_args(argv[1:])
     except SystemExit as exit_request:
@@ -243,7 +249,7 @@ def main(argv: list[str], out, err) -> int:
         problem = f"--out {arguments.out} is a folder that is not empty: name a new one, so that nothing is overwritten"
     elif command == "classroom" and zipped:
         problem = "--out names the template repository's folder, not a .zip"
-    elif command == "classroom" or getattr(arguments, "classroom", False):
+    elif command == "classroom":
         problem = classroom.budget_refusal(arguments.budget)
     if problem:
         print(f"python -m grader {command}: error: {problem}", file=err)
@@ -252,10 +258,11 @@ def main(argv: list[str], out, err) -> int:
         seed = arguments.seed
         if seed is None and os.environ.get("GRADER_SEED", "").strip():
             seed = int(os.environ["GRADER_SEED"])
-        print(bundle(arguments.out, seed, arguments.budget), file=out)
+        print(bundle(arguments.out, seed, arguments.budget, arguments.alongside), file=out)
     elif command == "handout":
         print(handout(arguments.out, arguments.classroom, arguments.budget), file=out)
     else:
+        print(classroom50.RETIRED, file=out)
         for line in classroom_into(arguments.out, arguments.budget):
             print(line, file=out)
         print(f"Commit and push {arguments.out} as the assignment's template repository, and add the secret "
