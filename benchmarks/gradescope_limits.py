@@ -3,6 +3,8 @@ half a CPU, timed, with the peak memory of all its processes together.
 
     python benchmarks/gradescope_limits.py                      # the solution and the template, seed 99
     python benchmarks/gradescope_limits.py --runs 3 --textbook  # also the student-style (textbook) agent, 3 seeds
+    python benchmarks/gradescope_limits.py --fresh-venv --textbook --slow  # cold, as a fresh container; and the
+                                                                # longest grade (training until the budget ends)
 
 Gradescope gives a new assignment's autograder 768 MB, 0.5 CPU and a 10-minute
 overall timeout (``../shared/FACTS.md``, "Platforms"). The bundle is laid out
@@ -269,11 +271,40 @@ def run_limited(root: Path, timeout: float = TIMEOUT_SECONDS, memory_bytes: int 
         group.remove()
 
 
+SLOW_AGENT = """\"\"\"The lecture's agent with a train() that sleeps 80 s first: it learns, but too slowly to solve within
+the budget, so the solved check trains until the budget runs out (the longest a grade can take).\"\"\"
+import time
+
+from agent_solution import Agent as Lecture
+
+
+class Agent(Lecture):
+    def train(self, percentile, num_iterations, num_episodes):
+        time.sleep(80)
+        return super().train(percentile, num_iterations, num_episodes)
+"""
+
+
+def lay_out_slow(root: Path, seed: int) -> None:
+    """The budget-exhausting agent, with the lecture's file beside it (the submission's folder is on its path)."""
+    scratch = root.parent / f"{root.name}-slow"
+    scratch.mkdir()
+    (scratch / "agent_template.py").write_text(SLOW_AGENT)
+    lay_out(root, scratch / "agent_template.py", seed)
+    shutil.copy(ROOT / "agent_solution.py", root / "submission" / "agent_solution.py")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=1, help="seeds per submission (99, 100, ...)")
     parser.add_argument("--textbook", action="store_true", help="also the student-style (textbook) agent")
+    parser.add_argument("--slow", action="store_true",
+                        help="also an agent whose training runs until the budget is spent (the longest grade)")
     parser.add_argument("--no-template", action="store_true")
+    parser.add_argument("--fresh-venv", action="store_true",
+                        help="grade with a new virtual environment's Python whose files are not in the page cache, "
+                             "as in a fresh container (its cgroup is charged for reading them)")
+    parser.add_argument("--alongside", action="store_true", help="the bundle made with --alongside")
     arguments = parser.parse_args()
     why = available()
     if why:
@@ -283,20 +314,31 @@ def main() -> None:
         submissions["the untouched template"] = ROOT / "agent_template.py"
     if arguments.textbook:
         submissions["a textbook (student-style) agent"] = ROOT / "benchmarks" / "student_style_agent.py"
-    print(f"load average before: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
+    if arguments.slow:
+        submissions["an agent training until the budget runs out"] = None
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
+        python_bin = None
+        if arguments.fresh_venv:
+            python_bin, seconds = fresh_python(Path(scratch))
+            print(f"fresh venv: pip install -r requirements.txt took {seconds:.0f} s", flush=True)
         for name, path in submissions.items():
             for run in range(arguments.runs):
                 seed = 99 + run
-                root = Path(scratch) / f"{path.stem}-{seed}"
-                lay_out(root, path, seed)
-                outcome = run_limited(root)
+                root = Path(scratch) / f"{(path.stem if path else 'slow')}-{seed}"
+                if path is None:
+                    lay_out_slow(root, seed)
+                else:
+                    lay_out(root, path, seed, ("--alongside",) if arguments.alongside else ())
+                if python_bin is not None:
+                    evict(python_bin.parent)  # every run starts cold
+                outcome = run_limited(root, python_bin=python_bin)
                 results = outcome["results"] or {}
                 score = results.get("score")
-                complete = results and len(results.get("tests", [])) == 8
+                complete = bool(results) and len(results.get("tests", [])) == 8
                 rows.append((name, seed, outcome, score, complete))
-                print(f"{name}, seed {seed}: {outcome['seconds']:.0f} s, score {score}, complete {bool(complete)}, "
+                print(f"{name}, seed {seed}: {outcome['seconds']:.0f} s, score {score}, complete {complete}, "
                       f"cgroup peak {outcome['peak_bytes'] / 2**20:.0f} MB, anonymous peak "
                       f"{outcome['anonymous_peak_bytes'] / 2**20:.0f} MB, OOM kills {outcome['oom_kills']}, "
                       f"load {os.getloadavg()[0]:.2f}", flush=True)
@@ -304,10 +346,10 @@ def main() -> None:
           "anonymous memory, peak | OOM kills |")
     print("|---|---|---|---|---|---|---|---|")
     for name, seed, outcome, score, complete in rows:
-        print(f"| {name} | {seed} | {outcome['seconds']:.0f} s | {score:g} | {'yes' if complete else 'no'} | "
-              f"{outcome['peak_bytes'] / 2**20:.0f} MB | {outcome['anonymous_peak_bytes'] / 2**20:.0f} MB | "
-              f"{outcome['oom_kills']} |")
-    print(f"\nload average after: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
+        print(f"| {name} | {seed} | {outcome['seconds']:.0f} s | {score if score is None else f'{score:g}'} | "
+              f"{'yes' if complete else 'no'} | {outcome['peak_bytes'] / 2**20:.0f} MB | "
+              f"{outcome['anonymous_peak_bytes'] / 2**20:.0f} MB | {outcome['oom_kills']} |")
+    print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -94,6 +94,8 @@ def workflow(budget: float = 600.0) -> str:
                       for check in registry.CHECKS)
     runners = ",".join(check.id for check in registry.CHECKS)
     return f"""# GitHub Classroom's autograding for the CartPole kit, written by `python -m grader classroom`.
+# GitHub Classroom was retired on 2026-08-28: these steps still run, but nothing reads the points they post.
+# Its successors: `python -m grader classroom50` (Classroom 50) and `python -m grader actions` (plain Actions).
 # One step per check of the grader: a step earns its points when the check passes, none otherwise.
 # The seed: a repository or organisation secret called GRADER_SEED (Settings > Secrets and variables >
 # Actions); without it the grader uses its public default seed and the seed step says so.

@@ -575,7 +575,11 @@ def grade_checkout(cwd: Path, settings: dict, environ, out) -> tuple[dict, str]:
                   f"{engine.DEFAULT_SEED}.", file=out)
         results, _elapsed = engine.grade(str(path), registry.CHECKS, seed if seed is not None else engine.DEFAULT_SEED,
                                          float(settings.get("budget", DEFAULT_BUDGET)), False, out=tee)
-        plotted = plots.plot_training_of(results, str(plot_path), student_file) is not None
+        try:
+            plotted = plots.plot_training_of(results, str(plot_path), student_file) is not None
+        except Exception as error:  # noqa: BLE001 - the picture is extra: its failure costs the grade nothing
+            print(f"::warning::the learning curve could not be drawn ({type(error).__name__}: {error})", file=out)
+            plotted = False
         curve = next((r.facts.get("curve") for r in results if r.facts.get("curve")), None)
         shape = training_shape(curve) if curve else None
     document = result_document(fields, tests_of(results))

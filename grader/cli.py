@@ -25,7 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m grader",
         description="Grade a cross-entropy agent (a .py file defining class Agent) method by method.",
         epilog="For hosting it: python -m grader bundle (Gradescope), handout (the students' kit, a .zip or a "
-               "repository) and classroom (GitHub Classroom's workflow); each takes --help.",
+               "repository; --classroom: a Classroom 50 template), classroom50 (Classroom 50's autograder), actions "
+               "(a plain GitHub Actions workflow) and classroom (the retired GitHub Classroom's workflow); each "
+               "takes --help.",
     )
     parser.add_argument("paths", nargs="*", metavar="PATH", default=None,
                         help="the .py files (or .ipynb notebooks) to grade (default: agent_template.py)")
