@@ -345,7 +345,7 @@ def unmet_requirements(text: str) -> list[str]:
 
 
 def install_command(requirements: Path, python: str = sys.executable) -> list[str]:
-    """pip, for this Python, installing the kit's ranges quietly (wheels only for TensorFlow's size)."""
+    """pip, for this Python, installing the kit's ranges quietly, preferring wheels to building from source."""
     return [python, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-warn-script-location",
             "--progress-bar", "off", "--prefer-binary", "-r", str(requirements)]
 
@@ -365,7 +365,14 @@ def install(here: Path, environ, out, run: Callable = subprocess.run) -> str:
     start = time.monotonic()
     print("::group::Installing the kit's packages (pip install -r requirements.txt)", file=out, flush=True)
     try:
-        completed = run(install_command(requirements), stdout=out, stderr=out, check=False)
+        try:
+            out.flush()
+            streams = {"stdout": out.fileno(), "stderr": out.fileno()}  # pip's output straight into the job's log
+        except (AttributeError, OSError, ValueError):
+            streams = {"capture_output": True, "text": True}
+        completed = run(install_command(requirements), check=False, **streams)
+        if getattr(completed, "stdout", None):
+            out.write(completed.stdout + (completed.stderr or ""))
     finally:
         print("::endgroup::", file=out, flush=True)
     if completed.returncode != 0:
