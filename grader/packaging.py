@@ -234,7 +234,8 @@ def main(argv: list[str], out, err) -> int:
                                  f"{gradescope_defaults.MEMORY_MB} MB and {gradescope_defaults.CPUS:g} CPU)")
     default_budget = gradescope_defaults.BUDGET if command == "bundle" else 600.0
     parser.add_argument("--budget", type=_budget, default=default_budget,
-                        help=f"training seconds for the solved check (default: {default_budget:g})")
+                        help=argparse.SUPPRESS if command == "handout" else  # the handout holds no workflow now
+                        f"training seconds for the solved check (default: {default_budget:g})")
     try:
         arguments = parser.parse_args(argv[1:])
     except SystemExit as exit_request:
