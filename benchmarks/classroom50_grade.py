@@ -63,8 +63,9 @@ def grade(folder: Path, checkout: Path, python: Path, no_cache: bool) -> dict:
     seconds = time.monotonic() - start
     installed = re.search(r"installed the kit's packages in (\d+) s", completed.stdout)
     result = json.loads((checkout / "result.json").read_text()) if (checkout / "result.json").exists() else {}
-    return {"code": completed.returncode, "seconds": seconds, "install": float(installed.group(1)) if installed else 0.0,
-            "score": result.get("score"), "log": completed.stdout + completed.stderr}
+    return {"code": completed.returncode, "seconds": seconds,
+            "install": float(installed.group(1)) if installed else 0.0, "score": result.get("score"),
+            "log": completed.stdout + completed.stderr}
 
 
 def main() -> None:

@@ -134,7 +134,8 @@ class LimitedGroup:
 
     def stat(self) -> dict[str, int]:
         text = self._read("memory.stat")
-        return {key: int(value) for key, value in (line.split() for line in text.splitlines() if len(line.split()) == 2)}
+        pairs = (line.split() for line in text.splitlines())
+        return {pair[0]: int(pair[1]) for pair in pairs if len(pair) == 2}
 
     def anonymous_bytes(self) -> int:
         stat = self.stat()
@@ -271,8 +272,8 @@ def run_limited(root: Path, timeout: float = TIMEOUT_SECONDS, memory_bytes: int 
         group.remove()
 
 
-SLOW_AGENT = """\"\"\"The lecture's agent with a train() that sleeps 80 s first: it learns, but too slowly to solve within
-the budget, so the solved check trains until the budget runs out (the longest a grade can take).\"\"\"
+SLOW_AGENT = """\"\"\"The lecture's agent with a train() that sleeps 80 s first: it learns, but too slowly to solve
+within the budget, so the solved check trains until the budget runs out (the longest a grade can take).\"\"\"
 import time
 
 from agent_solution import Agent as Lecture

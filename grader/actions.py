@@ -96,7 +96,7 @@ def workflow(budget: float = DEFAULT_BUDGET, student_file: str = STUDENT_FILE) -
     refusal = budget_refusal(budget)
     if refusal:
         raise ValueError(refusal)
-    return f"""# Grades the CartPole agent on every push, with no classroom service: written by `python -m grader actions`.
+    return f"""# Grades the CartPole agent on every push, no classroom service: written by `python -m grader actions`.
 # One grade of {student_file}; the report in the job's summary; {JSON}, {REPORT} and {PLOT} as the run's
 # artifact "grade"; green only on full marks. The seed is the commit's (public: the log is the student's).
 name: Grade the agent

@@ -19,8 +19,10 @@ publishing included. The folder is served publicly and the job runs in the
 student's repository, so nothing in it is secret: the grade's seed is the
 submission's commit (``commit_seed``), which anyone can repeat.
 
-``autograde`` is what ``autograder.py`` runs; it imports only the standard
-library until the kit's packages are installed (``install``).
+``autograde`` is what ``autograder.py`` runs: this module imports only the
+standard library at its top (a bare Python on the runner has nothing else
+until ``install``), the grader's own modules inside the functions that need
+them (``tests/unit/test_classroom50.py`` imports it with ``python -S``).
 """
 
 from __future__ import annotations
@@ -42,8 +44,6 @@ import time
 import traceback
 from pathlib import Path
 from typing import Callable
-
-from grader.check import GRADE_MARGIN
 
 KIT = Path(__file__).resolve().parent.parent
 SCHEMA = "classroom50/result/v1"
@@ -90,15 +90,23 @@ RETIRED = ("GitHub Classroom was retired on 2026-08-28: this workflow still runs
 
 # -- what the teacher puts in the classroom50 repository ---------------------------------------------------------
 
+def grade_margin() -> float:
+    """The grader's seconds beyond the training budget by which a grade's report exists (grader.check's)."""
+    from grader.check import GRADE_MARGIN
+
+    return GRADE_MARGIN
+
+
 def largest_budget() -> float:
     """The longest training budget whose grade still fits Classroom 50's 15-minute job."""
-    return JOB_SECONDS - INSTALL_SECONDS - OTHER_STEPS_SECONDS - START_SECONDS - GRADE_MARGIN
+    return JOB_SECONDS - INSTALL_SECONDS - OTHER_STEPS_SECONDS - START_SECONDS - grade_margin()
 
 
 def budget_refusal(budget: float) -> str | None:
     """Why a grade with this budget would not fit the job, or None."""
     if budget > largest_budget():
-        return (f"a budget of {budget:g} s makes the grade last up to {(GRADE_MARGIN + budget) / 60:.1f} minutes, and "
+        minutes = (grade_margin() + budget) / 60
+        return (f"a budget of {budget:g} s makes the grade last up to {minutes:.1f} minutes, and "
                 f"with the install and Classroom 50's own steps the grade job would pass its 15 minutes: give at "
                 f"most {largest_budget():g} s")
     return None
@@ -205,7 +213,7 @@ points are kept in each test's `exact-score`.
 ## Time
 
 The `solved` check trains for at most {budget:g} s, so the grader's report is complete at most
-{GRADE_MARGIN + budget:g} s ({(GRADE_MARGIN + budget) / 60:.0f} minutes) after the grade starts, whatever the
+{grade_margin() + budget:g} s ({(grade_margin() + budget) / 60:.0f} minutes) after the grade starts, whatever the
 submission does. Classroom 50's grade job stops after 15 minutes, including the install (Classroom 50's runner
 keeps no pip cache: every grade downloads the packages, TensorFlow's wheel alone is 294 MB) and its own steps:
 allowing {INSTALL_SECONDS / 60:g} minutes for the install and {OTHER_STEPS_SECONDS / 60:g} for those, the
@@ -271,7 +279,7 @@ def write_config(out: str, classroom: str, assignment: str, budget: float, stude
     return [f"{'Replaced' if replaced else 'Wrote'} {folder}/: autograder.py, the grader, requirements.txt, "
             f"{SETTINGS_FILE} (budget {budget:g} s, grades {student_file}), {RUNTIME_FILE} (Python {PYTHON}) and "
             "README.md.",
-            f"The grade's report is complete at most {GRADE_MARGIN + budget:g} s after it starts; with the install "
+            f"The grade's report is complete at most {grade_margin() + budget:g} s after it starts; with the install "
             f"and Classroom 50's steps the job fits its 15 minutes (the largest budget that fits: "
             f"{largest_budget():g} s).",
             "Nothing in it is secret: each submission is graded with its commit's seed (public, repeatable). For "

@@ -200,8 +200,8 @@ def test_the_release_body_is_what_a_student_reads(tmp_path):
     document = classroom50.result_document(fields, classroom50.tests_of(results))
     report = "Grading agent_template.py\n```\nstudent output with a fence\n````\nNext step: fix solved: more."
     body = classroom50.release_body(document, results, report, 0x0123456, ENVIRONMENT["GITHUB_SHA"],
-                                    "agent_template.py", True, "Training ... ▁▂▃▄▅ ▆▇███", "Next step: fix solved: more.",
-                                    360.0)
+                                    "agent_template.py", True, "Training ... ▁▂▃▄▅ ▆▇███",
+                                    "Next step: fix solved: more.", 360.0)
     assert body.startswith("## CartPole grade: 98/100")
     assert "| `solved` | FAIL | 23/25 | solved fell short \\| with a pipe |" in body
     assert "| `init` | PASS | 10/10 |  |" in body
@@ -234,3 +234,18 @@ def test_handout_classroom_is_a_classroom50_template_without_the_reserved_workfl
     assert "## Your grade on Classroom 50" in readme and "round down" in readme
     with pytest.raises(RuntimeError, match="autograde.yaml"):
         classroom50.check_template({**files, classroom50.RESERVED_WORKFLOW: "on: push"})
+
+
+def test_what_autograder_py_imports_first_needs_only_the_standard_library():
+    """On Classroom 50's runner the Python is bare until the install: the import that starts it must not need
+    numpy, gymnasium or TensorFlow (python -S leaves site-packages out)."""
+    import sys
+
+    from tests.conftest import ROOT
+
+    completed = subprocess.run([sys.executable, "-S", "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+                                "import grader.classroom50 as c; assert 'numpy' not in sys.modules; "
+                                "print(c.commit_seed('abcdef1'), callable(c.autograde))", str(ROOT)],
+                               capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stderr
+    assert completed.stdout.split() == [str(0xABCDEF1), "True"]
