@@ -15,7 +15,8 @@ import os
 import sys
 from typing import Callable
 
-from grader import batch, classroom, engine, messages, packaging, plots, registry, sandbox
+from grader import (actions, batch, classroom, classroom50, engine, gradescope_defaults, messages, packaging, plots,
+                    registry, sandbox)
 from grader.report import gradescope, printable_everywhere, write_json
 
 DEFAULT_SUBMISSION = "agent_template.py"
@@ -114,7 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m grader",
         description="Grade a cross-entropy agent (a .py file defining class Agent) method by method.",
         epilog="For hosting it: python -m grader bundle (Gradescope), handout (the students' kit, a .zip or a "
-               "repository) and classroom (GitHub Classroom's workflow); each takes --help.",
+               "repository; --classroom: a Classroom 50 template), classroom50 (Classroom 50's autograder), actions "
+               "(a plain GitHub Actions workflow) and classroom (the retired GitHub Classroom's workflow); each "
+               "takes --help.",
     )
     parser.add_argument("paths", nargs="*", metavar="PATH", type=submission_path,
                         help=f"the .py files (or .ipynb notebooks) to grade, or a folder of them "
@@ -152,20 +155,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def add_budget(parser: argparse.ArgumentParser) -> None:
+def add_budget(parser: argparse.ArgumentParser, default: float = 600.0, shown: bool = True) -> None:
     """--budget, as every hosting command takes it: the solved check's training seconds."""
-    parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
-                        help="training seconds for the solved check (default: 600)")
+    parser.add_argument("--budget", type=positive_seconds, default=default, metavar="SECONDS",
+                        help=f"training seconds for the solved check (default: {default:g})" if shown else
+                        argparse.SUPPRESS)
 
 
 def bundle_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="python -m grader bundle",
-        description="Gradescope's autograder zip: the grader, its requirements and a secret seed.")
+        description="Gradescope's autograder zip: the grader, its requirements and a secret seed, fitted to a new "
+                    "assignment's limits.")
     parser.add_argument("--out", required=True, metavar="PATH.zip", type=zip_file)
     parser.add_argument("--seed", type=int, default=None,
                         help=f"the instructor's grading seed (default: ${sandbox.SEED_VARIABLE}, else a new secret one)")
-    add_budget(parser)
+    add_budget(parser, gradescope_defaults.BUDGET)
+    parser.add_argument("--alongside", action="store_true",
+                        help="grade solved in a second process, alongside the other checks: faster with "
+                             f"{gradescope_defaults.ALONGSIDE_CPUS:g} CPU or more, and needs "
+                             f"{gradescope_defaults.ALONGSIDE_MEMORY_MB} MB (Gradescope's default is "
+                             f"{gradescope_defaults.MEMORY_MB} MB and {gradescope_defaults.CPUS:g} CPU)")
     return parser
 
 
@@ -175,22 +185,27 @@ def handout_parser() -> argparse.ArgumentParser:
         description="The students' kit (no solution): a .zip, or a folder laid out as a repository.")
     parser.add_argument("--out", required=True, metavar="PATH.zip or DIR", type=handout_destination)
     parser.add_argument("--classroom", action="store_true",
-                        help=f"include GitHub Classroom's workflow ({classroom.WORKFLOW})")
-    add_budget(parser)
+                        help="lay it out as a Classroom 50 template repository (its student README section; never "
+                             f"{classroom50.RESERVED_WORKFLOW}, which Classroom 50 writes)")
+    add_budget(parser, shown=False)  # accepted for old scripts: the handout holds no workflow now
     return parser
 
 
 def classroom_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="python -m grader classroom",
-        description="GitHub Classroom's autograding workflow, written into a template repository (a folder).")
+        description="GitHub Classroom's autograding workflow, written into a template repository (a folder). "
+                    + classroom50.RETIRED)
     parser.add_argument("--out", required=True, metavar="DIR", type=repository_folder)
     add_budget(parser)
     return parser
 
 
 COMMANDS: dict[str, Callable[[], argparse.ArgumentParser]] = {
-    "bundle": bundle_parser, "handout": handout_parser, "classroom": classroom_parser}
+    "bundle": bundle_parser, "handout": handout_parser, "classroom": classroom_parser,
+    "classroom50": classroom50.build_parser, "actions": actions.build_parser}
+OWN_MAIN = {"classroom50": classroom50.main, "actions": actions.main}
+"""Commands that check and write what they were asked themselves (given the grader's sources to ship)."""
 """``python -m grader COMMAND ...``: what the kit hands out. A first argument that is none of these is a PATH."""
 
 
@@ -290,6 +305,9 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     printable_everywhere(out)
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv[0] if argv and argv[0] in COMMANDS else None
+    if command in OWN_MAIN:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):  # argparse's --help and errors
+            return OWN_MAIN[command](argv, out, err, packaging.grader_files)
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):  # argparse's --help and errors
             arguments = parse_command(command, argv[1:]) if command else parse_grading(argv)
@@ -339,7 +357,7 @@ def parse_command(command: str, argv: list[str]) -> argparse.Namespace:
     """``bundle``, ``handout`` or ``classroom``'s arguments, checked as a whole (SystemExit 2 on a problem)."""
     parser = COMMANDS[command]()
     arguments = parser.parse_args(argv)
-    if command == "classroom" or getattr(arguments, "classroom", False):
+    if command == "classroom":
         problem = classroom.budget_refusal(arguments.budget)
         if problem:
             parser.error(problem)
@@ -355,9 +373,9 @@ def parse_command(command: str, argv: list[str]) -> argparse.Namespace:
 def hand_out(command: str, arguments: argparse.Namespace) -> list[str]:
     """Write what ``command`` hands out; what was written, one line each."""
     if command == "bundle":
-        return [packaging.bundle(arguments.out, arguments.seed, arguments.budget)]
+        return [packaging.bundle(arguments.out, arguments.seed, arguments.budget, arguments.alongside)]
     if command == "handout":
         return [packaging.handout(arguments.out, arguments.classroom, arguments.budget)]
-    return [*packaging.classroom_into(arguments.out, arguments.budget),
+    return [classroom50.RETIRED, *packaging.classroom_into(arguments.out, arguments.budget),
             f"Commit and push {arguments.out} as the assignment's template repository, and add the secret "
             f"{sandbox.SEED_VARIABLE} (a number) to the repository or the organisation."]

@@ -1,6 +1,8 @@
-"""What the kit hands out: ``python -m grader bundle`` (Gradescope's autograder zip), ``python -m grader handout``
-(the students' kit, as a .zip or as a repository folder) and ``python -m grader classroom`` (GitHub Classroom's
-workflow, written into a template repository). ``grader.cli`` parses their command lines."""
+"""What the kit hands out: ``python -m grader bundle`` (Gradescope's autograder zip, fitted to a new assignment's
+limits), ``python -m grader handout`` (the students' kit, as a .zip or as a repository folder; ``--classroom``: a
+Classroom 50 template) and ``python -m grader classroom`` (the retired GitHub Classroom's workflow, written into a
+template repository). Classroom 50's autograder and the plain Actions workflow are ``grader.classroom50`` and
+``grader.actions``. ``grader.cli`` parses their command lines."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import secrets
 import zipfile
 from pathlib import Path
 
-from grader import classroom
+from grader import classroom, classroom50, gradescope_defaults
 
 KIT = Path(__file__).resolve().parent.parent
 GRADER = KIT / "grader"
@@ -61,29 +63,31 @@ def write_zip(path: str, files: dict[str, bytes | str], executable: set[str] = f
             archive.writestr(info, content)
 
 
-def bundle(out: str, seed: int | None, budget: float) -> str:
-    """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements."""
+def bundle(out: str, seed: int | None, budget: float, alongside: bool = False) -> str:
+    """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements; by default
+    fitted to a new assignment's limits (grader.gradescope_defaults)."""
     if seed is None:
         seed = secrets.randbelow(2**31)  # the instructor's secret: it lives only inside the bundle
     files: dict[str, bytes | str] = {
         "setup.sh": SETUP_SH,
         "run_autograder": RUN_AUTOGRADER,
         "requirements.txt": (KIT / "requirements.txt").read_text(encoding="utf-8"),
-        "config.json": json.dumps({"seed": seed, "budget": budget}, indent=2),
+        "config.json": json.dumps({"seed": seed, "budget": budget, "alongside": alongside}, indent=2),
     }
     files.update(grader_files())
     write_zip(out, files, executable={"setup.sh", "run_autograder"})
-    return f"Wrote {out} (seed {seed}, budget {budget:g} s): upload it as the assignment's autograder."
+    return "\n".join([f"Wrote {out} (seed {seed}, budget {budget:g} s): upload it as the assignment's autograder.",
+                      *gradescope_defaults.advice(budget, alongside)])
 
 
 STUDENT_README = KIT / "docs" / "student.md"
-"""The students' README (the handout's README.md), a file of its own; its GitHub Classroom section stands
+"""The students' README (the handout's README.md), a file of its own; its Classroom 50 section stands
 between the two marker lines below and is shipped only in a Classroom handout."""
-CLASSROOM_ONLY = ("<!-- GitHub Classroom only -->", "<!-- end of GitHub Classroom only -->")
+CLASSROOM_ONLY = ("<!-- Classroom 50 only -->", "<!-- end of Classroom 50 only -->")
 
 
 def student_readme(on_classroom: bool = False) -> str:
-    """docs/student.md as the students get it: its GitHub Classroom section only in a Classroom handout, and
+    """docs/student.md as the students get it: its Classroom 50 section only in a Classroom 50 handout, and
     never the marker lines themselves."""
     text = STUDENT_README.read_text(encoding="utf-8")
     opening, closing = CLASSROOM_ONLY
@@ -93,8 +97,9 @@ def student_readme(on_classroom: bool = False) -> str:
 
 
 def handout_files(on_classroom: bool = False, budget: float = 600.0) -> dict[str, bytes | str]:
-    """What students receive: the template, the grader, the demos, the requirements, their README (and, for
-    GitHub Classroom, its workflow); refused if anything names or contains the solution."""
+    """What students receive: the template, the grader, the demos, the requirements, their README (for a
+    Classroom 50 template, with how Classroom 50 grades it, and never the workflow Classroom 50 writes); refused
+    if anything names or contains the solution."""
     files: dict[str, bytes | str] = {
         "agent_template.py": (KIT / "agent_template.py").read_bytes(),
         "gym_basics.py": (KIT / "gym_basics.py").read_bytes(),
@@ -103,9 +108,9 @@ def handout_files(on_classroom: bool = False, budget: float = 600.0) -> dict[str
         "README.md": student_readme(on_classroom),
         ".gitignore": GITIGNORE,
     }
-    if on_classroom:
-        files[classroom.WORKFLOW] = classroom.workflow(budget)
     files.update(grader_files())
+    if on_classroom:
+        classroom50.check_template(files)
     for name, content in files.items():
         text = content.decode("utf-8") if isinstance(content, bytes) else content
         if any(marker in text for marker in SOLUTION_MARKERS):
@@ -133,13 +138,13 @@ def handout(out: str, on_classroom: bool = False, budget: float = 600.0) -> str:
     lines = [f"Wrote {out}/: {len(files)} files for students (no solution, no tests, no benchmarks), laid out as a "
              "repository."]
     if on_classroom:
-        lines.append(f"It includes {classroom.WORKFLOW}. Push it as the assignment's template repository:")
+        lines.append(f"It is a Classroom 50 template (without {classroom50.RESERVED_WORKFLOW}, which Classroom 50 "
+                     "writes). Push it, mark it as a template repository on GitHub, and make the autograder with "
+                     "python -m grader classroom50 --classroom C --assignment SLUG --out YOUR-classroom50-REPO:")
     else:
         lines.append("To push it as a template repository:")
     lines.append(f"  cd {out} && git init -b main && git add . && git commit -m 'The CartPole kit' && "
                  "git remote add origin <the template repository's URL> && git push -u origin main")
-    if on_classroom:
-        lines.append("and add the secret GRADER_SEED (a number) to the repository or the organisation.")
     return "\n".join(lines)
 
 

@@ -240,7 +240,7 @@ def test_bundle_writes_gradescopes_zip_with_the_seed_and_budget(tmp_path, monkey
     code, out, _err = run("bundle", "--out", str(archive), "--seed", "12345", "--budget", "300")
     assert code == 0 and "seed 12345, budget 300 s" in out
     with zipfile.ZipFile(archive) as bundle:
-        assert json.loads(bundle.read("config.json")) == {"seed": 12345, "budget": 300.0}
+        assert json.loads(bundle.read("config.json")) == {"seed": 12345, "budget": 300.0, "alongside": False}
         assert {"setup.sh", "run_autograder", "requirements.txt", "grader/cli.py"} <= set(bundle.namelist())
 
 
@@ -262,9 +262,9 @@ def test_handout_ships_docs_student_md_as_the_readme(tmp_path):
         assert classroom.WORKFLOW not in kit.namelist()
     folder = tmp_path / "repository"
     code, out, _err = run("handout", "--out", str(folder), "--classroom")
-    assert code == 0 and "git init" in out and "GRADER_SEED" in out
+    assert code == 0 and "git init" in out and "python -m grader classroom50" in out
     assert (folder / "README.md").read_text(encoding="utf-8") == packaging.student_readme(on_classroom=True)
-    assert (folder / classroom.WORKFLOW).exists()
+    assert not (folder / classroom.WORKFLOW).exists()  # Classroom 50 writes the template's workflow itself
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -274,9 +274,7 @@ def test_handout_ships_docs_student_md_as_the_readme(tmp_path):
     (["classroom", "--out", "template.zip"], "python -m grader classroom: error: argument --out: names the "
                                               "template repository's folder, not a .zip"),
     (["classroom", "--out", "repository", "--budget", "99999"], "Classroom's steps stop at 60"),
-    (["handout", "--out", "kit", "--classroom", "--budget", "99999"], "Classroom's steps stop at 60"),
-], ids=["bundle-not-zip", "bundle-no-out", "handout-budget", "classroom-zip", "classroom-budget",
-        "handout-classroom-budget"])
+], ids=["bundle-not-zip", "bundle-no-out", "handout-budget", "classroom-zip", "classroom-budget"])
 def test_a_commands_usage_error_exits_2_with_one_line_and_writes_nothing(argv, message, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, err = run(*argv)

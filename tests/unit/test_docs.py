@@ -26,6 +26,12 @@ README_LIMIT = 250
 FOREIGN_FLAGS = {
     "--no-cache-dir": "pip's, in the fresh install the Classroom benchmark times",
     "--quiet": "pip's, in the Classroom step's setup-command",
+    "--dry-run": "pip's, in platforms.md's check of the wheels for a Python",
+    "--only-binary": "pip's, likewise",
+    "--python-version": "pip's, likewise",
+    "--noprofile": "bash's, as Actions runs a step",
+    "--norc": "bash's, likewise",
+    "--runtime": "gh teacher's, in the assignment's command",
 }
 """Flags the documents quote from other programs."""
 FLAG = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
@@ -207,7 +213,7 @@ def test_the_students_readme_is_docs_student_md_with_its_classroom_section_only_
         assert "## Old gym (the slides) versus gymnasium (this kit)" in readme  # the grader's gym hint names it
         assert not any(marker in readme for marker in packaging.SOLUTION_MARKERS)
         assert "\n\n\n" not in readme
-    assert "## Your grade on GitHub" in on_classroom and "## Your grade on GitHub" not in plain
-    assert on_classroom.index("## Your grade on GitHub") < on_classroom.index("## CartPole-v0, as the env itself says")
+    assert "## Your grade on Classroom 50" in on_classroom and "## Your grade on Classroom 50" not in plain
+    assert on_classroom.index("## Your grade on Classroom 50") < on_classroom.index("## CartPole-v0, as the env itself says")
     shown = [line for line in source.splitlines() if line not in packaging.CLASSROOM_ONLY]
     assert on_classroom.splitlines() == shown
