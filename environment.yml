@@ -11,6 +11,7 @@ dependencies:
   - matplotlib>=3.8
   - pytest>=8
   - pyyaml>=6
+  - jsonschema>=4
   - pip:
       - gymnasium[classic-control]>=1.0,<2
       - tensorflow-cpu>=2.16,<3; sys_platform != "darwin"

@@ -584,7 +584,7 @@ def grade_checkout(cwd: Path, settings: dict, environ, out) -> tuple[dict, str]:
             print(f"::warning::the learning curve could not be drawn ({type(error).__name__}: {error})", file=out)
             plotted = False
         curve = next((r.facts.get("curve") for r in results if r.facts.get("curve")), None)
-        shape = training_shape(curve) if curve else None
+        shape = training_shape(curve).text if curve else None
     document = result_document(fields, tests_of(results))
     report = tee.kept.getvalue()
     body = release_body(document, results, report, seed, sha, student_file, plotted, shape,
