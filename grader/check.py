@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import hashlib
+import re
 import time
 from typing import Callable
 
@@ -174,6 +175,8 @@ ERRORS = Messages(
                                "by their sum"),
     int64_units=hint("Dense(units=...) got a numpy.int64 (env.action_space.n is one): pass int(...)"),
     plain_ints=hint("Keras wants plain Python ints for sizes: wrap env.action_space.n and shape[0] in int()"),
+    call_arguments=hint("your line {line!r} calls {method} with the wrong arguments: the contract's is "
+                        "{signature}"),
     fixed_signatures=hint("the contract's signatures are fixed: Agent(env) and the methods' arguments as in the "
                           "template"),
     loss_and_labels=hint("the loss and the labels do not match: sparse_categorical_crossentropy takes integer "
@@ -242,8 +245,11 @@ def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> 
             return said
     else:
         said = [ERRORS.raised(call=call_text, type=error.get("type", "an error"), message=message)]
+    own_call = call_hint(error)
     found = next((found for needle, found in HINTS if needle in message), None)
-    if found is not None:
+    if own_call is not None:
+        said.append(own_call)
+    elif found is not None:
         said.append(found())
     else:
         said += attribute_hint(error)
@@ -255,6 +261,25 @@ def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> 
     if method and has_todo(ctx, method):
         said.append(ERRORS.todo_marker(method=method))
     return said
+
+
+CONTRACT_CALLS = ("self.generate_model(num_input_dim, num_output_dim)",
+                  "self.get_action(observation), with the observation the env returned",
+                  "self.get_samples(num_episodes)", "self.filter_episodes(rewards, episodes, percentile)",
+                  "self.train(percentile, num_iterations, num_episodes)", "self.play(num_episodes, render=False)")
+SIGNATURES = {call_text[len("self."):call_text.index("(")]: call_text for call_text in CONTRACT_CALLS}
+"""How the student's own code calls each method of the contract."""
+_WRONG_CALL = re.compile(r"(\w+)\(\) (?:missing \d+ required|takes \d+ positional|got an unexpected keyword)")
+
+
+def call_hint(error: dict) -> Said | None:
+    """For a TypeError raised where the student's own line calls a method of the contract with the wrong arguments
+    (not where the grader calls it): that line and the contract's call."""
+    found = _WRONG_CALL.search(error.get("message", ""))
+    line = error.get("line", "")
+    if found is None or found.group(1) not in SIGNATURES or f"{found.group(1)}(" not in line:
+        return None
+    return ERRORS.call_arguments(line=line, method=found.group(1), signature=SIGNATURES[found.group(1)])
 
 
 CONTRACT_ATTRIBUTES = ("env", "observations", "actions", "model")
@@ -279,9 +304,21 @@ def own_results(ctx: Context, methods, besides: Check | None = None):
                 yield function, other, result
 
 
-def failing_before(ctx: Context, check: Check) -> Said | None:
-    """'... fix X first' for the first method ``check`` depends on (the template's order) whose own check fails."""
-    for function, other, result in own_results(ctx, check.depends_on, besides=check):
+def failing_before(ctx: Context, check: Check, error: dict | None = None) -> Said | None:
+    """'... fix X first' for a method ``check`` depends on whose own check fails.
+
+    Without a traceback of the student's, the first such method in the
+    template's order. With one (``error``, as the child described it), only
+    a method in whose frame the failure happened or that the failing line
+    calls (``x_train, y_train, bound = self.filter_episodes(...)`` unpacking
+    its None): a failure of train's own line is train's, whatever else fails.
+    """
+    methods = check.depends_on
+    if error and error.get("functions"):
+        line = error.get("line", "")
+        methods = [name for name in reversed(error["functions"]) if name in check.depends_on]
+        methods += [name for name in check.depends_on if f"{name}(" in line and name not in methods]
+    for function, other, result in own_results(ctx, methods, besides=check):
         if not result.passed:
             return ERRORS.depends_on_failing(method=function, check=other.id, this=check.id)
     return None
@@ -318,6 +355,7 @@ def call(ctx: Context, result: Result, operation: Callable, arguments: dict, tim
         return None
     if not outcome.ok:
         result.fail(*explain_error(outcome, what, ctx, method))
+        result.facts.setdefault("error", outcome.error or {})  # where it happened, for 'fix X first'
         return None
     return outcome
 

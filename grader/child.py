@@ -319,7 +319,8 @@ def describe_error(error: BaseException, path: str) -> dict:
     elif isinstance(error, KeyboardInterrupt):
         kind = "interrupted"
     described = {"type": type(error).__name__, "message": message[:1000], "traceback": lines, "kind": kind,
-                 "in_student_code": bool(frames), "functions": [frame.name for frame in frames]}
+                 "in_student_code": bool(frames), "functions": [frame.name for frame in frames],
+                 "line": (frames[-1].line or "").strip() if frames else ""}
     if isinstance(error, AttributeError) and getattr(error, "obj", None) is not None:
         # 'Agent' object has no attribute 'rng': the name, and whether it was asked of the agent
         described["attribute"] = {"name": str(getattr(error, "name", "") or ""),

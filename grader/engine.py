@@ -45,8 +45,10 @@ FILE = Messages(
     fix_gym=hint("gym is the slides' old package; write import gymnasium as gym (its maintained successor). The "
                  "student README's table \"Old gym (the slides) versus gymnasium (this kit)\" lists what else changed: "
                  "reset() returns (observation, info), step() returns five values."),
-    fix_unknown_module=hint("{name} is not part of the kit, which has gymnasium, keras (TensorFlow), numpy and "
-                            "matplotlib: remove the import, or write what you need with those."),
+    fix_unknown_module=hint("{name} is neither installed here nor beside your file. A helper module of your own "
+                            "({name}.py) must sit in the same folder as the file graded (the grader puts that folder "
+                            "on the path), or its code must go into the file; a package must be one the kit installs "
+                            "(gymnasium, keras with TensorFlow, numpy, matplotlib)."),
     fix_main_guard=hint("put the code that runs the agent under if __name__ == \"__main__\":"),
     fix_no_keyboard=hint("there is no keyboard when grading; remove it."),
     fix_import_time=hint("put that under if __name__ == \"__main__\": so that importing the file runs nothing."),
@@ -82,7 +84,8 @@ class FileProblem:
 
 
 def missing_module_fix(message: str) -> Said:
-    """The fix for 'No module named X': gym is the slides' package; anything else is not part of the kit."""
+    """The fix for 'No module named X': gym is the slides' package; anything else is neither installed nor a helper
+    beside the file."""
     name = message.split("No module named", 1)[-1].strip(" '\"").split(".")[0]
     return FILE.fix_gym() if name == "gym" else FILE.fix_unknown_module(name=name)
 
@@ -246,7 +249,7 @@ def attempt(check: Check, context: Context, header: str, alongside: Alongside | 
     if alongside is None:
         result.seconds = time.monotonic() - start
     if not (result.passed or not_attempted or result.has(ERRORS.fix_first.id)):
-        first = failing_before(context, check)
+        first = failing_before(context, check, result.facts.get("error"))
         if first:
             result.fail(first)
     return result

@@ -51,8 +51,10 @@ def check_ids(checks: list[Check] | None = None) -> list[str]:
 
 
 def methods(checks: list[Check] | None = None) -> list[str]:
-    """The contract's methods that the checks grade, in report order."""
-    named = [check.method for check in (CHECKS if checks is None else checks) if check.method]
+    """The contract's methods that the checks grade and run through (their TODO markers are read), in report
+    order."""
+    named = [method for check in (CHECKS if checks is None else checks)
+             for method in (check.method, *check.depends_on) if method]
     return list(dict.fromkeys(named))
 
 

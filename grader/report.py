@@ -74,19 +74,45 @@ def summary_table(results: list[Result]) -> str:
     return "\n".join(rows)
 
 
+POINTS_AT = ("error.fix-first", "error.depends-on-failing")
+"""Messages that say a check fell short through another check's method: their points count for that one."""
+BLOCKERS = ("error.no-method",)
+"""A method that does not exist: what calls it cannot work either, so it comes before a lesser problem."""
+MINOR = ("init.size-not-int", "init.numpy-int-arguments")
+"""Right but not as the contract words it (numpy.int64 sizes): told in its check, never the next step while a
+problem of its check or another one is there."""
+
+
+def blocking_points(result: Result, results: list[Result]) -> float:
+    """The points ``result``'s check costs: its own, and those of the checks that fell short through its method."""
+    through = sum(other.max_score - other.score for other in results if other is not result and any(
+        said.id in POINTS_AT and said.values.get("check") == result.id for said in other.said))
+    return result.max_score - result.score + through
+
+
 def next_step(results: list[Result]) -> str:
-    """One line: the first check that falls short, in report order (the template's), with its hint, else what
-    went wrong (read by the kind of each message said, never by its words)."""
-    short = next((result for result in results if not result.passed), None)
-    if short is None:
+    """One line: the blocker that costs most points (its own check's and those of the checks that fall short
+    through it), in report order among equals, a missing method before a lesser problem, with its hint, else
+    what went wrong (read by the id and kind of each message said, never by its words)."""
+    short = [result for result in results if not result.passed]
+    if not short:
         return "Next step: none, every check passed."
-    said = short.first("hint") or short.first("problem")
+
+    def minor_only(result: Result) -> bool:
+        return all(said.id in MINOR for said in result.said if said.kind == "problem") and any(
+            said.kind == "problem" for said in result.said)
+
+    chosen = min(short, key=lambda result: (-blocking_points(result, results), minor_only(result),
+                                            not result.has(*BLOCKERS), results.index(result)))
+    major = [said for said in chosen.said if said.id not in MINOR] or chosen.said
+    said = next((item for item in major if item.kind == "hint"), None) or next(
+        (item for item in major if item.kind == "problem"), None)
     text = said.text if said is not None else "see its report above"
     text = " ".join(text.split("\n")[0].split())
     if len(text) > 200:  # whole sentences where they fit
         cut = text.rfind(". ", 0, 200)
         text = text[:cut + 1] if cut > 60 else text[:197] + "..."
-    return f"Next step: fix {short.id}: {text}"
+    return f"Next step: fix {chosen.id}: {text}"
 
 
 def plain(value):

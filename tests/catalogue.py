@@ -78,6 +78,9 @@ LABELS = "        y_train = np.asarray(elite_actions, dtype=np.int64)  # integer
 FIT = "                loss = float(self.model.train_on_batch(x_train, y_train))"
 STOP = "min(reward_means[-2:]) >= reward_threshold"
 PLAY_END = '            rewards.append(total_reward)\n            print(f"Scored {total_reward:.0f} in episode {episode + 1}")\n        return rewards'
+PLAY_STEP = ("                action = self.get_action(observation)\n"
+             "                observation, reward, terminated, truncated, _info = self.env.step(action)\n"
+             "                total_reward")
 MAIN_GUARD = 'if __name__ == "__main__":\n    sys.exit(main())'
 IMPORTS = "import numpy as np  # noqa: E402"
 OBSERVATIONS = "        self.observations = int(env.observation_space.shape[0])"
@@ -370,6 +373,35 @@ MISTAKES: list[Entry] = [
     Entry("train-returns-nothing", check("train", "solved"), {"train"}, ["(reward_means, reward_bounds)", "It learns"],
           edits=[("        return reward_means, reward_bounds\n", "        return None  # the lectorial's skeleton: pass\n")],
           said=['training.return-not-a-pair']),
+    # -- true reasons (issue 23): as public solutions of this exercise write it, ported to gymnasium ----------
+    Entry("course-names-for-the-sizes", check("init"), {"init"}, ["self.observations is missing", "self.num_actions"],
+          said=["init.size-missing"],
+          edits=[(OBSERVATIONS, "        self.num_observations = int(env.observation_space.shape[0])"),
+                 (ACTIONS, "        self.num_actions = int(env.action_space.n)"),
+                 ("self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)",
+                  "self.generate_model(num_input_dim=self.num_observations, num_output_dim=self.num_actions)")]),
+    Entry("play-calls-get-action-without-observation", check("play"), {"play"},
+          ["Agent.get_action() missing 1 required positional argument", "'action = self.get_action()'"],
+          said=["error.call-arguments"],
+          edits=[(PLAY_STEP, PLAY_STEP.replace("self.get_action(observation)", "self.get_action()"))]),
+    Entry("imports-a-helper-not-beside-the-file", check("init"), {"init"},
+          ["No module named 'model'", "neither installed here nor beside your file"], said=["file.not-graded"],
+          edits=[(IMPORTS, IMPORTS + "\nfrom model import build_network  # noqa: F401 - the student's own model.py")]),
+    Entry("filter-returns-nothing-beside-a-failing-generate-model", check("generate_model", "filter_episodes", "train"),
+          {"generate_model", "filter_episodes", "train"}, ["fix filter_episodes first"],
+          said=["error.depends-on-failing"],
+          edits=[(OUTPUT_LAYER, 'keras.layers.Dense(2, activation="softmax")'),
+                 (FILTER_RETURN, "        x_train, y_train, reward_bound  # the return forgotten")]),
+    Entry("numpy-int64-actions-and-a-builder-named-get_model", check("init", "generate_model"),
+          {"init", "generate_model"}, ["self.actions is a numpy.int64, expected a plain int: int(env.action_space.n)",
+                                       "Did you name it get_model?"],
+          said=["init.size-not-int", "error.no-method"],
+          edits=[(ACTIONS, "        self.actions = env.action_space.n"),
+                 ("    def generate_model(self, num_input_dim, num_output_dim):",
+                  "    def get_model(self, num_input_dim, num_output_dim):"),
+                 ("self.model = self.generate_model(", "self.model = self.get_model(")]),
+    Entry("the-untouched-template", check("train"), {"train"}, ["not implemented yet"],
+          said=["training.model-not-implemented"], source=(ROOT / "agent_template.py").read_text(encoding="utf-8")),
     Entry("no-agent-class", check("init"), {"init"}, ["no class Agent"],
           source=SOLUTION.read_text(encoding="utf-8").replace("class Agent:", "class CartPoleAgent:")
           .replace("Agent(", "CartPoleAgent(").replace("Agent.", "CartPoleAgent.").replace("run(Agent,", "run(CartPoleAgent,"),

@@ -220,6 +220,36 @@ def expected_probabilities(case: str, third_observation: np.ndarray) -> np.ndarr
     }[case]
 
 
+class CallClock:
+    """Time per get_action call over every call made, and whether the draws ran past their time.
+
+    The ten timing calls decide how many draws there are; a machine that
+    gets busy after them (or a get_action slower on later calls) would run
+    the draws past the call's timeout and read as an endless loop. The clock
+    stops the draws at ``limit`` seconds instead, so the report gives the
+    per-call cost it measured over all of them.
+    """
+
+    def __init__(self, limit: float, clock=time.perf_counter):
+        self.clock = clock
+        self.start = clock()
+        self.limit = limit
+        self.calls = 0
+
+    def tick(self) -> bool:
+        """One more call made; True when the draws are past their time."""
+        self.calls += 1
+        return self.clock() - self.start > self.limit
+
+    @property
+    def seconds_per_call(self) -> float:
+        return (self.clock() - self.start) / max(self.calls, 1)
+
+
+DRAWS_LIMIT = 1.5
+"""The draws stop at this many times GET_ACTION_BUDGET (60 s, within the call's 90 s timeout)."""
+
+
 @operation
 def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_observation) -> dict:
     """Draw actions with the grader's known models; the grader computes their probabilities itself."""
@@ -262,6 +292,7 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
          np.asarray(third_observation, dtype=np.float32)),
     ]
     results = []
+    clock = CallClock(DRAWS_LIMIT * time_budget)
     for name, prepare, num_actions, observation in cases:
         playing = prepare()
         actions = []
@@ -269,6 +300,8 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
         try:
             for _ in range(draws):
                 actions.append(describe_action(playing.get_action(observation.copy())))
+                if clock.tick():  # slower than its timing calls said: the speed is the report
+                    return {"seconds_per_call": clock.seconds_per_call, "draws": 0, "cases": [], "too_slow": True}
         except Exception as error:  # one case's error must not hide what the other cases show
             case["error"] = describe_error(error, child.path)
         results.append(case)

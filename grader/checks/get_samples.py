@@ -278,6 +278,7 @@ def sample_episodes(child: Child, env_handle: int, description: dict, num_episod
         asked.append({"observation": describe_observation(observation), "action": action})
         return action
 
+    recording_get_action.__qualname__ = "Agent.get_action"  # what a wrong call's TypeError names
     agent.get_action = recording_get_action
     returned = agent.get_samples(num_episodes)
     return {"returned": describe_samples(returned), "asked": asked}

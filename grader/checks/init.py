@@ -11,7 +11,7 @@ INIT_ENVS = [(ENV_ID, 4, 2), ("Acrobot-v1", 6, 3), ("MountainCar-v0", 2, 3)]
 """(env id, observations, actions): CartPole and two envs of other sizes, so that hard-coded sizes show."""
 CARTPOLE_SIZES = {"observations": 4, "actions": 2}
 """What a hard-coded size is likely to be: CartPole's, the lectorial's env."""
-SIZE_SOURCES = {"observations": "env.observation_space.shape[0]", "actions": "int(env.action_space.n)"}
+SIZE_SOURCES = {"observations": "int(env.observation_space.shape[0])", "actions": "int(env.action_space.n)"}
 """Where __init__ reads each size from."""
 
 FOR_ENV = "For {env_id} ({observations} observations, {actions} actions): "
@@ -25,11 +25,12 @@ MESSAGES = Messages(
     # "It looks" needs its sentence: a hint line of its own would be the report's next step without it
     hard_coded=FOR_ENV + "self.{name} is {got!r}, expected {expected} ({source}). It looks hard-coded: read it from "
                          "the env.",
-    size_not_int=FOR_ENV + "self.{name} is {got!r} ({type}: use int(...)), expected {expected} ({source}).",
+    size_not_int=FOR_ENV + "self.{name} is a {type}, expected a plain int: {source}.",
+    size_missing="self.{name} is missing: __init__ must set it ({source}); it set {found}.",
     generate_model_calls=FOR_ENV + "__init__ called self.generate_model {count} times; expected once: self.model = "
                                    "self.generate_model(num_input_dim=..., num_output_dim=...)",
     generate_model_arguments=FOR_ENV + "generate_model got ({shown}), expected ({observations}, {actions}) as ints.",
-    numpy_int_arguments=hint("numpy.int64 is not an int for Keras' Dense(units=...): wrap it in int()."),
+    numpy_int_arguments=hint("the contract's sizes are plain ints: wrap env.action_space.n (a numpy.int64) in int()."),
     model_not_returned=FOR_ENV + "self.model is not what generate_model returned",
 )
 
@@ -49,8 +50,9 @@ def check_init(ctx: Context, result: Result) -> None:
         if outcome is None:  # what the first env shows, the others would repeat
             break
         problems = agent_problems(outcome.value, {"env_id": env_id, "observations": observations, "actions": actions})
-        for said in problems:  # a hint is told once, at the first env it explains, not again for the next
-            if said.kind != "hint" or not result.has(said.id):
+        for said in problems:  # a problem of __init__ is told once, at the first env it shows on, not for each env
+            if not any(said.id == told.id and said.values.get("name") == told.values.get("name")
+                       for told in result.said):
                 result.fail(said)
         if not problems:
             result.details.append(f"{env_id}: observations {observations}, actions {actions}, model from "
@@ -68,7 +70,11 @@ def agent_problems(value: dict, env: dict) -> list[Said]:
     """
     problems = [] if value["env_is_self_env"] else [MESSAGES.env_not_kept(**env)]
     for name in ("observations", "actions"):
-        problems += size_problems(name, value[name], env)
+        if name in value.get("missing", ()):
+            found = ", ".join(f"self.{attribute}" for attribute in value.get("set", [])) or "nothing"
+            problems.append(MESSAGES.size_missing(name=name, source=SIZE_SOURCES[name], found=found))
+        else:
+            problems += size_problems(name, value[name], env)
     calls = value["calls"]
     if len(calls) != 1:
         return problems + [MESSAGES.generate_model_calls(count=len(calls), **env)]
@@ -84,8 +90,9 @@ def size_problems(name: str, got: dict, env: dict) -> list[Said]:
     if got["type"] == "int" and got["value"] == expected:
         return []
     values = {"name": name, "got": got["value"], "expected": expected, "source": SIZE_SOURCES[name], **env}
-    if got["value"] == expected:  # the right number, of a type Keras refuses (numpy.int64)
-        return [MESSAGES.size_not_int(type=got["type"], **values)]
+    if got["value"] == expected:  # the right number, not a plain int (numpy.int64): the contract's sizes are ints
+        type_name = got["type"] if got["type"] in ("float", "str", "bool") else f"numpy.{got['type']}"
+        return [MESSAGES.size_not_int(type=type_name, **values)]
     if got["value"] == CARTPOLE_SIZES[name]:  # CartPole's size on an env of other sizes
         return [MESSAGES.hard_coded(**values)]
     return [MESSAGES.wrong_size(**values)]
@@ -129,6 +136,8 @@ def build_agent(child: Child, env_id: str) -> dict:
         "observations": describe_number(getattr(agent, "observations", None)),
         "actions": describe_number(getattr(agent, "actions", None)),
         "calls": calls,
+        "missing": [name for name in ("observations", "actions") if not hasattr(agent, name)],
+        "set": sorted(name for name in vars(agent) if not name.startswith("_")),
         "model_is_returned": getattr(agent, "model", None) is grader_model,
     }
 

@@ -83,6 +83,7 @@ def play_episodes(child: Child, env_handle: int, description: dict, num_episodes
         asked.append(action)
         return action
 
+    recording_get_action.__qualname__ = "Agent.get_action"  # what a wrong call's TypeError names
     agent.get_action = recording_get_action
     returned = agent.play(num_episodes)
     unchanged = agent.model is model and all(np.array_equal(a, b) for a, b in zip(weights_before, model.get_weights()))

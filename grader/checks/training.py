@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from grader import network
-from grader.check import ERRORS, Context, Result, call
+from grader.check import ERRORS, Context, Result, call, has_todo
 from grader.child import Child, operation, type_text
 from grader.messages import Messages, Said, note
 from kitcore.envs import ENV_ID, make_env
@@ -51,6 +51,12 @@ SOLVED_BAR = 195.0
 MESSAGES = Messages(
     "training",
     no_agent="Without an agent there is nothing to train: fix __init__ first (the init check).",
+    model_not_implemented="{call}: not implemented yet: self.model is {type}, as generate_model's TODO(student) "
+                          "leaves it; fill in generate_model, then train.",
+    not_a_model="{call}: self.model is {type}, not a Keras model: __init__ must set self.model = "
+                "self.generate_model(...), which builds and returns one (see the generate_model check).",
+    not_built="{call}: self.model has no weights yet, and the grader could not build it for {observations} "
+              "observations ({error}): start the model with keras.Input(shape=(num_input_dim,)).",
     balances_untrained="before any training your agent averaged {mean:.1f} over the grader's {episodes} episodes; an "
                        "untrained network averages about {untrained:g}, and none of the 500,000 fresh networks the "
                        "grader was tested with passed {bar:g}. Points are for what train() learns, so there are none "
@@ -80,7 +86,8 @@ MESSAGES = Messages(
     play_out_of_time="playing {during} with self.model: {error}",
 )
 """What training in rounds and the grader's episodes can say, for the train and solved checks alike."""
-DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
+DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.model_not_implemented.id, MESSAGES.not_a_model.id,
+                 MESSAGES.not_built.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
 """Training's messages that say train() never ran to its end (with grader.check.DID_NOT_RUN: solved reads them)."""
 
 
@@ -176,6 +183,10 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds
         if not result.has(ERRORS.fix_first.id):
             result.fail(MESSAGES.no_agent())
         return TrainingOutcome(crashed=True)
+    unusable = model_problem(ctx, outcome.value)
+    if unusable is not None:  # generate_model's problem, told as such: never a grader error here
+        result.fail(unusable)
+        return TrainingOutcome(crashed=True)
     fresh_mean = fresh_measurement(ctx, result, handle, name)
     if fresh_mean is None:
         return TrainingOutcome(crashed=True)
@@ -184,6 +195,16 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds
                                                 bar=FRESH_BAR), MESSAGES.likely_causes())
         return TrainingOutcome(crashed=True, fresh_mean=fresh_mean, balances_untrained=fresh_mean)
     return TrainingRounds(ctx, result, handle, name, rounds, time_limit, checkup).run(fresh_mean)
+
+
+def model_problem(ctx: Context, agent: dict) -> Said | None:
+    """Why the fresh agent's self.model cannot be trained and played (as new_agent described it), or None."""
+    if not agent.get("keras", True):
+        message = MESSAGES.model_not_implemented if has_todo(ctx, "generate_model") else MESSAGES.not_a_model
+        return message(call=TRAIN_CALL, type=agent["model"])
+    if agent.get("build_error"):
+        return MESSAGES.not_built(call=TRAIN_CALL, observations=agent["observations"], error=agent["build_error"])
+    return None
 
 
 def balances_untrained(fresh_mean: float) -> bool:
@@ -426,6 +447,10 @@ class GraderSampler:
         return int(sample_actions(self.probabilities([observation]), self.rng)[0])
 
 
+GraderSampler.__call__.__qualname__ = "Agent.get_action"
+"""A train() that calls self.get_action with the wrong arguments is told of its own method, not of the grader's."""
+
+
 class NotAKerasModel(TypeError):
     """self.model is not a Keras model, so the grader cannot draw actions from it."""
 
@@ -445,7 +470,17 @@ def new_agent(child: Child, handle: int, env_id: str, seed: int) -> dict:
     child.agents[handle] = agent = child.agent_class()(env)
     child.samplers[handle] = GraderSampler(agent, np.random.default_rng(seed))
     child.recorders[handle] = env
-    return {"model": type(getattr(agent, "model", None)).__name__}
+    import keras
+
+    model = getattr(agent, "model", None)
+    observations = int(env.observation_space.shape[0])
+    described = {"model": type(model).__name__, "keras": isinstance(model, keras.Model), "observations": observations}
+    if described["keras"] and not model.built:  # Keras 2's style, no keras.Input: fit would build it; so does the grader
+        try:
+            model.build((None, observations))
+        except Exception as error:  # noqa: BLE001 - the student's model, told as such
+            described["build_error"] = f"{type(error).__name__}: {str(error).strip().splitlines()[0][:200]}"
+    return described
 
 
 @operation(reseed=False)

@@ -152,3 +152,16 @@ def test_a_case_that_raises_a_known_error_gets_that_errors_hint_not_a_guess_from
     library's, not 'a swapped-in model has no effect'."""
     result = graded(drawn(error_in="model B swapped in", message="probabilities do not sum to 1"))
     assert result.has("error.float32-probabilities") and not result.has("get_action.kept-model")
+
+
+def test_the_draws_stop_at_their_time_and_report_the_cost_of_every_call():
+    from grader.checks.get_action import CallClock
+
+    now = [0.0]
+    clock = CallClock(limit=60.0, clock=lambda: now[0])
+    while True:
+        now[0] += 0.2  # 200 ms per call: a busy machine after fast timing calls
+        if clock.tick():
+            break
+    assert 300 <= clock.calls <= 301  # stopped at its 60 s, within the call's timeout
+    assert round(clock.seconds_per_call, 3) == 0.2

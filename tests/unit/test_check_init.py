@@ -56,7 +56,7 @@ def test_cartpoles_sizes_on_other_envs_look_hard_coded():
     assert result.has("init.hard-coded", "init.generate-model-arguments")
     assert not result.has("init.wrong-size")
     assert result.lines[0] == ("For Acrobot-v1 (6 observations, 3 actions): self.observations is 4, expected 6 "
-                               "(env.observation_space.shape[0]). It looks hard-coded: read it from the env.")
+                               "(int(env.observation_space.shape[0])). It looks hard-coded: read it from the env.")
     assert "generate_model got (4 (int), 2 (int)), expected (6, 3) as ints." in result.lines[2]
 
 
@@ -70,10 +70,24 @@ def test_numpy_int64_sizes_are_told_to_be_wrapped_in_int_once():
     result, _ = graded(agent(size_type="int64", argument_type="int64"))
     assert result.score == 0
     assert result.has("init.size-not-int", "init.numpy-int-arguments")
-    assert ("For CartPole-v0 (4 observations, 2 actions): self.observations is 4 (int64: use int(...)), expected 4 "
-            "(env.observation_space.shape[0]).") in result.lines
+    assert ("For CartPole-v0 (4 observations, 2 actions): self.observations is a numpy.int64, expected a plain int: "
+            "int(env.observation_space.shape[0]).") in result.lines
+    assert not any("expected 4" in line or "is 4" in line for line in result.lines)  # never "is 2, expected 2"
     hints = [said for said in result.said if said.id == "init.numpy-int-arguments"]
-    assert len(hints) == 1 and hints[0].line.startswith("Hint: numpy.int64 is not an int")
+    assert len(hints) == 1 and hints[0].line.startswith("Hint: the contract's sizes are plain ints")
+    assert [said.id for said in result.said].count("init.size-not-int") == 2  # once per size, not once per env
+
+
+def test_a_missing_size_is_missing_once_and_names_what_init_set():
+    def answer(arguments: dict) -> dict:
+        value = agent()(arguments)
+        return {**value, "observations": number(None, "NoneType"), "actions": number(None, "NoneType"),
+                "missing": ["observations", "actions"], "set": ["env", "model", "num_actions", "num_observations"]}
+    result, _ = graded(answer)
+    assert result.score == 0 and [said.id for said in result.said] == ["init.size-missing", "init.size-missing"]
+    assert result.lines[0] == ("self.observations is missing: __init__ must set it (int(env.observation_space.shape[0])"
+                               "); it set self.env, self.model, self.num_actions, self.num_observations.")
+    assert not any("None" in line for line in result.lines)
 
 
 def test_generate_model_called_twice_or_never():

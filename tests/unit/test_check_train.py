@@ -89,3 +89,24 @@ def test_train_is_not_attempted_when_a_method_it_runs_through_hangs(said, attemp
 def test_the_check_declares_its_messages():
     assert train.CHECK.messages is train.MESSAGES
     assert {message.id for message in train.MESSAGES} >= {"train.not-learning", "train.fit-the-elite"}
+
+
+@pytest.mark.parametrize("agent, todo, said", [
+    ({"model": "NoneType", "keras": False}, True, "training.model-not-implemented"),
+    ({"model": "NoneType", "keras": False}, False, "training.not-a-model"),
+    ({"model": "Sequential", "keras": True, "observations": 4, "build_error": "ValueError: no"}, False,
+     "training.not-built"),
+], ids=["template", "not-keras", "cannot-be-built"])
+def test_a_model_that_cannot_be_trained_is_generate_models_problem_never_a_grader_error(monkeypatch, agent, todo,
+                                                                                         said):
+    trainee = Trainee(monkeypatch, [Round(60)])
+    trainee.sandbox.answers[new_agent] = agent
+    ctx = fake_context(trainee.sandbox, results={"generate_model": Result("generate_model", 10)})
+    ctx.description["methods"]["generate_model"]["todo"] = todo
+    result = Result("train", 10)
+    check_train(ctx, result)
+    assert ids(result) == [said] and result.score == 0
+    if said == "training.model-not-implemented":
+        assert "not implemented yet" in result.lines[0] and "NotAKerasModel" not in result.lines[0]
+    from grader.checks import solved
+    assert solved.not_attempted(fake_context(results={"train": result})).id == "solved.train-does-not-run"

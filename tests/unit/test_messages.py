@@ -61,7 +61,7 @@ def test_an_error_inside_a_method_that_fails_its_own_check_says_fix_that_first()
 @pytest.mark.parametrize("message, words", [
     ("No module named 'gym'", "write import gymnasium as gym"),
     ("No module named 'gym.wrappers'", "write import gymnasium as gym"),
-    ("No module named 'torch'", "torch is not part of the kit"),
+    ("No module named 'model'", "model is neither installed here nor beside your file"),
 ], ids=["gym", "gym-submodule", "other"])
 def test_a_missing_module_is_told_once_with_its_fix(message, words):
     problem = load_problem({"error": {"type": "ModuleNotFoundError", "message": message, "kind": "error",
@@ -75,7 +75,7 @@ def test_a_missing_module_is_told_once_with_its_fix(message, words):
 def test_the_next_step_is_the_first_check_that_falls_short_with_its_hint():
     results = [Result("init", 10, score=10),
                Result("get_action", 10).fail(SOME.problem(n=1.5), SOME.fix()),
-               Result("get_samples", 15).fail(SOME.problem(n=1))]
+               Result("get_samples", 15, score=10).fail(SOME.problem(n=1))]
     assert next_step(results) == "Next step: fix get_action: return int(action)"
     results[1].said.pop()
     assert next_step(results) == "Next step: fix get_action: get_action returned 1.5"
@@ -95,3 +95,57 @@ def test_a_check_that_falls_short_names_the_method_it_runs_through_that_fails_fi
     assert "fix get_samples first" in failing_before(ctx, solved.CHECK).text
     assert failing_before(context(train=failed("train")), solved.CHECK).text.startswith("train fails")
     assert failing_before(context(), train.CHECK) is None
+
+
+def test_a_wrong_call_on_the_students_own_line_names_that_line_and_the_contracts_call():
+    outcome = error("Agent.get_action() missing 1 required positional argument: 'observation'",
+                    functions=["play"], line="action = self.get_action()")
+    said = explain_error(outcome, "play(3)", context(), "play")
+    hints = [item for item in said if item.kind == "hint"]
+    assert [item.id for item in hints] == ["error.call-arguments"]
+    assert hints[0].text == ("your line 'action = self.get_action()' calls get_action with the wrong arguments: the "
+                             "contract's is self.get_action(observation), with the observation the env returned")
+    # The grader's own call of a method whose signature is not the contract's: the signatures are fixed.
+    outcome = error("Agent.__init__() missing 1 required positional argument: 'hidden_units'")
+    assert any(item.id == "error.fixed-signatures" for item in explain_error(outcome, "Agent(env)", context(),
+                                                                             "__init__"))
+
+
+def test_fix_first_points_at_the_method_in_whose_frame_or_on_whose_line_the_failure_happened():
+    from grader.check import failing_before
+    from grader.checks import train
+
+    failing = {name: Result(name, 10).fail(SOME.problem(n=0)) for name in ("generate_model", "filter_episodes")}
+    on_the_line = {"functions": ["train"], "line": "x_train, y_train, bound = self.filter_episodes(r, e, 70)"}
+    assert "fix filter_episodes first" in failing_before(context(**failing), train.CHECK, on_the_line).text
+    own_line = {"functions": ["train"], "line": "for _ in range(self.steps):"}
+    assert failing_before(context(**failing), train.CHECK, own_line) is None
+    inner = {"functions": ["train", "get_samples"], "line": "x = 1 / 0"}
+    assert failing_before(context(**failing, get_samples=Result("get_samples", 15).fail(SOME.problem(n=0))),
+                          train.CHECK, inner).text.startswith("get_samples fails")
+    assert "fix generate_model first" in failing_before(context(**failing), train.CHECK, {}).text  # no traceback
+
+
+def test_the_next_step_is_the_blocker_that_costs_most_points_never_a_minor_point_first():
+    from grader.check import ERRORS
+    from grader.checks import init
+
+    results = [Result("init", 10).fail(
+                   init.MESSAGES.size_not_int(env_id="CartPole-v0", observations=4, actions=2, name="actions",
+                                              type="numpy.int64", got=2, expected=2, source="int(env.action_space.n)"),
+                   init.MESSAGES.generate_model_calls(env_id="CartPole-v0", observations=4, actions=2, count=0)),
+               Result("generate_model", 10).fail(ERRORS.no_method(method="generate_model",
+                                                                  suggestion=" Did you name it get_model?"))]
+    step = next_step(results)
+    assert step.startswith("Next step: fix generate_model: Agent has no method generate_model") and "expected" not in step
+    # Points decide: a check that others fall short through costs theirs too.
+    results = [Result("get_action", 10).fail(SOME.problem(n=1)), Result("filter_episodes", 15).fail(SOME.problem(n=2)),
+               Result("train", 10).fail(ERRORS.depends_on_failing(method="filter_episodes", check="filter_episodes",
+                                                                  this="train"))]
+    assert next_step(results) == "Next step: fix filter_episodes: get_action returned 2"
+    # Alone, a minor point is still the next step, never hidden.
+    minor = init.MESSAGES.size_not_int(env_id="CartPole-v0", observations=4, actions=2, name="actions",
+                                       type="numpy.int64", got=2, expected=2, source="int(env.action_space.n)")
+    assert next_step([Result("init", 10).fail(minor)]) == ("Next step: fix init: For CartPole-v0 (4 observations, 2 "
+                                                           "actions): self.actions is a numpy.int64, expected a plain "
+                                                           "int: int(env.action_space.n).")
