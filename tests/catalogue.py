@@ -402,6 +402,12 @@ MISTAKES: list[Entry] = [
                  ("self.model = self.generate_model(", "self.model = self.get_model(")]),
     Entry("the-untouched-template", check("train"), {"train"}, ["not implemented yet"],
           said=["training.model-not-implemented"], source=(ROOT / "agent_template.py").read_text(encoding="utf-8")),
+    Entry("keras-2-style-model-without-input", [], {"generate_model"}, ["use keras.Input((num_input_dim,))"],
+          said=["generate_model.input-shape"],
+          # Learns by itself (fit builds the model at its first call): it loses generate_model's shapes alone,
+          # never train or solved to a grader error.
+          edits=[(SEQUENTIAL_MODEL, SEQUENTIAL_MODEL.replace("                keras.Input(shape=(num_input_dim,)),\n",
+                                                             ""))]),
     Entry("no-agent-class", check("init"), {"init"}, ["no class Agent"],
           source=SOLUTION.read_text(encoding="utf-8").replace("class Agent:", "class CartPoleAgent:")
           .replace("Agent(", "CartPoleAgent(").replace("Agent.", "CartPoleAgent.").replace("run(Agent,", "run(CartPoleAgent,"),
@@ -454,6 +460,19 @@ CORRECT: list[Entry] = [
                   "    def _probabilities(self, batch):\n"
                   "        return np.asarray(self.model.predict_on_batch(batch)[0], dtype=np.float64)\n\n"
                   "    def get_samples(self, num_episodes):")]),
+    # -- every correct way to learn is followed (issue 23, part 4) ------------------------------------------
+    Entry("gradient-tape-with-its-own-optimizer", [],
+          edits=[(IMPORTS, IMPORTS + "\nimport tensorflow as tf  # noqa: E402"),
+                 ("        self.model = self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)",
+                  "        self.model = self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)"
+                  "\n        self.optimizer = keras.optimizers.Adam(learning_rate=self.learning_rate)  # train()'s own"),
+                 (FIT, "                with tf.GradientTape() as tape:  # no fit: the gradient step written out\n"
+                       "                    predicted = self.model(x_train, training=True)\n"
+                       "                    loss = tf.reduce_mean(keras.losses.sparse_categorical_crossentropy("
+                       "y_train, predicted))\n"
+                       "                gradients = tape.gradient(loss, self.model.trainable_variables)\n"
+                       "                self.optimizer.apply_gradients(zip(gradients, self.model.trainable_variables))\n"
+                       "                loss = float(loss)")]),
     Entry("fit-instead-of-train-on-batch", [],
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),

@@ -186,6 +186,8 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds
     unusable = model_problem(ctx, outcome.value)
     if unusable is not None:  # generate_model's problem, told as such: never a grader error here
         result.fail(unusable)
+        if has_todo(ctx, "train"):
+            result.fail(ERRORS.todo_marker(method="train"))
         return TrainingOutcome(crashed=True)
     fresh_mean = fresh_measurement(ctx, result, handle, name)
     if fresh_mean is None:
@@ -419,29 +421,48 @@ class GraderSampler:
     learns from, whatever get_action does, and at the cost of a NumPy
     forward pass for a network of Dense layers (kitcore.policy). A model that is not a Keras model cannot be sampled:
     the contract says it is one, and get_action never stands in for it.
+
+    The network is the one the agent has now, however its weights changed
+    (fit, train_on_batch, a GradientTape loop with an optimizer of its own,
+    set_weights, a new optimizer or a new model): the weights themselves are
+    read afresh at the start of every episode on the agent's env (its step
+    count starts again) and whenever self.model is another object, never
+    inferred from an optimizer's step counter. Reading them costs about ten
+    forward passes (~0.2 ms), so once an episode rather than once a step
+    (benchmarks/README.md, "The grader's sampler").
     """
 
-    def __init__(self, agent, rng: np.random.Generator):
+    def __init__(self, agent, rng: np.random.Generator, env=None):
         self.agent = agent
         self.rng = rng
+        self.env = env
+        """The env the agent plays on (RecordEpisodeStatistics: its episode_lengths starts again at each reset)."""
         self.kept: tuple | None = None
-        """(model, optimizer steps, policy): the weights read at that step of the optimizer."""
+        """(model, policy): the weights read last."""
+        self.steps_seen: int | None = None
+
+    def stale(self, model, steps: int | None) -> bool:
+        """Whether the weights must be read again: another model, an env that does not count its steps, or a new
+        episode (or a second call within one step) since they were read."""
+        stale = (self.kept is None or self.kept[0] is not model or steps is None or self.steps_seen is None
+                 or steps <= self.steps_seen)
+        self.steps_seen = steps
+        return stale
 
     def probabilities(self, observations) -> np.ndarray:
-        """The agent's network on these observations, with the weights of the optimizer's current step."""
+        """The agent's network on these observations, with its weights as they are in this episode."""
         import keras
 
         model = getattr(self.agent, "model", None)
         if not isinstance(model, keras.Model):
             raise NotAKerasModel(f"self.model is {type(model).__name__}, not a Keras model: the grader draws the "
                                  "actions of train and solved from self.model's probabilities")
-        # Reading the weights costs ~0.12 ms, ten times the forward pass. Within train() they change when the
-        # optimizer steps, so they are kept until its step count moves or the model is swapped.
-        optimizer = getattr(model, "optimizer", None)
-        steps = int(optimizer.iterations.numpy()) if optimizer is not None else None
-        if steps is None or self.kept is None or self.kept[:2] != (model, steps):
-            self.kept = (model, steps, policy_of(model))
-        return self.kept[2](np.asarray(observations, dtype=np.float32).reshape(len(observations), -1))
+        batch = np.asarray(observations, dtype=np.float32).reshape(len(observations), -1)
+        if self.stale(model, getattr(self.env, "episode_lengths", None)):
+            if not model.built:  # a model swapped in by train(), without keras.Input: built as fit would build it
+                model.build((None, batch.shape[1]))
+            self.kept = (model, policy_of(model))
+        return self.kept[1](batch)
 
     def __call__(self, observation):
         return int(sample_actions(self.probabilities([observation]), self.rng)[0])
@@ -468,7 +489,7 @@ def new_agent(child: Child, handle: int, env_id: str, seed: int) -> dict:
     env.reset(seed=seed)
     env.action_space.seed(seed)
     child.agents[handle] = agent = child.agent_class()(env)
-    child.samplers[handle] = GraderSampler(agent, np.random.default_rng(seed))
+    child.samplers[handle] = GraderSampler(agent, np.random.default_rng(seed), env)
     child.recorders[handle] = env
     import keras
 

@@ -259,3 +259,21 @@ def test_rounds_are_counted_when_train_reports_no_iteration(monkeypatch):
 def test_what_train_returns_is_checked_against_the_contract(returned, expected):
     said = check_train_return(returned, TRAIN_SETTINGS)
     assert (said.text if said else None) == expected
+
+
+def test_the_sampler_reads_the_weights_at_every_episode_and_for_every_new_model_never_by_a_counter():
+    from grader.checks.training import GraderSampler
+
+    sampler = GraderSampler(agent=None, rng=None)
+    model, other = object(), object()
+    steps = [0, 1, 2, 3, 0, 1, 1, 2]  # the env's step count within its episode at each call: a reset at the 5th
+    read = []
+    for count in steps:
+        read.append(sampler.stale(model, count))
+        sampler.kept = (model, None)  # what probabilities() keeps after reading
+    assert read == [True, False, False, False, True, False, True, False]  # first call, new episode, a step's 2nd call
+    sampler.kept = (model, None)
+    sampler.steps_seen = 5
+    assert not sampler.stale(model, 6) and sampler.stale(other, 7)  # another model object: read at once
+    sampler.kept = (other, None)
+    assert sampler.stale(other, None)  # an env that does not count its steps: read at every call
