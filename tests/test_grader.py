@@ -25,7 +25,7 @@ def test_the_solution_gets_full_marks(run_grader):
 def test_the_untouched_template_is_reported_as_not_implemented(run_grader):
     run = run_grader(str(TEMPLATE), "--quick")
     assert run.code == 1
-    for check_id in ["get_action", "get_samples", "filter_episodes"]:
+    for check_id in ["get_action", "get_samples", "filter_episodes", "train"]:
         assert "not implemented yet" in run.test(check_id)["output"], check_id
     # train stops at the model generate_model does not build yet, before any training, and says both
     assert "fix generate_model first" in run.test("train")["output"]
@@ -61,16 +61,25 @@ def last_step(run) -> str:
     return " ".join(match.group(1).split())
 
 
+TIMINGS = re.compile(r"\d+(\.\d+)? ?(s|ms)\b")
+"""What differs between two runs of one grade: the seconds and milliseconds measured (a check's time, a round's
+seconds of training, get_action's cost per call). Nothing else may."""
+
+
 def comparable(run):
-    """The report without its timings."""
-    return [(t["name"], t["score"], re.sub(r"\d+\.\d+ (s|ms per call)", "", t["output"])) for t in run.results["tests"]]
+    """The report without its timings: each check's score and words, the total and the next step."""
+    tests = [(t["name"], t["score"], TIMINGS.sub("<time>", t["output"])) for t in run.results["tests"]]
+    return tests, run.results["score"], TIMINGS.sub("<time>", last_step(run))
 
 
 def test_the_same_seed_gives_the_same_report(run_grader):
-    arguments = ["--check", "get_samples", "--check", "play", "--check", "get_action", "-v"]
+    """The same file, seed and machine give the same score and report, the training included: every decision
+    reads the grader's seeded episodes, not the clock (docs/grader.md, "Reproducible")."""
+    arguments = ["--check", "get_samples", "--check", "play", "--check", "get_action", "--check", "train", "-v"]
     first = run_grader(str(SOLUTION), "--seed", "11", *arguments)
     second = run_grader(str(SOLUTION), "--seed", "11", *arguments)
     assert comparable(first) == comparable(second)
+    assert first.results["score"] == first.results["max_score"]
 
 
 def test_the_seed_changes_the_episodes(run_grader, monkeypatch):
@@ -228,9 +237,9 @@ def test_a_file_that_cannot_be_imported_is_told_once_at_the_top_with_its_fix(run
     assert last_step(run).startswith("gym is the slides' old package")
 
 
-def test_the_report_ends_with_the_next_thing_to_fix_in_the_templates_order(run_grader):
-    run = run_grader(str(TEMPLATE), "--quick")
-    assert last_step(run).startswith("fix init: ") and "hard-coded" in last_step(run)
+def test_the_report_ends_with_the_blocker_that_costs_most_points(run_grader):
+    run = run_grader(str(TEMPLATE), "--quick")  # generate_model's None costs its own points and train's
+    assert last_step(run).startswith("fix generate_model: ") and "not implemented yet" in last_step(run)
 
 
 def test_a_method_checked_alone_runs_without_init_only_when_init_fails_and_says_so(run_grader, tmp_path):
