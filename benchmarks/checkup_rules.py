@@ -39,13 +39,14 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
-from grader.checks.solved import SOLVED_CHECKUP  # noqa: E402
 from grader.checks.training import SOLVED_BAR, STALL_ROUNDS, TRAIN_SETTINGS  # noqa: E402
 
 # The grader's rounds: train(percentile=70, num_iterations=5, num_episodes=16).
 ROUND, EPISODES, PERCENTILE = (TRAIN_SETTINGS[key] for key in ("num_iterations", "num_episodes", "percentile"))
 FINAL, CHECKUP = 200, 100
 ITERATIONS = {"solution": 70, "textbook": 100}
+SOLVED_CHECKUP = [(10, 198.0), (30, 199.0), (40, 199.0)]
+"""The grader's check-up before its sequential test (each stage: episodes, the bar on the mean so far)."""
 RULES = {
     "10 at 195, twice in a row (the grader until 2026-12)": [[(10, 195.0)], [(10, 195.0)]],
     "10 at 195, once": [[(10, 195.0)]],
@@ -102,6 +103,125 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
             running &= ~(terminated | truncated)
         records.append({"train_mean": means[0], "final": totals[:FINAL].tolist(), "checkup": totals[FINAL:].tolist()})
     return records
+
+
+# -- recorded runs of three correct agents, for the grader's full rule (issue 23) -------------------------------
+
+AGENTS = ("solution", "textbook", "student")
+"""The solution; a textbook agent (Adam 0.01, one fit epoch of batch 32 per iteration); the classroom-typical agent
+of benchmarks/student_style_agent.py (Dense 100, one-hot labels, one fit per iteration, its own stop at a batch
+mean of 195)."""
+POOL_ITERATIONS = {"solution": 60, "textbook": 150, "student": 150}
+"""Iterations recorded per run (12 and 30 of the grader's rounds), standing for the budget in the replay: a run
+that has not passed a check-up by then is one the rule's stall stop, fresh start or budget decides. (The
+grader's 600 s would allow far more rounds: its stall stop ends them first.)"""
+POOL, SMALL_POOL, READY_MEAN = 400, 100, 150.0
+"""Episodes of the policy recorded after each iteration: POOL once the training batch averaged READY_MEAN, else
+SMALL_POOL (a check-up then fails at its first stage)."""
+DATA = ROOT / "benchmarks" / "data" / "checkup_runs.json.gz"
+"""The recorded runs, packed: per agent, per run, each iteration's training mean and its pool of returns."""
+
+
+def agent_class(agent_name: str):
+    """The agent to record, sampling in lockstep on a vector env (teaching.lockstep)."""
+    import keras
+
+    from agent_solution import Agent
+    from teaching.lockstep import live_agent_class
+
+    if agent_name == "student":
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from student_style_agent import Agent as StudentAgent
+
+        class Student(StudentAgent):
+            hidden_units = 100
+
+        return live_agent_class(Student)
+    solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
+    if agent_name == "solution":
+        return solution
+
+    class Textbook(live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=0.01)):
+        def train(self, percentile, num_iterations, num_episodes):
+            reward_means, reward_bounds = [], []
+            for _ in range(num_iterations):
+                rewards, episodes = self.get_samples(num_episodes)
+                x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
+                self.model.fit(x_train, y_train, epochs=1, batch_size=32, verbose=0)
+                reward_means.append(float(np.mean(rewards)))
+                reward_bounds.append(reward_bound)
+            return reward_means, reward_bounds
+
+    del keras
+    return Textbook
+
+
+def record_pools(agent_name: str, seed: int) -> dict:
+    """One training run, one iteration at a time: its training mean, and after it a pool of the policy's returns
+    (uint8, base64 of zlib) on a native vector env."""
+    import base64
+    import zlib
+
+    import gymnasium as gym
+    import keras
+
+    from kitcore.envs import ENV_ID, make_env
+    from kitcore.policy import policy_of, sample_actions
+
+    keras.utils.set_random_seed(seed)
+    env = gym.make_vec(ENV_ID, num_envs=EPISODES)
+    env.reset(seed=seed)
+    agent = agent_class(agent_name)(make_env(), env)
+    rng = np.random.default_rng(seed)
+    means, pools = [], []
+    for iteration in range(1, POOL_ITERATIONS[agent_name] + 1):
+        with contextlib.redirect_stdout(io.StringIO()):
+            trained, _bounds = agent.train(PERCENTILE, 1, EPISODES)
+        means.append(float(trained[0]))
+        count = POOL if means[-1] >= READY_MEAN else SMALL_POOL
+        pool_env = gym.make_vec(ENV_ID, num_envs=count, vectorization_mode="vector_entry_point")
+        observations, _info = pool_env.reset(seed=seed * 1000 + iteration)
+        totals, running = np.zeros(count), np.ones(count, dtype=bool)
+        policy = policy_of(agent.model)
+        while running.any():
+            observations, rewards, terminated, truncated, _info = pool_env.step(
+                sample_actions(policy(np.asarray(observations, dtype=np.float32)), rng))
+            totals += rewards * running
+            running &= ~(terminated | truncated)
+        pool_env.close()
+        pools.append(base64.b64encode(zlib.compress(totals.astype(np.uint8).tobytes(), 9)).decode())
+    return {"agent": agent_name, "seed": seed, "train_means": means, "pools": pools}
+
+
+def unpack_pool(text: str) -> np.ndarray:
+    import base64
+    import zlib
+
+    return np.frombuffer(zlib.decompress(base64.b64decode(text)), dtype=np.uint8).astype(np.float64)
+
+
+def record_all(runs: int, jobs: int, cache: Path) -> None:
+    """Record every missing run (``runs`` per agent) into ``cache``, ``jobs`` processes at a time, each process a
+    chunk of runs; then pack them into DATA."""
+    import gzip
+
+    cache.mkdir(parents=True, exist_ok=True)
+    # Seed by seed, each agent in turn: however long the recording runs, every agent has as many runs.
+    wanted = [(agent_name, seed) for seed in range(1, runs + 1) for agent_name in AGENTS]
+    missing = [(a, s) for a, s in wanted if not (cache / f"pools-{a}-{s}.json").exists()]
+    chunks = [missing[i::jobs] for i in range(jobs)] if missing else []
+    processes = [subprocess.Popen([sys.executable, __file__, "--record-pools", str(cache),
+                                   *(f"{a}:{s}" for a, s in chunk)]) for chunk in chunks if chunk]
+    for process in processes:
+        process.wait()
+    packed = {agent_name: [] for agent_name in AGENTS}
+    for agent_name, seed in wanted:
+        path = cache / f"pools-{agent_name}-{seed}.json"
+        if path.exists():
+            packed[agent_name].append(json.loads(path.read_text()))
+    DATA.parent.mkdir(parents=True, exist_ok=True)
+    with gzip.open(DATA, "wt", encoding="utf-8") as handle:
+        json.dump(packed, handle)
 
 
 def checkup_cost(lengths: np.ndarray, allowed_shortfall: float) -> tuple[float, bool]:
@@ -180,6 +300,119 @@ def table(runs: dict[str, list[list[dict]]]) -> str:
     return "\n".join(lines)
 
 
+OWN_STOP = {"solution": 2, "student": 1, "textbook": None}
+"""Each agent's own early stop within a train() call: after this many iterations in a row averaging 195."""
+BOOTSTRAP = 1000
+"""Final evaluations resampled from the pool of the network the rule stops at, for its chance of losing points."""
+
+
+def test_outcome(test, pool: np.ndarray, rng: np.random.Generator, resample: bool) -> tuple[bool, int]:
+    """(decision, episodes played) of a grader.stats.MeanTest on a pool: its episodes in order, or resampled."""
+    played = 0
+    while True:
+        played += test.next_stage(played)
+        if resample:
+            sample = rng.choice(pool, size=played)
+        elif played > len(pool):
+            return False, len(pool)  # a small pool (an untrained network): not ready
+        else:
+            sample = pool[:played]
+        decided = test.decide(sample.tolist())
+        if decided is not None:
+            return decided, played
+
+
+def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Generator) -> dict:
+    """The grader's full rule on one recorded run: rounds of 5 iterations (the agent's own stop included), the
+    check-up after each (CHECKUP_TEST on the pool recorded there), the stall stop and the one fresh start (the
+    next run's records, from its start), then the evaluation (FINAL_TEST) resampled from the pool of the network
+    it stops at. The recorded iterations stand for the budget; the fresh start comes at its half."""
+    from grader.checks.solved import CHECKUP_TEST, FINAL_TEST
+    from grader.checks.training import FRESH_START_SHARE
+
+    current, restarted = run, False
+    iteration = used = 0
+    train_steps = checkup_steps = 0.0
+    best_mean, stalled, passed = float("-inf"), 0, False
+    budget = min(len(run["train_means"]), len(fresh_run["train_means"]))
+    while used < budget:  # the recorded iterations stand for the budget
+        means, streak = [], 0
+        for _ in range(ROUND):
+            if used >= budget:
+                break
+            mean = current["train_means"][iteration]
+            means.append(mean)
+            train_steps += mean * EPISODES
+            iteration += 1
+            used += 1
+            streak = streak + 1 if mean >= 195 else 0
+            if OWN_STOP[agent_name] and streak >= OWN_STOP[agent_name]:
+                break
+        pool = unpack_pool(current["pools"][iteration - 1])
+        passed, played = test_outcome(CHECKUP_TEST, pool, rng, resample=False)
+        checkup_steps += float(pool[:played].sum())
+        if passed:
+            break
+        round_mean = float(np.mean(means))
+        stalled = 0 if round_mean > best_mean else stalled + 1
+        best_mean = max(best_mean, round_mean)
+        if not restarted and (stalled >= STALL_ROUNDS or used >= FRESH_START_SHARE * budget):
+            current, restarted, iteration = fresh_run, True, 0
+            best_mean, stalled = float("-inf"), 0
+        elif stalled >= STALL_ROUNDS:
+            break
+    pool = unpack_pool(current["pools"][iteration - 1])
+    finals = [test_outcome(FINAL_TEST, pool, rng, resample=True) for _ in range(BOOTSTRAP)]
+    final_means = [float(rng.choice(pool, size=episodes).mean()) for _decided, episodes in finals[:200]]
+    return {"passed_checkup": passed, "restarted": restarted, "iterations": used,
+            "lose": float(np.mean([not decided for decided, _episodes in finals])),
+            "final_episodes": float(np.mean([episodes for _decided, episodes in finals])),
+            "pool_mean": float(pool.mean()), "final_means": final_means,
+            "steps": train_steps + checkup_steps + float(np.mean([episodes for _d, episodes in finals])) * pool.mean()}
+
+
+def full_rule_tables() -> str:
+    """Per agent: the grader's full rule replayed on every recorded run, runs that never pass included."""
+    import gzip
+
+    from grader.checks.solved import FINAL_TEST
+
+    with gzip.open(DATA, "rt", encoding="utf-8") as handle:
+        packed = json.load(handle)
+    rng = np.random.default_rng(0)
+    lines = ["| agent | runs | check-up passed | fresh starts | P(losing any of solved's points), mean over runs "
+             "(95 % bound) | runs above 0.1 % | training iterations, median | steps, median (k) | final episodes, "
+             "mean |", "|---|---|---|---|---|---|---|---|---|"]
+    near_192 = []
+    for agent_name, runs in packed.items():
+        if not runs:
+            continue
+        outcomes = [replay_full(run, runs[(number + 1) % len(runs)], agent_name, rng)
+                    for number, run in enumerate(runs)]
+        chances = np.array([o["lose"] for o in outcomes])
+        # per run, the chance is itself resampled: bound the mean over runs by a normal bound on runs, or by the
+        # rule of three when no run lost in any resample
+        bound = chances.mean() + 1.645 * chances.std(ddof=1) / np.sqrt(len(chances)) if chances.any() else \
+            3.0 / (len(chances) * BOOTSTRAP)
+        lines.append(f"| {agent_name} | {len(runs)} | {sum(o['passed_checkup'] for o in outcomes)} | "
+                     f"{sum(o['restarted'] for o in outcomes)} | {chances.mean():.3%} ({bound:.3%}) | "
+                     f"{int((chances > 0.001).sum())} | {np.median([o['iterations'] for o in outcomes]):.0f} | "
+                     f"{np.median([o['steps'] for o in outcomes]) / 1000:.1f} | "
+                     f"{np.mean([o['final_episodes'] for o in outcomes]):.0f} |")
+        for run in runs:
+            for text in run["pools"]:
+                pool = unpack_pool(text)
+                if len(pool) >= SMALL_POOL * 4 and 191.0 <= pool.mean() <= 193.0:
+                    near_192.append(pool)
+    passes = [test_outcome(FINAL_TEST, np.clip(pool - (pool.mean() - 192.0), 0.0, 200.0), rng, resample=True)[0]
+              for pool in near_192 for _ in range(200)]
+    lines.append("")
+    lines.append(f"Networks of true mean 192 (the {len(near_192)} recorded pools averaging 191-193, each shifted to "
+                 f"192 and resampled 200 times): the evaluation passes {np.mean(passes) if passes else float('nan'):.3%}"
+                 " of them.")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=None, help="runs per agent (default: 24 solution, 16 textbook)")
@@ -188,7 +421,24 @@ def main() -> None:
                         help="folder for the recorded runs")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs recorded side by side")
     parser.add_argument("--record", nargs=3, metavar=("AGENT", "SEED", "PATH"), help=argparse.SUPPRESS)
+    parser.add_argument("--record-pools", nargs="+", metavar="CACHE AGENT:SEED", help=argparse.SUPPRESS)
+    parser.add_argument("--full-rule", action="store_true",
+                        help="the grader's full rule (check-ups, evaluation, fresh start) on the recorded runs of "
+                             f"{DATA.relative_to(ROOT)}; with --runs N, record what is missing first")
     arguments = parser.parse_args()
+    if arguments.record_pools:
+        cache = Path(arguments.record_pools[0])
+        for item in arguments.record_pools[1:]:
+            agent_name, seed = item.split(":")
+            path = cache / f"pools-{agent_name}-{seed}.json"
+            path.write_text(json.dumps(record_pools(agent_name, int(seed))))
+            print(f"recorded {agent_name} run {seed}", flush=True)
+        return
+    if arguments.full_rule:
+        if arguments.runs:
+            record_all(arguments.runs, arguments.jobs, Path(arguments.cache))
+        print(full_rule_tables())
+        return
     if arguments.record:
         agent_name, seed, path = arguments.record
         Path(path).write_text(json.dumps(record_run(agent_name, int(seed), ITERATIONS[agent_name])))

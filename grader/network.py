@@ -19,6 +19,7 @@ import threading
 import time
 from typing import Callable
 
+import gymnasium as gym
 import numpy as np
 
 from kitcore.envs import make_env
@@ -140,6 +141,41 @@ def play(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seeds: list[in
     finally:
         for env in envs:
             env.close()
+
+
+def play_many(policy: Callable[[np.ndarray], np.ndarray], env_id: str, count: int, seed: int,
+              timeout: float) -> dict:
+    """``count`` episodes at once on gymnasium's native vector env of ``env_id`` (CartPole-v0 has one), seeded by
+    ``seed``: one episode per copy, the rebuilt network choosing every step of all of them in one call, actions
+    drawn with the grader's own random numbers. Where the env has no native vector env, one env per episode."""
+    try:
+        vector_env = gym.make_vec(env_id, num_envs=count, vectorization_mode="vector_entry_point")
+    except Exception:  # noqa: BLE001 - no native vector env: the episodes one env each
+        return play(policy, env_id, [seed * 100_003 + i for i in range(count)], timeout)
+    rng = np.random.default_rng(seed)
+    try:
+        observations, _info = vector_env.reset(seed=seed)
+        num_actions = int(vector_env.single_action_space.n)
+        totals = np.zeros(count)
+        running = np.ones(count, dtype=bool)
+        start = time.monotonic()
+        calls = 0
+        while running.any():
+            if time.monotonic() - start > timeout:
+                return {"timed_out": True, "totals": totals.tolist(),
+                        "error": f"the evaluation did not finish within {timeout:.0f} s ({calls} steps of the network)"}
+            probabilities = np.asarray(policy(np.asarray(observations, dtype=np.float32)), dtype=np.float64)
+            calls += 1
+            problem = not_probabilities(probabilities, count, num_actions)
+            if problem:
+                return {"error": problem, "totals": totals.tolist()}
+            observations, rewards, terminated, truncated, _info = vector_env.step(sample_actions(probabilities, rng))
+            totals += np.where(running, rewards, 0.0)  # a copy that ended resets itself: its next episode is not counted
+            running &= ~(terminated | truncated)
+        return {"totals": totals.tolist(), "calls": calls,
+                "seconds_per_call": (time.monotonic() - start) / max(calls, 1)}
+    finally:
+        vector_env.close()
 
 
 def not_probabilities(probabilities: np.ndarray, rows: int, num_actions: int) -> str | None:

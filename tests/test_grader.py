@@ -17,8 +17,9 @@ def test_the_solution_gets_full_marks(run_grader):
     assert [t["name"] for t in run.results["tests"]] == check_ids()
     assert re.search(r"solved round 1: 5 iterations", run.output)
     assert "started alongside the checks above" in run.output
-    assert re.search(r"then 80 episodes average (199\.\d|200\.0) \(needs 199\): solved", run.output)
-    assert "100 evaluation episodes" in run.test("solved")["output"]
+    assert re.search(r"check-up: \d+ episodes average (19[789]\.\d|200\.0) ± \d+\.\d: ready", run.output)
+    assert re.search(r"the evaluation: mean \d+\.\d ± \d+\.\d over \d+ episodes \(min \d+\): solved",
+                     run.test("solved")["output"])
     assert last_step(run) == "none, every check passed."
 
 

@@ -10,10 +10,26 @@ import numpy as np
 from grader.check import DID_NOT_RUN, Check, Context, Result
 from grader.checks import train, training
 from grader.checks.training import (SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, CheckupResult, TrainingOutcome,
-                                    evaluation_timeout, grader_episodes, train_in_rounds)
+                                    evaluation_timeout, grader_test, train_in_rounds)
 from grader.messages import Messages, Said, note
+from grader.stats import MeanTest, mean_interval
 
 SOLVED_EPISODES = 100
+"""The criterion's episodes: the evaluation's first stage (FINAL_TEST plays more where their mean is within noise
+of 195)."""
+FINAL_TEST = MeanTest(low=192.0, high=197.0, bar=SOLVED_BAR, pass_error=0.01, fail_error=0.001,
+                      stages=(SOLVED_EPISODES, 200, 400, 800, 1600, 3200), first_fail=800)
+"""The evaluation: a network whose true mean is 197 or more fails with probability at most 0.1 %, one whose true
+mean is 192 or less passes with at most 1 %; between, the mean of all the episodes played decides (>= 195). A
+network below 195 fails from 800 episodes on (simulated on the worst returns, 0 or 200, tests/unit/test_scoring.py:
+0.08 % of networks of true mean 197 fail, 0.16 % of 192 pass).
+Episodes cost almost nothing here (the grader's process, the native vector env: 3200 in about 0.4 s)."""
+CHECKUP_TEST = MeanTest(low=195.5, high=199.0, bar=197.5, pass_error=0.01, fail_error=0.1,
+                        stages=(100, 200, 400))
+"""The check-up after each round, the same statistics: "ready" (training stops) rules out a true mean of 195.5
+or less (at most 1 % of such networks are called ready); "not yet" at 100 episodes already when the mean rules
+out 199. Ready networks then pass FINAL_TEST all but never: ``python benchmarks/checkup_rules.py --full-rule``
+replays the whole rule on recorded training runs of three correct agents (benchmarks/README.md)."""
 PARTIAL_SHARE = 0.7
 """Below 195, at most this share of the points, rising linearly from a mean of 25."""
 
@@ -35,10 +51,16 @@ MESSAGES = Messages(
     no_better_than_random="not attempted: train() does not beat random play (the train check's best round averaged "
                           "{best:.1f} over the grader's episodes; random actions average {random}); make it learn "
                           "first.",
-    solved=note("{episodes} evaluation episodes after {trained_for} ({seconds:.0f} s of training): mean {mean:.1f}, "
-                "min {min:.0f}, std {std:.1f}: solved"),
-    not_solved="{episodes} evaluation episodes after {trained_for} ({seconds:.0f} s of training): mean {mean:.1f}, "
-               "min {min:.0f}, std {std:.1f}: not solved (needs {bar:.0f}).",
+    solved=note("after {trained_for} ({seconds:.0f} s of training), the evaluation: mean {mean:.1f} ± {half:.1f} "
+                "over {episodes} episodes (min {min:.0f}): solved"),
+    not_solved="after {trained_for} ({seconds:.0f} s of training), the evaluation: mean {mean:.1f} ± {half:.1f} "
+               "over {episodes} episodes (min {min:.0f}): not solved (needs {bar:.0f}).",
+    how_many=note("The grader plays {first} evaluation episodes, and more (up to {cap}) while their mean is within "
+                  "noise of {bar:.0f}, so that luck does not decide: a network that truly averages {high:.0f} fails "
+                  "at most {fail_error:.1%} of the time, one that averages {low:.0f} passes at most "
+                  "{pass_error:.0%}. ± is the 95 % interval of the mean."),
+    fresh_start=note("No check-up passed in the first part of the budget (or training stalled): the grader trained "
+                     "one fresh agent, and evaluated that one."),
     scheme=note("Scheme: a mean of {bar:.0f} or more earns {points:g} points; below, up to {share:.0%} of them, rising "
                 "linearly from a mean of 25."),
     stalled=note("Training stopped early: {rounds} rounds in a row without a better training average than "
@@ -48,18 +70,6 @@ MESSAGES = Messages(
 )
 TRAIN_DID_NOT_RUN = (*DID_NOT_RUN, *training.DID_NOT_TRAIN, train.MESSAGES.not_attempted.id)
 """What the train check can say that means train() never ran to its end: then solved is not attempted."""
-
-
-SOLVED_CHECKUP = [(10, 198.0), (30, 199.0), (40, 199.0)]
-"""The check-up after each round of the solved check, in stages: 10 episodes averaging 198, then 30 more with
-the 40 averaging 199, then 40 more with the 80 averaging 199. A stage stops at the episode that makes its bar
-unreachable, so a policy that is not ready costs a few episodes, not 80.
-
-Stricter than 195 on purpose: a policy that learned by sampling still drops an episode now and then, and one
-whose check-up averages 195 often averages less over the 100 final episodes. With the old rule (10 episodes
-at 195, twice in a row) the solution lost 7.8 points on seed 3 after two check-ups at 200.
-``python benchmarks/checkup_rules.py`` replays rules on recorded training runs (benchmarks/README.md has its table).
-"""
 
 
 def not_attempted(ctx: Context) -> Said | None:
@@ -83,9 +93,10 @@ def check_solved(ctx: Context, result: Result) -> None:
 
     The agent is trained by its own train() in rounds of 5 iterations of 16
     episodes (percentile 70). After each round the grader plays a check-up on
-    its own envs (SOLVED_CHECKUP); once one passes, or the budget is spent, it
-    plays 100 fresh consecutive episodes, seeded from the grader's seed, in its
-    own process. Its actions are drawn by the grader's sampler from the agent's
+    its own envs (CHECKUP_TEST); once one passes, or the budget is spent, it
+    plays fresh episodes, seeded from the grader's seed, in its own process: 100,
+    and more while their mean is within noise of 195 (FINAL_TEST). Training
+    without a passed check-up gets one fresh start while the budget allows. Its actions are drawn by the grader's sampler from the agent's
     network (training.GraderSampler), in training and in every counted episode.
     """
     budget = min(ctx.budget, ctx.remaining() - training.EVALUATION_RESERVE)
@@ -93,63 +104,51 @@ def check_solved(ctx: Context, result: Result) -> None:
     outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, functools.partial(checkup, ctx, result))
     if outcome.crashed:
         return
-    seeds = [ctx.derived_seed(f"solved:final:{i}") for i in range(SOLVED_EPISODES)]
-    evaluation = grader_episodes(ctx, result, 2, seeds, evaluation_timeout(ctx), "the evaluation",
-                                 reuse_last=outcome.cut)
+    evaluation = grader_test(ctx, result, 2, FINAL_TEST, "solved:final", evaluation_timeout(ctx), "the evaluation",
+                             reuse_last=outcome.cut)
     if evaluation is not None:
         evaluated(result, outcome, np.asarray(evaluation["totals"]), budget)
 
 
 def checkup(ctx: Context, result: Result, round_number: int, timeout: float) -> CheckupResult | None:
-    """The check-up after a round, in SOLVED_CHECKUP's stages; each stops at the episode that makes its bar
-    unreachable. None when the network could not play (the reason is in result)."""
-    played: list[float] = []
-    parts = []
-    passed = True
-    for stage, (episodes, bar) in enumerate(SOLVED_CHECKUP):
-        seeds = [ctx.derived_seed(f"solved:round{round_number}:{stage}:{i}") for i in range(episodes)]
-        count = len(played) + episodes
-        # The episodes of this stage must bring the mean of all so far to the bar.
-        needed = (bar * count - sum(played)) / episodes
-        evaluation = grader_episodes(ctx, result, 2, seeds, timeout, "the grader's check-up", needed)
-        if evaluation is None:
-            return None
-        if evaluation.get("gave_up"):
-            parts.append(f"an episode of {evaluation['settled_by']:.0f} steps: {count} can no longer average {bar:g}")
-            played.append(float(evaluation["settled_by"]))  # the episode that settled it, for the picture
-            passed = False
-            break
-        played += evaluation["totals"]
-        mean = float(np.mean(played))
-        parts.append(f"{count} episodes average {mean:.1f} (needs {bar:g})")
-        if mean < bar:
-            passed = False
-            break
-    mean = float(np.mean(played)) if played else None  # of the episodes it saw end
-    return CheckupResult(passed, "check-up: " + ", then ".join(parts) + (": solved" if passed else ""), mean)
+    """The check-up after a round: CHECKUP_TEST's stages on the grader's envs. None when the network could not
+    play (the reason is in result)."""
+    played = grader_test(ctx, result, 2, CHECKUP_TEST, f"solved:round{round_number}", timeout,
+                         "the grader's check-up")
+    if played is None:
+        return None
+    mean, half = mean_interval(played["totals"])
+    verdict = "ready" if played["passed"] else f"not ready yet (ready: {CHECKUP_TEST.bar:g} and clear of " \
+                                                f"{CHECKUP_TEST.low:g})"
+    return CheckupResult(played["passed"], f"check-up: {len(played['totals'])} episodes average {mean:.1f} ± "
+                                           f"{half:.1f}: {verdict}", mean)
 
 
 def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budget: float) -> None:
     """The score of the final evaluation's ``totals``, and the report: solved, or not and why the training ended."""
-    mean = float(totals.mean())
-    summary = dict(episodes=SOLVED_EPISODES, trained_for=outcome.trained_for, seconds=outcome.seconds, mean=mean,
-                   min=float(totals.min()), std=float(totals.std()))
+    mean, half = mean_interval(totals)
+    summary = dict(episodes=len(totals), trained_for=outcome.trained_for, seconds=outcome.seconds, mean=mean,
+                   half=half, min=float(totals.min()))
+    how_many = MESSAGES.how_many(first=SOLVED_EPISODES, cap=FINAL_TEST.stages[-1], bar=SOLVED_BAR,
+                                 high=FINAL_TEST.high, low=FINAL_TEST.low, fail_error=FINAL_TEST.fail_error,
+                                 pass_error=FINAL_TEST.pass_error)
     scheme = MESSAGES.scheme(bar=SOLVED_BAR, points=result.max_score, share=PARTIAL_SHARE)
     result.score = solved_score(mean, result.max_score)
-    result.facts["curve"] = curve = {**outcome.curve, "final": mean, "final_episodes": SOLVED_EPISODES,
+    result.facts["curve"] = curve = {**outcome.curve, "final": mean, "final_episodes": len(totals),
                                      "bar": SOLVED_BAR}
     shapes = training.training_shape(curve)
     result.details.append(training.fresh_detail(outcome.fresh_mean))
+    restarted = [MESSAGES.fresh_start()] if outcome.restarted else []
     if mean >= SOLVED_BAR:
-        result.details += [MESSAGES.solved(**summary).line, shapes.line, scheme.line]
+        result.details += [said.line for said in (MESSAGES.solved(**summary), how_many, *restarted, shapes, scheme)]
         return
-    result.fail(MESSAGES.not_solved(**summary, bar=SOLVED_BAR), shapes, scheme)
+    result.fail(MESSAGES.not_solved(**summary, bar=SOLVED_BAR), how_many, *restarted, shapes, scheme)
     if outcome.stalled:
         result.fail(MESSAGES.stalled(rounds=STALL_ROUNDS, best=outcome.best_mean))
     elif not outcome.passed:
         result.fail(MESSAGES.budget_ran_out(budget=budget))
 
 
-CHECK = Check("solved", 25, "after training, 100 evaluation episodes on the grader's envs average >= 195", "train",
+CHECK = Check("solved", 25, "after training, the evaluation episodes on the grader's envs average >= 195", "train",
               check_solved, operations=training.OPERATIONS, slow=True, precondition=not_attempted,
               depends_on=(*TRAINING_NEEDS, train.CHECK.method), training_time=None, messages=MESSAGES)

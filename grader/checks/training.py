@@ -36,6 +36,10 @@ TRAIN_CALL = "train(percentile={percentile}, num_iterations={num_iterations}, nu
 TRAINING_NEEDS = ("generate_model", "get_samples", "filter_episodes")
 """What train() is made of, in the template's order (get_action is the grader's own while it trains): when one
 fails its own check, fix it first."""
+FRESH_START_SHARE = 0.5
+"""The share of the budget after which training without a passed check-up starts once more from a fresh agent."""
+FRESH_START_LEFT = 60.0
+"""Seconds of the budget a fresh start needs left (the solution solves in about 10 s of training)."""
 STALL_ROUNDS = 10
 """Rounds in a row whose training episodes average no better than the best round before: solved stops there."""
 FRESH_EPISODES = 10
@@ -164,6 +168,8 @@ class TrainingOutcome:
     """The best average of one round's training episodes."""
     balances_untrained: float | None = None
     """The fresh network's mean when it already balanced before any training (then it crashed)."""
+    restarted: bool = False
+    """Training went on with one fresh agent (TrainingRounds.fresh_start_due)."""
 
 
 def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds: int | None, time_limit: float,
@@ -227,7 +233,7 @@ class TrainingRounds:
         """The iterations train() reported, over all rounds."""
         self.played_rounds = 0
         self.return_problem: Said | None = None
-        self.passed = self.cut = self.crashed = False
+        self.passed = self.cut = self.crashed = self.restarted = False
         self.best_mean = float("-inf")
         self.stalled = 0
         """Rounds in a row whose training episodes averaged no better than the best round before."""
@@ -244,14 +250,41 @@ class TrainingRounds:
             remaining = self.time_limit - self.elapsed()
             if remaining <= 1 or not self.one_round(round_number, remaining):
                 break
-            if self.passed or self.stalled_out():
+            if self.passed:
+                break
+            if self.fresh_start_due():
+                if not self.fresh_start():
+                    break
+            elif self.stalled_out():
                 break
         if self.crashed:
             return TrainingOutcome(crashed=True)
         trained = trained_for(self.iterations, self.played_rounds, self.return_problem)
         return TrainingOutcome(passed=self.passed, seconds=self.elapsed(), return_problem=self.return_problem,
                                fresh_mean=fresh_mean, cut=self.cut, curve=self.curve, trained_for=trained,
-                               stalled=self.stalled_out(), best_mean=self.best_mean)
+                               stalled=self.stalled_out(), best_mean=self.best_mean, restarted=self.restarted)
+
+    def fresh_start_due(self) -> bool:
+        """Training for the budget (rounds=None) without a passed check-up gets one fresh agent, when it stalled or
+        FRESH_START_SHARE of the budget is spent, while FRESH_START_LEFT seconds of it are left: a correct agent
+        whose run went astray (it happens: benchmarks/checkup_rules.py) gets a second run, not a lost grade."""
+        if self.rounds is not None or self.passed or self.restarted:
+            return False
+        due = self.stalled_out() or self.elapsed() >= FRESH_START_SHARE * self.time_limit
+        return due and self.time_limit - self.elapsed() >= FRESH_START_LEFT
+
+    def fresh_start(self) -> bool:
+        """A fresh Agent(env) in place of the one that went astray; False when it cannot be built."""
+        outcome = call(self.ctx, self.result, new_agent, {"handle": self.handle, "env_id": ENV_ID,
+                                                          "seed": self.ctx.derived_seed(f"{self.name}:fresh start")},
+                       60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
+        if outcome is None:
+            self.crashed = True
+            return False
+        self.restarted = True
+        self.stalled, self.best_mean = 0, float("-inf")
+        self.ctx.progress(f"  {self.name}: no check-up passed after {self.elapsed():.0f} s: one fresh start")
+        return True
 
     def stalled_out(self) -> bool:
         """Training for the budget (rounds=None) stops after STALL_ROUNDS rounds in a row without a better training
@@ -404,6 +437,40 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
     ctx.networks["seconds_per_call"] = max(ctx.networks.get("seconds_per_call", 0.0),
                                            evaluation.get("seconds_per_call", 0.0))
     return evaluation
+
+
+def grader_test(ctx: Context, result: Result, handle: int, test, purpose: str, timeout: float, during: str,
+                reuse_last: bool = False) -> dict | None:
+    """The agent's network plays the grader's episodes in ``test``'s stages (grader.stats.MeanTest) until it
+    decides: {"totals": every return played, "passed": its decision}. Each stage is played at once on the native
+    vector env (network.play_many), seeded from the grader's seed and ``purpose``; the network is read once, as
+    in grader_episodes. None (the reason in result) when it cannot be read, rebuilt or played."""
+    if reuse_last:
+        exported = ctx.networks[("last", handle)]
+    else:
+        outcome = call(ctx, result, export_model, {"handle": handle}, 60,
+                       f"reading self.model (its configuration and weights) to play {during}", None)
+        if outcome is None:
+            return None
+        exported = ctx.networks[("last", handle)] = outcome.value
+    try:
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
+    except network.NetworkRefused as refusal:
+        result.fail(MESSAGES.rebuild_refused(during=during, refusal=str(refusal)))
+        return None
+    totals: list[float] = []
+    while True:
+        stage = len(totals)
+        played = network.play_many(policy, ENV_ID, test.next_stage(stage), ctx.derived_seed(f"{purpose}:{stage}"),
+                                   min(timeout, ctx.remaining()))
+        if "error" in played:
+            message = MESSAGES.play_out_of_time if played.get("timed_out") else MESSAGES.play_failed
+            result.fail(message(during=during, error=played["error"]))
+            return None
+        totals += played["totals"]
+        decided = test.decide(totals)
+        if decided is not None:
+            return {"totals": totals, "passed": decided}
 
 
 def evaluation_timeout(ctx: Context) -> float:

@@ -13,7 +13,7 @@ from grader.checks.training import STALL_ROUNDS, export_model
 from tests.unit.fakes import fake_context, timed_out
 from tests.unit.test_training_rounds import Round, Trainee, ids
 
-NOT_SOLVED = ["solved.not-solved", "training.shape", "solved.scheme"]
+NOT_SOLVED = ["solved.not-solved", "solved.how-many", "training.shape", "solved.scheme"]
 
 
 def graded(trainee: Trainee, budget: float = 60.0, deadline_in: float | None = None) -> Result:
@@ -28,12 +28,17 @@ def test_a_check_up_that_passes_ends_the_training_and_the_evaluation_decides(mon
     trainee = Trainee(monkeypatch, [Round(120), Round(200)])
     result = graded(trainee)
     assert result.score == 25 and result.said == [] and trainee.trained == 2
-    assert result.details[1].startswith("100 evaluation episodes after 10 iterations (") and result.details[1].endswith(
-        "s of training): mean 200.0, min 200, std 0.0: solved")
-    assert result.details[2].startswith("Training, the mean reward of each iteration by round")
-    assert result.details[3].startswith("Scheme: a mean of 195 or more earns 25 points")
-    assert trainee.played[-1] == {"level": 200.0, "episodes": 100, "timeout": pytest.approx(60.2, abs=0.1)}
-    assert result.facts["curve"]["final"] == 200.0
+    assert result.details[1].startswith("after 10 iterations (") and result.details[1].endswith(
+        "s of training), the evaluation: mean 200.0 ± 0.0 over 400 episodes (min 200): solved")
+    assert result.details[2].startswith("The grader plays 100 evaluation episodes, and more (up to 3200) while their "
+                                        "mean is within noise of 195")
+    assert result.details[3].startswith("Training, the mean reward of each iteration by round")
+    assert result.details[4].startswith("Scheme: a mean of 195 or more earns 25 points")
+    # 100 episodes of 200 cannot rule out a true mean of 192 (a network failing 4 % of its episodes plays 100
+    # without a fall one time in 60): the evaluation plays on, to 400.
+    final = [played for played in trainee.played if played["timeout"] == pytest.approx(60.2, abs=0.1)]
+    assert [played["episodes"] for played in final] == [100, 100, 200]
+    assert result.facts["curve"]["final"] == 200.0 and result.facts["curve"]["final_episodes"] == 400
 
 
 def test_a_stalled_training_earns_the_partial_score_and_says_why_it_stopped(monkeypatch):
@@ -42,8 +47,9 @@ def test_a_stalled_training_earns_the_partial_score_and_says_why_it_stopped(monk
     assert trainee.trained == 1 + STALL_ROUNDS
     assert result.score == solved_score(110.0, 25) == 8.7
     assert ids(result) == NOT_SOLVED + ["solved.stalled"]
-    assert result.lines[0].endswith("mean 110.0, min 110, std 0.0: not solved (needs 195).")
-    assert result.lines[3] == ("Training stopped early: 10 rounds in a row without a better training average than "
+    # a mean below 195 fails from 800 episodes on (a fall in 70 is far from normal in 100 episodes)
+    assert result.lines[0].endswith("mean 110.0 ± 0.0 over 800 episodes (min 110): not solved (needs 195).")
+    assert result.lines[4] == ("Training stopped early: 10 rounds in a row without a better training average than "
                                "110.0, so the budget was not waited out.")
 
 
@@ -52,7 +58,7 @@ def test_a_budget_that_runs_out_says_so(monkeypatch):
     result = graded(trainee, budget=1.0)  # not even one round starts
     assert trainee.trained == 0 and result.score == 0
     assert ids(result) == NOT_SOLVED + ["solved.budget-ran-out"]
-    assert result.lines[3].startswith("The training budget of 1 s ran out before a check-up passed")
+    assert result.lines[4].startswith("The training budget of 1 s ran out before a check-up passed")
 
 
 def test_a_round_cut_off_by_the_grades_deadline_evaluates_the_network_of_the_round_before(monkeypatch):
@@ -60,9 +66,26 @@ def test_a_round_cut_off_by_the_grades_deadline_evaluates_the_network_of_the_rou
     result = graded(trainee, deadline_in=100.0)
     exported = len(trainee.sandbox.called(export_model))
     assert exported == 2  # before any training, and the check-up after round 1: the child is gone after the cut
-    assert trainee.played[-1]["level"] == 120.0 and trainee.played[-1]["episodes"] == 100
+    assert trainee.played[-1]["level"] == 120.0 and result.facts["curve"]["final_episodes"] == 800
     assert result.score == solved_score(120.0, 25)
     assert ids(result) == ["training.round-cut"] + NOT_SOLVED + ["solved.budget-ran-out"]
+
+
+def test_a_training_that_stalls_with_budget_left_gets_one_fresh_start(monkeypatch):
+    trainee = Trainee(monkeypatch, [Round(110)] * (1 + STALL_ROUNDS) + [Round(120), Round(200)])
+    result = graded(trainee, budget=300.0)
+    assert len(trainee.sandbox.called(training.new_agent)) == 2  # the first agent, and one fresh start
+    assert trainee.trained == 1 + STALL_ROUNDS + 2 and result.score == 25
+    assert any(line.startswith("No check-up passed in the first part of the budget") for line in result.details)
+
+
+def test_a_check_up_is_ready_only_clear_of_195_and_not_ready_at_once_below(monkeypatch):
+    for level, ready, episodes in [(200.0, True, 400), (199.0, True, 400), (197.0, False, 200), (190.0, False, 100)]:
+        trainee = Trainee(monkeypatch, [Round(level)])
+        trainee.level = level  # the network as a round left it
+        checked = solved.checkup(fake_context(trainee.sandbox), Result("solved", 25), 1, 60.0)
+        assert (checked.passed, sum(played["episodes"] for played in trainee.played)) == (ready, episodes), level
+        assert checked.line.startswith(f"check-up: {episodes} episodes average {level:.1f} ± 0.0: ")
 
 
 def test_a_network_that_cannot_play_ends_the_check(monkeypatch):

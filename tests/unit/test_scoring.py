@@ -43,3 +43,31 @@ def test_hoeffding_tolerance_holds_empirically():
     tolerance = hoeffding_tolerance(300, 1e-2)
     frequencies = rng.integers(0, 2, size=(2000, 300)).mean(axis=1)
     assert (np.abs(frequencies - 0.5) >= tolerance).sum() <= 20
+
+
+def test_the_evaluations_test_keeps_its_stated_error_rates_on_the_worst_returns():
+    """A network of true mean 197 fails at most 0.1 % of the time, one of 192 passes at most 1 %: simulated on
+    the returns with the largest variance at that mean (each episode 200 or 0), the worst case of the test."""
+    import numpy as np
+
+    from grader.checks.solved import FINAL_TEST
+
+    rng = np.random.default_rng(0)
+
+    def passes(true_mean: float, runs: int) -> float:
+        decided = []
+        for _ in range(runs):
+            returns = np.where(rng.random(FINAL_TEST.stages[-1]) < true_mean / 200, 200.0, 0.0)
+            played = 0
+            while True:
+                played += FINAL_TEST.next_stage(played)
+                verdict = FINAL_TEST.decide(returns[:played])
+                if verdict is not None:
+                    decided.append(verdict)
+                    break
+        return float(np.mean(decided))
+
+    assert passes(192.0, 1000) <= 0.01 + 0.008  # 1 % and the simulation's own noise (3 standard errors)
+    assert passes(197.0, 1000) >= 1 - 0.004
+    assert FINAL_TEST.decide([200.0] * 100) is None  # 100 episodes without a fall cannot rule out a mean of 192
+    assert FINAL_TEST.decide([200.0] * 400) is True and FINAL_TEST.decide([180.0] * 100) is None and FINAL_TEST.decide([180.0] * 800) is False

@@ -61,6 +61,7 @@ class Trainee:
                                     export_model: self.export_model})
         monkeypatch.setattr(training.network, "rebuild", lambda config, weights, kept: weights[0])
         monkeypatch.setattr(training.network, "play", self.play)
+        monkeypatch.setattr(training.network, "play_many", self.play_many)
 
     def train_round(self, arguments: dict):
         answer = self.rounds[min(self.trained, len(self.rounds) - 1)]
@@ -79,6 +80,11 @@ class Trainee:
         if give_up_below is not None and policy < give_up_below:
             return {"gave_up": True, "settled_by": float(policy), "totals": totals, "calls": 1}
         return {"totals": totals, "calls": int(policy), "seconds_per_call": 1e-4}
+
+    def play_many(self, policy, env_id: str, count: int, seed: int, timeout: float) -> dict:
+        """The vector env's episodes (the solved check's tests): each total the level."""
+        self.played.append({"level": policy, "episodes": count, "timeout": timeout})
+        return {"totals": [float(policy)] * count, "calls": int(policy), "seconds_per_call": 1e-4}
 
     def timeouts(self, operation) -> list[float]:
         return [timeout for op, _arguments, timeout in self.sandbox.calls if op is operation]
@@ -160,9 +166,10 @@ def test_a_round_that_raises_ends_the_training(monkeypatch):
 def test_the_budget_stops_the_rounds_when_training_stalls(monkeypatch):
     trainee = Trainee(monkeypatch, [Round(40), Round(60)] + [Round(60, returns=[55.0] * 80)])
     outcome, result, means = rounds_of(trainee, rounds=None, time_limit=600.0, bar=195.0)
-    # round 2 is the best (60); the next STALL_ROUNDS average less: stopped there
-    assert trainee.trained == 2 + STALL_ROUNDS and len(means) == 2 + STALL_ROUNDS
-    assert outcome.stalled and not outcome.passed and outcome.best_mean == 60.0
+    # round 2 is the best (60); the next STALL_ROUNDS average less: one fresh start (a round that sets its best,
+    # then STALL_ROUNDS more), then stopped there
+    assert trainee.trained == 2 + STALL_ROUNDS + 1 + STALL_ROUNDS and len(means) == trainee.trained
+    assert outcome.stalled and outcome.restarted and not outcome.passed and outcome.best_mean == 55.0
     assert result.said == []
 
 
