@@ -333,6 +333,7 @@ def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Gene
     current, restarted = run, False
     iteration = used = 0
     train_steps = checkup_steps = 0.0
+    checkup_episodes = 0
     best_mean, stalled, passed = float("-inf"), 0, False
     budget = min(len(run["train_means"]), len(fresh_run["train_means"]))
     while used < budget:  # the recorded iterations stand for the budget
@@ -351,6 +352,7 @@ def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Gene
         pool = unpack_pool(current["pools"][iteration - 1])
         passed, played = test_outcome(CHECKUP_TEST, pool, rng, resample=False)
         checkup_steps += float(pool[:played].sum())
+        checkup_episodes += played
         if passed:
             break
         round_mean = float(np.mean(means))
@@ -368,7 +370,7 @@ def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Gene
             "lose": float(np.mean([not decided for decided, _episodes in finals])),
             "final_episodes": float(np.mean([episodes for _decided, episodes in finals])),
             "pool_mean": float(pool.mean()), "final_means": final_means,
-            "steps": train_steps + checkup_steps + float(np.mean([episodes for _d, episodes in finals])) * pool.mean()}
+            "train_steps": train_steps, "grader_episodes": checkup_episodes + float(np.mean([e for _d, e in finals]))}
 
 
 def full_rule_tables() -> str:
@@ -381,8 +383,9 @@ def full_rule_tables() -> str:
         packed = json.load(handle)
     rng = np.random.default_rng(0)
     lines = ["| agent | runs | check-up passed | fresh starts | P(losing any of solved's points), mean over runs "
-             "(95 % bound) | runs above 0.1 % | training iterations, median | steps, median (k) | final episodes, "
-             "mean |", "|---|---|---|---|---|---|---|---|---|"]
+             "(95 % bound) | runs above 0.1 % | training iterations, median | training steps, median (k) | the "
+             "grader's episodes (check-ups and evaluation), median | evaluation episodes, mean |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     near_192 = []
     for agent_name, runs in packed.items():
         if not runs:
@@ -397,7 +400,8 @@ def full_rule_tables() -> str:
         lines.append(f"| {agent_name} | {len(runs)} | {sum(o['passed_checkup'] for o in outcomes)} | "
                      f"{sum(o['restarted'] for o in outcomes)} | {chances.mean():.3%} ({bound:.3%}) | "
                      f"{int((chances > 0.001).sum())} | {np.median([o['iterations'] for o in outcomes]):.0f} | "
-                     f"{np.median([o['steps'] for o in outcomes]) / 1000:.1f} | "
+                     f"{np.median([o['train_steps'] for o in outcomes]) / 1000:.1f} | "
+                     f"{np.median([o['grader_episodes'] for o in outcomes]):.0f} | "
                      f"{np.mean([o['final_episodes'] for o in outcomes]):.0f} |")
         for run in runs:
             for text in run["pools"]:
