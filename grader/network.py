@@ -75,6 +75,9 @@ def rebuild(config: str, weights: list, kept: dict | None = None) -> Callable[[n
     except Exception as error:  # noqa: BLE001 - weights that do not fit the configuration
         raise NetworkRefused(f"its weights do not fit its configuration ({type(error).__name__}: "
                              f"{str(error).splitlines()[0][:200]})") from None
+    if not model.built:  # a configuration without an input shape (no keras.Input, never built): generate_model's
+        raise NetworkRefused("it has no input shape and was never built: start it with "
+                             "keras.Input(shape=(num_input_dim,))")
     return policy_of(model)
 
 
