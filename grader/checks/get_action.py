@@ -167,7 +167,7 @@ def likely_mistake(wrong: list[Drawn], tolerance: float) -> Said | None:
     sampled = [drawn.frequencies for drawn in wrong if drawn.frequencies is not None]
     names = [drawn.case for drawn in wrong]
     compared = [drawn.case for drawn in wrong if drawn.frequencies is not None]  # a case that raised says its own
-    if sampled and all(always_the_same(frequencies, tolerance) for frequencies in sampled):
+    if sampled and all(always_the_same(frequencies) for frequencies in sampled):
         return MESSAGES.argmax()
     if sampled and all(uniform(frequencies, tolerance) for frequencies in sampled):
         return MESSAGES.uniform()
@@ -178,9 +178,16 @@ def likely_mistake(wrong: list[Drawn], tolerance: float) -> Said | None:
     return None
 
 
-def always_the_same(frequencies: np.ndarray, tolerance: float) -> bool:
-    """One action drawn (nearly) every time."""
-    return bool(frequencies.max() > 1 - tolerance)
+ALWAYS = 0.95
+"""The share of the draws one action must have for 'it always picks the same action' (argmax, a hand-written rule):
+no known model gives an action more than 0.8, so a sampling get_action stays clear of it even with 100 draws."""
+
+
+def always_the_same(frequencies: np.ndarray) -> bool:
+    """One action drawn (nearly) every time. A fixed share, not 1 - tolerance: with the 300 draws of a get_action
+    timed slow on a busy machine the tolerance is ±0.17, and a hard-coded 2 of 3 actions ([0.13, 0.87, 0]) would
+    pass for argmax."""
+    return bool(frequencies.max() >= ALWAYS)
 
 
 def uniform(frequencies: np.ndarray, tolerance: float) -> bool:

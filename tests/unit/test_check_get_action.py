@@ -52,7 +52,7 @@ def two_actions(name: str, probabilities: np.ndarray) -> list:
 
 
 def drawn(policy=correct, seconds: float = 0.001, error_in: str | None = None,
-          message: str = "a and p must have same size", **replaced):
+          message: str = "a and p must have same size", draws: int = DRAWS, **replaced):
     """draw_actions' answer: each case's actions from ``policy`` (``replaced``: a case's actions as given)."""
     def answer(arguments: dict) -> dict:
         cases = []
@@ -65,7 +65,7 @@ def drawn(policy=correct, seconds: float = 0.001, error_in: str | None = None,
                 case["error"] = {"type": "ValueError", "message": message, "kind": "error",
                                  "traceback": '  File "agent.py", line 80, in get_action\n'}
             cases.append(case)
-        return {"seconds_per_call": seconds, "draws": DRAWS, "cases": cases}
+        return {"seconds_per_call": seconds, "draws": draws, "cases": cases}
     return answer
 
 
@@ -165,3 +165,12 @@ def test_the_draws_stop_at_their_time_and_report_the_cost_of_every_call():
             break
     assert 300 <= clock.calls <= 301  # stopped at its 60 s, within the call's timeout
     assert round(clock.seconds_per_call, 3) == 0.2
+
+
+def test_with_few_draws_a_hard_coded_2_of_3_actions_is_not_taken_for_argmax():
+    """A get_action timed slow on a busy machine gets 300 draws, and a tolerance of ±0.17: [0.13, 0.87, 0] then
+    looks like 'always the same action', but argmax would draw the model's most likely one (0.6), never 0."""
+    actions = [0] * 40 + [1] * 260
+    result = graded(drawn(draws=300, seconds=0.012, **{"3 actions, 6 observations": actions},
+                          policy=lambda name, probabilities: in_proportion(probabilities, 300)))
+    assert [said.id for said in result.said] == ["get_action.wrong-frequencies", "get_action.two-actions"]
