@@ -167,7 +167,7 @@ def likely_mistake(wrong: list[Drawn], tolerance: float) -> Said | None:
     sampled = [drawn.frequencies for drawn in wrong if drawn.frequencies is not None]
     names = [drawn.case for drawn in wrong]
     compared = [drawn.case for drawn in wrong if drawn.frequencies is not None]  # a case that raised says its own
-    if sampled and all(always_the_same(frequencies, tolerance) for frequencies in sampled):
+    if sampled and all(always_the_same(frequencies) for frequencies in sampled):
         return MESSAGES.argmax()
     if sampled and all(uniform(frequencies, tolerance) for frequencies in sampled):
         return MESSAGES.uniform()
@@ -178,9 +178,16 @@ def likely_mistake(wrong: list[Drawn], tolerance: float) -> Said | None:
     return None
 
 
-def always_the_same(frequencies: np.ndarray, tolerance: float) -> bool:
-    """One action drawn (nearly) every time."""
-    return bool(frequencies.max() > 1 - tolerance)
+ALWAYS = 0.95
+"""The share of the draws one action must have for 'it always picks the same action' (argmax, a hand-written rule):
+no known model gives an action more than 0.8, so a sampling get_action stays clear of it even with 100 draws."""
+
+
+def always_the_same(frequencies: np.ndarray) -> bool:
+    """One action drawn (nearly) every time. A fixed share, not 1 - tolerance: with the 300 draws of a get_action
+    timed slow on a busy machine the tolerance is ±0.17, and a hard-coded 2 of 3 actions ([0.13, 0.87, 0]) would
+    pass for argmax."""
+    return bool(frequencies.max() >= ALWAYS)
 
 
 def uniform(frequencies: np.ndarray, tolerance: float) -> bool:
@@ -218,6 +225,36 @@ def expected_probabilities(case: str, third_observation: np.ndarray) -> np.ndarr
         "model B retrained": softmax_of(RETRAINED_B, None, ZERO),
         "3 actions, 6 observations": softmax_of(c["logits_bias"], None, third_observation),
     }[case]
+
+
+class CallClock:
+    """Time per get_action call over every call made, and whether the draws ran past their time.
+
+    The ten timing calls decide how many draws there are; a machine that
+    gets busy after them (or a get_action slower on later calls) would run
+    the draws past the call's timeout and read as an endless loop. The clock
+    stops the draws at ``limit`` seconds instead, so the report gives the
+    per-call cost it measured over all of them.
+    """
+
+    def __init__(self, limit: float, clock=time.perf_counter):
+        self.clock = clock
+        self.start = clock()
+        self.limit = limit
+        self.calls = 0
+
+    def tick(self) -> bool:
+        """One more call made; True when the draws are past their time."""
+        self.calls += 1
+        return self.clock() - self.start > self.limit
+
+    @property
+    def seconds_per_call(self) -> float:
+        return (self.clock() - self.start) / max(self.calls, 1)
+
+
+DRAWS_LIMIT = 1.5
+"""The draws stop at this many times GET_ACTION_BUDGET (60 s, within the call's 90 s timeout)."""
 
 
 @operation
@@ -262,6 +299,7 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
          np.asarray(third_observation, dtype=np.float32)),
     ]
     results = []
+    clock = CallClock(DRAWS_LIMIT * time_budget)
     for name, prepare, num_actions, observation in cases:
         playing = prepare()
         actions = []
@@ -269,6 +307,8 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
         try:
             for _ in range(draws):
                 actions.append(describe_action(playing.get_action(observation.copy())))
+                if clock.tick():  # slower than its timing calls said: the speed is the report
+                    return {"seconds_per_call": clock.seconds_per_call, "draws": 0, "cases": [], "too_slow": True}
         except Exception as error:  # one case's error must not hide what the other cases show
             case["error"] = describe_error(error, child.path)
         results.append(case)

@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from grader import network
-from grader.check import ERRORS, Context, Result, call
+from grader.check import ERRORS, Context, Result, call, has_todo
 from grader.child import Child, operation, type_text
 from grader.messages import Messages, Said, note
 from kitcore.envs import ENV_ID, make_env
@@ -36,6 +36,10 @@ TRAIN_CALL = "train(percentile={percentile}, num_iterations={num_iterations}, nu
 TRAINING_NEEDS = ("generate_model", "get_samples", "filter_episodes")
 """What train() is made of, in the template's order (get_action is the grader's own while it trains): when one
 fails its own check, fix it first."""
+FRESH_START_SHARE = 0.5
+"""The share of the budget after which training without a passed check-up starts once more from a fresh agent."""
+FRESH_START_LEFT = 60.0
+"""Seconds of the budget a fresh start needs left (the solution solves in about 10 s of training)."""
 STALL_ROUNDS = 10
 """Rounds in a row whose training episodes average no better than the best round before: solved stops there."""
 FRESH_EPISODES = 10
@@ -51,6 +55,12 @@ SOLVED_BAR = 195.0
 MESSAGES = Messages(
     "training",
     no_agent="Without an agent there is nothing to train: fix __init__ first (the init check).",
+    model_not_implemented="{call}: not implemented yet: self.model is {type}, as generate_model's TODO(student) "
+                          "leaves it; fill in generate_model, then train.",
+    not_a_model="{call}: self.model is {type}, not a Keras model: __init__ must set self.model = "
+                "self.generate_model(...), which builds and returns one (see the generate_model check).",
+    not_built="{call}: self.model has no weights yet, and the grader could not build it for {observations} "
+              "observations ({error}): start the model with keras.Input(shape=(num_input_dim,)).",
     balances_untrained="before any training your agent averaged {mean:.1f} over the grader's {episodes} episodes; an "
                        "untrained network averages about {untrained:g}, and none of the 500,000 fresh networks the "
                        "grader was tested with passed {bar:g}. Points are for what train() learns, so there are none "
@@ -80,7 +90,8 @@ MESSAGES = Messages(
     play_out_of_time="playing {during} with self.model: {error}",
 )
 """What training in rounds and the grader's episodes can say, for the train and solved checks alike."""
-DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
+DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.model_not_implemented.id, MESSAGES.not_a_model.id,
+                 MESSAGES.not_built.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
 """Training's messages that say train() never ran to its end (with grader.check.DID_NOT_RUN: solved reads them)."""
 
 
@@ -157,6 +168,8 @@ class TrainingOutcome:
     """The best average of one round's training episodes."""
     balances_untrained: float | None = None
     """The fresh network's mean when it already balanced before any training (then it crashed)."""
+    restarted: bool = False
+    """Training went on with one fresh agent (TrainingRounds.fresh_start_due)."""
 
 
 def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds: int | None, time_limit: float,
@@ -176,6 +189,12 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds
         if not result.has(ERRORS.fix_first.id):
             result.fail(MESSAGES.no_agent())
         return TrainingOutcome(crashed=True)
+    unusable = model_problem(ctx, outcome.value)
+    if unusable is not None:  # generate_model's problem, told as such: never a grader error here
+        result.fail(unusable)
+        if has_todo(ctx, "train"):
+            result.fail(ERRORS.todo_marker(method="train"))
+        return TrainingOutcome(crashed=True)
     fresh_mean = fresh_measurement(ctx, result, handle, name)
     if fresh_mean is None:
         return TrainingOutcome(crashed=True)
@@ -184,6 +203,16 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds
                                                 bar=FRESH_BAR), MESSAGES.likely_causes())
         return TrainingOutcome(crashed=True, fresh_mean=fresh_mean, balances_untrained=fresh_mean)
     return TrainingRounds(ctx, result, handle, name, rounds, time_limit, checkup).run(fresh_mean)
+
+
+def model_problem(ctx: Context, agent: dict) -> Said | None:
+    """Why the fresh agent's self.model cannot be trained and played (as new_agent described it), or None."""
+    if not agent.get("keras", True):
+        message = MESSAGES.model_not_implemented if has_todo(ctx, "generate_model") else MESSAGES.not_a_model
+        return message(call=TRAIN_CALL, type=agent["model"])
+    if agent.get("build_error"):
+        return MESSAGES.not_built(call=TRAIN_CALL, observations=agent["observations"], error=agent["build_error"])
+    return None
 
 
 def balances_untrained(fresh_mean: float) -> bool:
@@ -204,7 +233,7 @@ class TrainingRounds:
         """The iterations train() reported, over all rounds."""
         self.played_rounds = 0
         self.return_problem: Said | None = None
-        self.passed = self.cut = self.crashed = False
+        self.passed = self.cut = self.crashed = self.restarted = False
         self.best_mean = float("-inf")
         self.stalled = 0
         """Rounds in a row whose training episodes averaged no better than the best round before."""
@@ -221,14 +250,41 @@ class TrainingRounds:
             remaining = self.time_limit - self.elapsed()
             if remaining <= 1 or not self.one_round(round_number, remaining):
                 break
-            if self.passed or self.stalled_out():
+            if self.passed:
+                break
+            if self.fresh_start_due():
+                if not self.fresh_start():
+                    break
+            elif self.stalled_out():
                 break
         if self.crashed:
             return TrainingOutcome(crashed=True)
         trained = trained_for(self.iterations, self.played_rounds, self.return_problem)
         return TrainingOutcome(passed=self.passed, seconds=self.elapsed(), return_problem=self.return_problem,
                                fresh_mean=fresh_mean, cut=self.cut, curve=self.curve, trained_for=trained,
-                               stalled=self.stalled_out(), best_mean=self.best_mean)
+                               stalled=self.stalled_out(), best_mean=self.best_mean, restarted=self.restarted)
+
+    def fresh_start_due(self) -> bool:
+        """Training for the budget (rounds=None) without a passed check-up gets one fresh agent, when it stalled or
+        FRESH_START_SHARE of the budget is spent, while FRESH_START_LEFT seconds of it are left: a correct agent
+        whose run went astray (it happens: benchmarks/checkup_rules.py) gets a second run, not a lost grade."""
+        if self.rounds is not None or self.passed or self.restarted:
+            return False
+        due = self.stalled_out() or self.elapsed() >= FRESH_START_SHARE * self.time_limit
+        return due and self.time_limit - self.elapsed() >= FRESH_START_LEFT
+
+    def fresh_start(self) -> bool:
+        """A fresh Agent(env) in place of the one that went astray; False when it cannot be built."""
+        outcome = call(self.ctx, self.result, new_agent, {"handle": self.handle, "env_id": ENV_ID,
+                                                          "seed": self.ctx.derived_seed(f"{self.name}:fresh start")},
+                       60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
+        if outcome is None:
+            self.crashed = True
+            return False
+        self.restarted = True
+        self.stalled, self.best_mean = 0, float("-inf")
+        self.ctx.progress(f"  {self.name}: no check-up passed after {self.elapsed():.0f} s: one fresh start")
+        return True
 
     def stalled_out(self) -> bool:
         """Training for the budget (rounds=None) stops after STALL_ROUNDS rounds in a row without a better training
@@ -383,6 +439,40 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
     return evaluation
 
 
+def grader_test(ctx: Context, result: Result, handle: int, test, purpose: str, timeout: float, during: str,
+                reuse_last: bool = False) -> dict | None:
+    """The agent's network plays the grader's episodes in ``test``'s stages (grader.stats.MeanTest) until it
+    decides: {"totals": every return played, "passed": its decision}. Each stage is played at once on the native
+    vector env (network.play_many), seeded from the grader's seed and ``purpose``; the network is read once, as
+    in grader_episodes. None (the reason in result) when it cannot be read, rebuilt or played."""
+    if reuse_last:
+        exported = ctx.networks[("last", handle)]
+    else:
+        outcome = call(ctx, result, export_model, {"handle": handle}, 60,
+                       f"reading self.model (its configuration and weights) to play {during}", None)
+        if outcome is None:
+            return None
+        exported = ctx.networks[("last", handle)] = outcome.value
+    try:
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
+    except network.NetworkRefused as refusal:
+        result.fail(MESSAGES.rebuild_refused(during=during, refusal=str(refusal)))
+        return None
+    totals: list[float] = []
+    while True:
+        stage = len(totals)
+        played = network.play_many(policy, ENV_ID, test.next_stage(stage), ctx.derived_seed(f"{purpose}:{stage}"),
+                                   min(timeout, ctx.remaining()))
+        if "error" in played:
+            message = MESSAGES.play_out_of_time if played.get("timed_out") else MESSAGES.play_failed
+            result.fail(message(during=during, error=played["error"]))
+            return None
+        totals += played["totals"]
+        decided = test.decide(totals)
+        if decided is not None:
+            return {"totals": totals, "passed": decided}
+
+
 def evaluation_timeout(ctx: Context) -> float:
     """Seconds for episodes played together, from the network's slowest measured step: 60 s plus ten times that
     for each step of the longest episode the env allows (its time limit)."""
@@ -398,32 +488,55 @@ class GraderSampler:
     learns from, whatever get_action does, and at the cost of a NumPy
     forward pass for a network of Dense layers (kitcore.policy). A model that is not a Keras model cannot be sampled:
     the contract says it is one, and get_action never stands in for it.
+
+    The network is the one the agent has now, however its weights changed
+    (fit, train_on_batch, a GradientTape loop with an optimizer of its own,
+    set_weights, a new optimizer or a new model): the weights themselves are
+    read afresh at the start of every episode on the agent's env (its step
+    count starts again) and whenever self.model is another object, never
+    inferred from an optimizer's step counter. Reading them costs about ten
+    forward passes (~0.2 ms), so once an episode rather than once a step
+    (benchmarks/README.md, "The grader's sampler").
     """
 
-    def __init__(self, agent, rng: np.random.Generator):
+    def __init__(self, agent, rng: np.random.Generator, env=None):
         self.agent = agent
         self.rng = rng
+        self.env = env
+        """The env the agent plays on (RecordEpisodeStatistics: its episode_lengths starts again at each reset)."""
         self.kept: tuple | None = None
-        """(model, optimizer steps, policy): the weights read at that step of the optimizer."""
+        """(model, policy): the weights read last."""
+        self.steps_seen: int | None = None
+
+    def stale(self, model, steps: int | None) -> bool:
+        """Whether the weights must be read again: another model, an env that does not count its steps, or a new
+        episode (or a second call within one step) since they were read."""
+        stale = (self.kept is None or self.kept[0] is not model or steps is None or self.steps_seen is None
+                 or steps <= self.steps_seen)
+        self.steps_seen = steps
+        return stale
 
     def probabilities(self, observations) -> np.ndarray:
-        """The agent's network on these observations, with the weights of the optimizer's current step."""
+        """The agent's network on these observations, with its weights as they are in this episode."""
         import keras
 
         model = getattr(self.agent, "model", None)
         if not isinstance(model, keras.Model):
             raise NotAKerasModel(f"self.model is {type(model).__name__}, not a Keras model: the grader draws the "
                                  "actions of train and solved from self.model's probabilities")
-        # Reading the weights costs ~0.12 ms, ten times the forward pass. Within train() they change when the
-        # optimizer steps, so they are kept until its step count moves or the model is swapped.
-        optimizer = getattr(model, "optimizer", None)
-        steps = int(optimizer.iterations.numpy()) if optimizer is not None else None
-        if steps is None or self.kept is None or self.kept[:2] != (model, steps):
-            self.kept = (model, steps, policy_of(model))
-        return self.kept[2](np.asarray(observations, dtype=np.float32).reshape(len(observations), -1))
+        batch = np.asarray(observations, dtype=np.float32).reshape(len(observations), -1)
+        if self.stale(model, getattr(self.env, "episode_lengths", None)):
+            if not model.built:  # a model swapped in by train(), without keras.Input: built as fit would build it
+                model.build((None, batch.shape[1]))
+            self.kept = (model, policy_of(model))
+        return self.kept[1](batch)
 
     def __call__(self, observation):
         return int(sample_actions(self.probabilities([observation]), self.rng)[0])
+
+
+GraderSampler.__call__.__qualname__ = "Agent.get_action"
+"""A train() that calls self.get_action with the wrong arguments is told of its own method, not of the grader's."""
 
 
 class NotAKerasModel(TypeError):
@@ -443,9 +556,19 @@ def new_agent(child: Child, handle: int, env_id: str, seed: int) -> dict:
     env.reset(seed=seed)
     env.action_space.seed(seed)
     child.agents[handle] = agent = child.agent_class()(env)
-    child.samplers[handle] = GraderSampler(agent, np.random.default_rng(seed))
+    child.samplers[handle] = GraderSampler(agent, np.random.default_rng(seed), env)
     child.recorders[handle] = env
-    return {"model": type(getattr(agent, "model", None)).__name__}
+    import keras
+
+    model = getattr(agent, "model", None)
+    observations = int(env.observation_space.shape[0])
+    described = {"model": type(model).__name__, "keras": isinstance(model, keras.Model), "observations": observations}
+    if described["keras"] and not model.built:  # Keras 2's style, no keras.Input: fit would build it; so does the grader
+        try:
+            model.build((None, observations))
+        except Exception as error:  # noqa: BLE001 - the student's model, told as such
+            described["build_error"] = f"{type(error).__name__}: {str(error).strip().splitlines()[0][:200]}"
+    return described
 
 
 @operation(reseed=False)

@@ -52,7 +52,7 @@ def two_actions(name: str, probabilities: np.ndarray) -> list:
 
 
 def drawn(policy=correct, seconds: float = 0.001, error_in: str | None = None,
-          message: str = "a and p must have same size", **replaced):
+          message: str = "a and p must have same size", draws: int = DRAWS, **replaced):
     """draw_actions' answer: each case's actions from ``policy`` (``replaced``: a case's actions as given)."""
     def answer(arguments: dict) -> dict:
         cases = []
@@ -65,7 +65,7 @@ def drawn(policy=correct, seconds: float = 0.001, error_in: str | None = None,
                 case["error"] = {"type": "ValueError", "message": message, "kind": "error",
                                  "traceback": '  File "agent.py", line 80, in get_action\n'}
             cases.append(case)
-        return {"seconds_per_call": seconds, "draws": DRAWS, "cases": cases}
+        return {"seconds_per_call": seconds, "draws": draws, "cases": cases}
     return answer
 
 
@@ -152,3 +152,25 @@ def test_a_case_that_raises_a_known_error_gets_that_errors_hint_not_a_guess_from
     library's, not 'a swapped-in model has no effect'."""
     result = graded(drawn(error_in="model B swapped in", message="probabilities do not sum to 1"))
     assert result.has("error.float32-probabilities") and not result.has("get_action.kept-model")
+
+
+def test_the_draws_stop_at_their_time_and_report_the_cost_of_every_call():
+    from grader.checks.get_action import CallClock
+
+    now = [0.0]
+    clock = CallClock(limit=60.0, clock=lambda: now[0])
+    while True:
+        now[0] += 0.2  # 200 ms per call: a busy machine after fast timing calls
+        if clock.tick():
+            break
+    assert 300 <= clock.calls <= 301  # stopped at its 60 s, within the call's timeout
+    assert round(clock.seconds_per_call, 3) == 0.2
+
+
+def test_with_few_draws_a_hard_coded_2_of_3_actions_is_not_taken_for_argmax():
+    """A get_action timed slow on a busy machine gets 300 draws, and a tolerance of ±0.17: [0.13, 0.87, 0] then
+    looks like 'always the same action', but argmax would draw the model's most likely one (0.6), never 0."""
+    actions = [0] * 40 + [1] * 260
+    result = graded(drawn(draws=300, seconds=0.012, **{"3 actions, 6 observations": actions},
+                          policy=lambda name, probabilities: in_proportion(probabilities, 300)))
+    assert [said.id for said in result.said] == ["get_action.wrong-frequencies", "get_action.two-actions"]
