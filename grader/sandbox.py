@@ -21,8 +21,8 @@ import threading
 import time
 from typing import Any
 
-from grader import registry, wire, worker
-from grader.check import derive_seed
+from grader import containment, registry, wire, worker
+from grader.check import derive_seed, seed_for_child
 
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SEED_VARIABLE = "GRADER_SEED"
@@ -65,8 +65,10 @@ def _root_stays() -> bool:
     if not _WARNED:
         _WARNED.append(unreadable)
         print(f"grader: warning: running as root, and {unreadable} cannot be read by other users, so the "
-              "submissions' code runs as root too; install Python where every user can read it (Gradescope's "
-              "image does) for the grader to run it as an unprivileged user.", file=sys.stderr, flush=True)
+              "submissions' code runs as root's user id too (in a user namespace, with none of root's "
+              "capabilities, where the kernel allows it: see the containment line of the report); install Python "
+              "where every user can read it (Gradescope's image does) for the grader to run it as an unprivileged "
+              "user.", file=sys.stderr, flush=True)
     return True
 
 
@@ -193,6 +195,214 @@ def resident_bytes(pid: int) -> int | None:
         return None
 
 
+# -- containment (grader.containment) ------------------------------------------------------------
+
+
+def containment_kind() -> tuple[str, bool]:
+    """How a child's namespaces are made here ("root" or "user") and whether it runs as a user id of its own."""
+    if runs_as_root() and sys.platform.startswith("linux") and can_drop_to_a_user() is None:
+        return "root", True
+    return "user", False
+
+
+def containment_summary() -> dict:
+    """What this grader process's children are contained by, for the report's header line and the JSON."""
+    how, own_uid = containment_kind()
+    chosen = containment.mode()
+    features = containment.probe(how) if chosen != "off" else containment.Features()
+    return containment.summary(features, own_uid, chosen)
+
+
+_PYTHON_FOLDERS: dict[tuple, list[str]] = {}
+_DUMPABLE_OFF: list[bool] = []
+_CONTAINMENT_WARNED: list[str] = []
+
+
+def _python_folders(private: list[str]) -> list[str]:
+    key = (tuple(sys.path), tuple(private))
+    if key not in _PYTHON_FOLDERS:
+        _PYTHON_FOLDERS[key] = containment.python_folders(KIT_ROOT, private)
+    return _PYTHON_FOLDERS[key]
+
+
+def _warn_once(text: str) -> None:
+    if text not in _CONTAINMENT_WARNED:
+        _CONTAINMENT_WARNED.append(text)
+        print(f"grader: warning: {text}", file=sys.stderr, flush=True)
+
+
+def folder_bytes(folder: str, most: int = 200_000) -> int:
+    """Bytes the files below ``folder`` take on disk (at most ``most`` entries are looked at)."""
+    total, seen, pending = 0, 0, [folder]
+    while pending and seen < most:
+        try:
+            with os.scandir(pending.pop()) as entries:
+                for entry in entries:
+                    seen += 1
+                    try:
+                        if entry.is_dir(follow_symlinks=False):
+                            pending.append(entry.path)
+                        else:
+                            total += entry.stat(follow_symlinks=False).st_blocks * 512
+                    except OSError:
+                        continue
+        except OSError:
+            continue
+    return total
+
+
+def _free_bytes(folder: str) -> int | None:
+    try:
+        stats = os.statvfs(folder)
+        return stats.f_bavail * stats.f_frsize
+    except (OSError, AttributeError):
+        return None
+
+
+def _is_pid(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value > 0
+
+
+def _parent_of(pid: int) -> int | None:
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as handle:
+            return next(int(line.split()[1]) for line in handle if line.startswith("PPid:"))
+    except (OSError, ValueError, IndexError, StopIteration):
+        return None
+
+
+def _process_gone(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as handle:
+            return handle.read().rsplit(")", 1)[-1].split()[0] in ("Z", "X")
+    except (OSError, IndexError):
+        return True
+
+
+class _Frames:
+    """The child's messages, read off its end of the pipe with a deadline (multiprocessing's framing: a 4-byte
+    big-endian length, or -1 and an 8-byte one, then the bytes), never more than ``limit`` bytes each.
+
+    Connection.recv_bytes would block for as long as the child takes to finish a message it has begun."""
+
+    HEADER = 4
+
+    def __init__(self, descriptor: int, limit: int):
+        self.descriptor = descriptor
+        self.limit = limit
+        self.buffer = bytearray()
+
+    def _complete(self) -> bytes | None:
+        if len(self.buffer) < 4:
+            return None
+        size, header = int.from_bytes(self.buffer[:4], "big", signed=True), 4
+        if size == -1:
+            if len(self.buffer) < 12:
+                return None
+            size, header = int.from_bytes(self.buffer[4:12], "big"), 12
+        if size < 0 or size > self.limit:
+            raise ValueError(f"a message of {size} bytes")
+        if len(self.buffer) < header + size:
+            return None
+        frame = bytes(self.buffer[header:header + size])
+        del self.buffer[:header + size]
+        return frame
+
+    def next(self, timeout: float) -> bytes | None:
+        """The next whole message, None when none is complete within ``timeout`` s; EOFError when the child's end
+        is closed; ValueError for a message larger than the limit."""
+        import select
+
+        end = time.monotonic() + timeout
+        while True:
+            frame = self._complete()
+            if frame is not None:
+                return frame
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            readable, _, _ = select.select([self.descriptor], [], [], left)
+            if not readable:
+                return None
+            chunk = os.read(self.descriptor, 1 << 20)
+            if not chunk:
+                raise EOFError
+            self.buffer += chunk
+
+
+def _text(value, most: int = 20_000) -> str:
+    return value[:most] if isinstance(value, str) else ("" if value is None else repr(value)[:most])
+
+
+def _number(value, default: float = 0.0) -> float:
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else default
+
+
+def clean_error(error) -> dict | None:
+    """An error as the checks read it (str fields, a list of function names...), whatever the child sent."""
+    if error is None:
+        return None
+    if not isinstance(error, dict):
+        return {"kind": "protocol", "type": "ProtocolError", "traceback": "",
+                "message": "the submission's process sent an error that is not one"}
+    cleaned = {key: _text(error.get(key, ""), 4000) for key in ("type", "kind", "message", "traceback")}
+    cleaned["kind"] = cleaned["kind"] or "error"
+    cleaned["in_student_code"] = bool(error.get("in_student_code", False))
+    functions = error.get("functions", [])
+    cleaned["functions"] = [_text(name, 200) for name in functions[:50]] if isinstance(functions, list) else []
+    attribute = error.get("attribute")
+    if isinstance(attribute, dict):
+        of = attribute.get("of", [])
+        cleaned["attribute"] = {"name": _text(attribute.get("name", ""), 200),
+                                "of": [_text(name, 200) for name in of[:50]] if isinstance(of, list) else []}
+    syntax = error.get("syntax")
+    if isinstance(syntax, dict):
+        line = syntax.get("line")
+        cleaned["syntax"] = {"line": line if isinstance(line, int) and not isinstance(line, bool) else None,
+                             "text": _text(syntax.get("text", ""), 2000), "msg": _text(syntax.get("msg", ""), 2000)}
+    return cleaned
+
+
+def clean_report(report) -> dict | None:
+    """The fields of a child's "ready" or "result" message, each of the type the grader reads; None if it is not
+    a dict at all."""
+    if not isinstance(report, dict):
+        return None
+    cleaned = {"seconds": _number(report.get("seconds")), "output": _text(report.get("output", "")),
+               "output_chars": int(_number(report.get("output_chars")))}
+    if "value" in report:
+        cleaned["value"] = report["value"]
+    if report.get("error") is not None:
+        cleaned["error"] = clean_error(report["error"])
+    if report.get("init_failure") is not None:
+        cleaned["init_failure"] = clean_error(report["init_failure"])
+    counts = report.get("counts")
+    if isinstance(counts, dict):
+        cleaned["counts"] = {key: _number(counts.get(key)) for key in ("steps", "fits", "seconds")}
+        cleaned["counts"]["steps"], cleaned["counts"]["fits"] = (int(cleaned["counts"]["steps"]),
+                                                                 int(cleaned["counts"]["fits"]))
+    return cleaned
+
+
+def _shape(message) -> tuple | None:
+    """The message as (kind, ...) with each part of the type its kind needs, or None: a malformed message."""
+    if not isinstance(message, (tuple, list)) or not message or not isinstance(message[0], str):
+        return None
+    kind = message[0]
+    if kind in ("ready", "result") and len(message) == 2:
+        report = clean_report(message[1])
+        return None if report is None else (kind, report)
+    if kind == "contained" and len(message) == 2 and isinstance(message[1], dict):
+        return message[0], message[1]
+    if (kind == "env" and len(message) == 4 and isinstance(message[1], int) and isinstance(message[2], str)
+            and isinstance(message[3], list)):
+        return tuple(message)
+    return None
+
+
+PROTOCOL = {"kind": "protocol", "type": "ProtocolError", "traceback": ""}
+
+
 @dataclasses.dataclass
 class Outcome:
     """What one operation came to: a value, or the reason there is none."""
@@ -215,10 +425,11 @@ class Sandbox:
 
     def __init__(self, path: str, seed: int):
         self.path = os.path.abspath(path)
-        self.seed = derive_seed(seed, "child")
-        """The child's own seed: derived from the grader's, which the child never receives."""
+        self.seed = seed_for_child(seed)
+        """The child's own seed (128 bits): derived from the grader's, which the child never receives."""
         self.process = None
         self.connection = None
+        self.frames: _Frames | None = None
         self.load: dict | None = None
         self.starts = 0
         self.stop = threading.Event()
@@ -227,11 +438,47 @@ class Sandbox:
         """time.monotonic() after which no operation runs: the grade's report must be done by then."""
         self.user: Unprivileged | None = None
         """The child's own user, when the grader runs as root (Linux)."""
+        self.workdir: str | None = None
+        """The child's fresh working folder, when it is contained and not a user of its own (whose home it is)."""
+        self.contained: dict | None = None
+        """What the child applied of its containment (grader.containment), as it said before any student code."""
+        self.free_at_start: int | None = None
 
     # -- life cycle ----------------------------------------------------------
 
+    def _plan(self) -> dict | None:
+        """How the child confines itself (grader.containment), or None (--containment off, not Linux)."""
+        chosen = containment.mode()
+        if chosen == "off" or not sys.platform.startswith("linux"):
+            return None
+        how, own_uid = containment_kind()
+        features = containment.probe(how)
+        if self.user is None:
+            self.workdir = tempfile.mkdtemp(prefix="grader-child-")
+        workdir = self.user.home if self.user is not None else self.workdir
+        path = self.user.path if self.user is not None else self.path
+        submission = os.path.dirname(path) if containment.folder_is_its_own(path) else path
+        private = [os.path.expanduser("~"), KIT_ROOT, os.getcwd(), os.path.dirname(self.path)]
+        if not _DUMPABLE_OFF:  # the grader's /proc entries and memory: root's alone, even for its own user id
+            containment.set_dumpable(False)
+            _DUMPABLE_OFF.append(True)
+        return {"mode": chosen, "namespaces": features.get("namespaces"), "landlock": features.get("landlock", 0),
+                "seccomp": features.get("seccomp", False), "workdir": workdir, "submission": [submission],
+                "python": _python_folders(private), "shared_uid": not own_uid,
+                "drop_capabilities": runs_as_root() and self.user is None}
+
     def start(self) -> dict:
-        """Start a child and import the submission; returns the import report."""
+        """Start a child and import the submission; returns the import report. Never raises."""
+        try:
+            return self._start()
+        except Exception as error:  # noqa: BLE001 - the grader's own failure costs this file, never the grade
+            self.kill()
+            self.load = {"error": {"type": type(error).__name__, "kind": "import_grader", "traceback": "",
+                                   "message": f"the grader could not start the submission's process ({error})"},
+                         "seconds": 0.0, "output": "", "output_chars": 0}
+            return self.load
+
+    def _start(self) -> dict:
         self.close()
         context = multiprocessing.get_context("spawn")
         parent_end, child_end = context.Pipe(duplex=True)
@@ -240,20 +487,35 @@ class Sandbox:
             user = {"uid": self.user.uid, "home": self.user.home, "path": self.user.path}
         else:
             user = None
-        self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT, user),
+        plan = self._plan()
+        self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT, user, plan),
                                        daemon=True, name="grader-submission")
         with _SPAWNING:  # the spawned interpreter inherits os.environ as it is now: without the grader's seed
             secret = os.environ.pop(SEED_VARIABLE, None)
+            # One thread until the child has confined itself (NumPy's OpenBLAS starts its own at import).
+            threads = os.environ.get("OPENBLAS_NUM_THREADS")
+            if plan:
+                os.environ["OPENBLAS_NUM_THREADS"] = "1"
             try:
                 self.process.start()
             finally:
                 if secret is not None:
                     os.environ[SEED_VARIABLE] = secret
+                if plan:
+                    if threads is None:
+                        os.environ.pop("OPENBLAS_NUM_THREADS", None)
+                    else:
+                        os.environ["OPENBLAS_NUM_THREADS"] = threads
         child_end.close()
         self.connection = parent_end
+        self.frames = _Frames(parent_end.fileno(), 64 * 1024 * 1024)
         self.starts += 1
         start = time.monotonic()
-        message = self._receive(min(time.monotonic() + IMPORT_TIMEOUT, self.deadline or float("inf")))
+        self.free_at_start = _free_bytes(plan["workdir"]) if plan else None
+        deadline = min(time.monotonic() + IMPORT_TIMEOUT, self.deadline or float("inf"))
+        message = self._receive(deadline)
+        if plan and not isinstance(message, Outcome):
+            message = self._contained(message, plan) or self._receive(deadline)
         if isinstance(message, Outcome):  # died or hung while importing
             kind = message.error["kind"]
             what = {"timeout": f"importing the file did not finish within {IMPORT_TIMEOUT:.0f} s",
@@ -262,9 +524,42 @@ class Sandbox:
             self.load = {"error": {"type": kind, "kind": "import_" + kind, "message": what, "traceback": ""},
                          "seconds": time.monotonic() - start, "output": "", "output_chars": 0}
             self.kill()
+        elif message[0] != "ready":
+            self.load = {"error": {"type": "ProtocolError", "kind": "import_protocol", "traceback": "",
+                                   "message": f"importing the file: its process sent an unexpected message "
+                                              f"({message[0]!r}) instead of its import report"},
+                         "seconds": time.monotonic() - start, "output": "", "output_chars": 0}
+            self.kill()
         else:
             self.load = message[1]
         return self.load
+
+    def _contained(self, message: tuple, plan: dict) -> Outcome | None:
+        """The child's first message: what it applied of its containment (sent before any student code ran).
+        None when it is as planned, or an Outcome that ends the start."""
+        if message[0] != "contained":
+            return Outcome(error={**PROTOCOL, "message": "its process did not say how it is contained"})
+        applied = message[1]
+        failed = [_text(item, 300) for item in applied.get("failed", [])] if isinstance(
+            applied.get("failed", []), list) else ["?"]
+        self.contained = {"failed": failed, "landlock": applied.get("landlock", 0),
+                          "namespaces": bool(applied.get("namespaces")), "seccomp": bool(applied.get("seccomp"))}
+        worker, reaper = applied.get("pid"), applied.get("reaper")
+        if applied.get("namespaces") and not (_is_pid(worker) and _is_pid(reaper) and _parent_of(worker) == reaper
+                                              and _parent_of(reaper) == self.process.pid):
+            failed.append("its process inside the namespaces could not be found")
+            worker = reaper = None
+        self.contained["pid"], self.contained["reaper"] = (worker, reaper) if _is_pid(worker) else (None, None)
+        if isinstance(applied.get("threads"), int) and applied["threads"] > 1:
+            failed.append(f"Landlock: {applied['threads']} threads were running, only one is confined")
+        if not failed:
+            return None
+        if plan["mode"] == "required":
+            return Outcome(error={"kind": "containment", "type": "ContainmentFailed", "traceback": "",
+                                  "message": "the grader could not contain the submission's process as "
+                                             "--containment required demands (" + "; ".join(failed) + ")"})
+        _warn_once("the submission's process could not be contained as planned: " + "; ".join(failed))
+        return None
 
     def close(self) -> None:
         if self.process is not None:
@@ -278,13 +573,28 @@ class Sandbox:
                 self.process.kill()
                 self.process.join(timeout=5.0)
             self._end_group()
+        reaper = (self.contained or {}).get("reaper")
+        if reaper:  # its death kills every process left in the child's PID namespace
+            for _attempt in range(100):
+                if _process_gone(reaper):
+                    break
+                try:
+                    os.kill(reaper, signal.SIGKILL)
+                except (ProcessLookupError, PermissionError):
+                    pass
+                time.sleep(0.02)
+        self.contained = None
         if self.user is not None:
             self.user.end()
             self.user = None
+        if self.workdir is not None:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+            self.workdir = None
         if self.connection is not None:
             self.connection.close()
         self.process = None
         self.connection = None
+        self.frames = None
 
     def kill(self) -> None:
         """End the child at once: it hangs, crashed, or used too much."""
@@ -313,7 +623,7 @@ class Sandbox:
 
         ``operation`` is the function itself, one that a registered check
         names: anything else is the grader's own bug (``registry.Unregistered``),
-        raised here, before the child is asked.
+        raised here, before the child is asked. Nothing the child sends makes it raise.
         """
         name = registry.operation_key(operation)
         left = float("inf") if self.deadline is None else self.deadline - time.monotonic()
@@ -326,7 +636,10 @@ class Sandbox:
                                       "traceback": ""})
         clamped = self.deadline is not None and self.deadline < time.monotonic() + timeout
         deadline = min(time.monotonic() + timeout, self.deadline or float("inf"))
-        self.connection.send_bytes(wire.dumps(("op", name, arguments or {})))
+        try:
+            self.connection.send_bytes(wire.dumps(("op", name, arguments or {})))
+        except (OSError, ValueError):
+            pass  # it died: the next receive says so
         while True:
             message = self._receive(deadline)
             if isinstance(message, Outcome):
@@ -338,21 +651,25 @@ class Sandbox:
             kind = message[0]
             if kind == "env" and envs is not None and message[1] in envs:
                 _kind, handle, method, env_arguments = message
-                reply = envs[handle].handle(method, env_arguments)
-                self.connection.send_bytes(wire.dumps(reply))
+                try:
+                    reply = envs[handle].handle(method, env_arguments)
+                except Exception as error:  # noqa: BLE001 - arguments the env cannot take are the child's error
+                    reply = ("env_error", f"the grader's env could not take that call ({type(error).__name__})")
+                try:
+                    self.connection.send_bytes(wire.dumps(reply))
+                except (OSError, ValueError):
+                    pass
                 continue
             if kind == "result":
                 result = message[1]
-                return Outcome(value=result.get("value"), error=result.get("error"), seconds=result.get("seconds", 0.0),
-                               output=result.get("output", ""), output_chars=result.get("output_chars", 0),
+                return Outcome(value=result.get("value"), error=result.get("error"), seconds=result["seconds"],
+                               output=result["output"], output_chars=result["output_chars"],
                                init_failure=result.get("init_failure"))
-            self.close()
-            return Outcome(error={"kind": "protocol", "type": "ProtocolError",
-                                  "message": f"the submission's process sent an unexpected message ({kind!r})",
-                                  "traceback": ""})
+            self.kill()
+            return Outcome(error={**PROTOCOL, "message": f"the submission's process sent an unexpected message ({kind!r})"})
 
     def _receive(self, deadline: float):
-        """The child's next message, or an Outcome saying why there is none."""
+        """The child's next message, of a known shape, or an Outcome saying why there is none. Never raises."""
         while True:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
@@ -360,27 +677,48 @@ class Sandbox:
             if STOP.is_set() or self.stop.is_set():
                 return Outcome(error={"kind": "interrupted", "type": "Interrupted", "traceback": "",
                                       "message": "grading was interrupted"})
-            memory = resident_bytes(self.process.pid)
+            memory = resident_bytes((self.contained or {}).get("pid") or self.process.pid)
             if memory is not None and memory > memory_limit():
                 return Outcome(error={"kind": "memory", "type": "MemoryLimit", "traceback": "",
                                       "message": f"used more than {memory_limit() // 2**20:,} MB of memory "
                                                  f"({memory // 2**20:,} MB) and was stopped"})
+            filled = self._filled_disk()
+            if filled:
+                return Outcome(error={"kind": "memory", "type": "DiskLimit", "traceback": "", "message": filled})
             try:
-                if self.connection.poll(min(remaining, 0.25)):
-                    return wire.loads(self.connection.recv_bytes(maxlength=64 * 1024 * 1024))
+                frame = self.frames.next(min(remaining, 0.25))
+                if frame is None:
+                    if self.process.is_alive():
+                        continue
+                else:
+                    message = _shape(wire.loads(frame))
+                    if message is None:
+                        return Outcome(error={**PROTOCOL, "message": "the submission's process sent a message "
+                                                                     "the grader does not know"})
+                    return message
             except (EOFError, OSError):
                 pass
-            except (ValueError, UnicodeDecodeError, KeyError):
-                return Outcome(error={"kind": "protocol", "type": "ProtocolError",
-                                      "message": "the submission's process sent something that is not data",
-                                      "traceback": ""})
-            else:
-                if self.process.is_alive():
-                    continue
+            except Exception:  # noqa: BLE001 - not data, too large, too deep: never the grader's crash
+                return Outcome(error={**PROTOCOL, "message": "the submission's process sent something that is "
+                                                             "not data"})
             self.process.join(timeout=2.0)
             code = self.process.exitcode
             return Outcome(error={"kind": "died", "type": "ProcessDied", "traceback": "",
                                   "message": f"the process ended with exit code {code}" + _exit_hint(code)})
+
+    def _filled_disk(self) -> str | None:
+        """Why the child must stop for what it wrote into its working folder, or None."""
+        folder = self.user.home if self.user is not None else self.workdir
+        if folder is None or self.free_at_start is None:
+            return None
+        free = _free_bytes(folder)
+        if free is None or self.free_at_start - free <= containment.DISK_LIMIT:
+            return None
+        used = folder_bytes(folder)  # the disk may have filled for another reason: count its own folder
+        if used <= containment.DISK_LIMIT:
+            return None
+        return (f"wrote more than {containment.DISK_LIMIT // 2**20:,} MB of files ({used // 2**20:,} MB) and was "
+                "stopped")
 
 
 DEADLINE = {"kind": "deadline", "type": "Deadline", "traceback": "",

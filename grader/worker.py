@@ -16,7 +16,7 @@ import sys
 import time
 from typing import Any
 
-from grader import registry
+from grader import containment, registry
 from grader.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
 
 
@@ -31,7 +31,7 @@ def run_operation(child: Child, name: str, arguments: dict) -> dict:
     try:
         operation = registry.operations()[name]
         if getattr(operation, "reseed", True):
-            child.seed_everything(child.seed)
+            child.seed_everything(child.seed % 2**32)  # 128 bits; NumPy's global seed takes 32
         result["value"] = operation(child, **arguments)
     except KeyError:
         result["error"] = {"type": "Unregistered", "kind": "grader", "traceback": "", "in_student_code": False,
@@ -98,21 +98,9 @@ def load_submission(path: str) -> tuple[Any, dict]:
     return module, counts
 
 
-def contain(user: dict | None) -> None:
-    """Lead a process group of its own, which the grader ends with the grade; become ``user`` (when the grader
-    runs as root); die with the grader (Linux)."""
-    if hasattr(os, "setsid"):
-        try:
-            os.setsid()
-        except OSError:
-            pass
-    if user is not None:  # no way back: from here on nothing of root's is within reach
-        os.environ.update(HOME=user["home"], USER="grader-child", LOGNAME="grader-child", TMPDIR=user["home"])
-        os.chdir(user["home"])
-        os.setgroups([])
-        os.setgid(user["uid"])
-        os.setuid(user["uid"])
-    if sys.platform.startswith("linux"):  # after setuid, which clears the parent-death signal
+def die_with_parent() -> None:
+    """The parent-death signal (Linux); setuid and fork clear it."""
+    if sys.platform.startswith("linux"):
         try:
             import ctypes
             import signal
@@ -122,13 +110,43 @@ def contain(user: dict | None) -> None:
             pass
 
 
-def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None) -> None:
+def contain(user: dict | None, plan: dict | None = None) -> dict:
+    """Lead a process group of its own, which the grader ends with the grade; make the namespaces (``plan``,
+    grader.containment); become ``user`` (when the grader runs as root); die with the grader (Linux).
+
+    Returns what was applied so far (the rest comes after TensorFlow's import, ``containment.confine``)."""
+    if hasattr(os, "setsid"):
+        try:
+            os.setsid()
+        except OSError:
+            pass
+    applied = containment.before_user(plan) if plan else {"failed": []}
+    if user is not None:  # no way back: from here on nothing of root's is within reach
+        os.chdir(user["home"])
+        os.setgroups([])
+        os.setgid(user["uid"])
+        os.setuid(user["uid"])
+    die_with_parent()
+    if plan:
+        os.chdir(plan["workdir"])
+        containment.after_user(plan, applied)  # with namespaces, it returns in a new process, inside them
+        die_with_parent()
+    home = user["home"] if user is not None else plan["workdir"] if plan else None
+    if home is not None:
+        os.environ.update(HOME=home, USER="grader-child", LOGNAME="grader-child", TMPDIR=home)
+    return applied
+
+
+def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None,
+         plan: dict | None = None) -> None:
     """Entry point of the child process (started with the spawn method).
 
     ``user``: the unprivileged user to become ({"uid", "home", "path"}: its
-    id, its home, the copy of the file it can read), when the grader runs as root.
+    id, its home, the copy of the file it can read), when the grader runs as
+    root. ``plan``: how to confine itself (``grader.containment``; None: not at all).
     """
-    contain(user)
+    applied = contain(user, plan)
+    sys.dont_write_bytecode = True  # no __pycache__ beside the student's file
     if user is not None and user["path"] != path:
         shown_as[user["path"]] = path
         path = user["path"]
@@ -163,8 +181,13 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
 
         tf.config.threading.set_inter_op_parallelism_threads(1)
         tf.config.threading.set_intra_op_parallelism_threads(1)
+        import keras  # noqa: F401 - read now, before the filesystem's rules narrow what can be read
     except Exception:  # the import error is reported when the submission needs it
         pass
+    if plan:
+        # Before any student code: Landlock, seccomp and the limits, told to the grader while nothing of the
+        # submission has run that could change what is said.
+        channel.send(("contained", containment.confine(plan, applied)))
     child = Child(channel, path, seed)
     load: dict[str, Any] = {}
     start = time.perf_counter()
