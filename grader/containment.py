@@ -419,6 +419,7 @@ ETC_READ = ("/etc/ld.so.cache", "/etc/localtime", "/etc/passwd", "/etc/group", "
 """The few files of /etc a C library, Python or matplotlib reads; /etc as a whole holds root's secrets, which a
 child running as root (its Python in a private folder) could read."""
 RUNTIME_READ = ("/proc/self", "/proc/cpuinfo", "/proc/meminfo", "/proc/stat", "/sys/devices/system/cpu",
+                "/sys/devices/system/node", "/sys/bus/cpu/devices", "/sys/bus/node/devices", "/sys/kernel/mm",
                 "/sys/fs/cgroup", "/dev/urandom", "/dev/random")
 """Where TensorFlow looks for the machine's processors and memory; /proc/self is the child's own (a process it
 starts sees none of /proc)."""

@@ -1,13 +1,19 @@
-"""The agent's network, rebuilt in the grader's own process: what plays every counted episode of train and solved.
+"""The agent's network, rebuilt where no student code runs: what plays every counted episode of train and solved.
 
 The child sends only data: the network's Keras configuration (JSON) and its
-weights. Here that configuration is rebuilt with Keras' safe mode and no
-custom objects, so only Keras' built-in layers can be made: a ``Lambda``
-layer, a layer or model class of the submission's own, or a custom
-activation function is refused (``NetworkRefused``), since it is code that
-would run outside the student's process and could carry a hand-written
-controller. The rebuilt network then plays the grader's episodes here, with
-the grader's own random numbers: no student code runs while they are played.
+weights. That configuration is rebuilt with Keras' safe mode and no custom
+objects, so only Keras' built-in layers can be made: a ``Lambda`` layer, a
+layer or model class of the submission's own, or a custom activation
+function is refused (``NetworkRefused``), since it is code that would run
+outside the student's process and could carry a hand-written controller.
+The rebuilt network then plays the grader's episodes with the grader's own
+random numbers: no student code runs while they are played.
+
+``rebuild`` and ``play`` do that in a process of its own
+(``grader.rebuild_process``), after bounding the configuration's layers,
+parameters and output sizes, with a memory and a time limit, so that a
+hostile configuration costs only its own submission; ``rebuild_here`` and
+``play`` on a plain function are that process's own work (and the tests').
 """
 
 from __future__ import annotations
@@ -21,15 +27,23 @@ from typing import Callable
 
 import numpy as np
 
+from grader import containment as _containment, envs as _envs, policy as _policy, wire as _wire
+from grader import rebuild_process as _rebuild_process  # imported with the grader, before any child ran
 from grader.envs import make_env
 from grader.policy import are_probability_rows, policy_of, sample_actions
+
+SERVER_MODULES = (_wire, _envs, _policy, _containment, _rebuild_process)
+"""What the rebuild process runs besides this module (which comes last): their sources are read once, when this
+module is imported (with the grader, before any child ran), and handed to it, so that it imports nothing from the
+kit's folder (grader.rebuild_process)."""
 
 _KERAS = threading.Lock()
 """Keras is imported here only when a network is first rebuilt (about 3 s), once per grader process."""
 
 
-class NetworkRefused(ValueError):
-    """The network cannot be rebuilt without running code of the submission's own; the message says why."""
+NetworkRefused = _rebuild_process.NetworkRefused
+"""The network cannot be rebuilt without running code of the submission's own (or is too large); the message
+says why."""
 
 
 def _keras():
@@ -51,8 +65,19 @@ def _keras():
         return keras
 
 
-def rebuild(config: str, weights: list, kept: dict | None = None) -> Callable[[np.ndarray], np.ndarray]:
-    """observations (n, d) -> action probabilities (n, a), from a network's configuration and weights.
+def rebuild(config: str, weights: list, kept: dict | None = None):
+    """The network of this configuration and these weights, rebuilt in the rebuild process, for ``play``.
+
+    ``kept`` (a dict the caller keeps) remembers what was rebuilt already.
+    Raises NetworkRefused when only the submission's code could build it, or
+    when it is too large to build (``rebuild_process.bounds_problem``).
+    """
+    return _rebuild_process.rebuild(config, weights, kept)
+
+
+def rebuild_here(config: str, weights: list, kept: dict | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """observations (n, d) -> action probabilities (n, a), from a network's configuration and weights, in this
+    process (the rebuild process's own work).
 
     ``kept`` (a dict the caller keeps) holds the networks already rebuilt, by
     configuration, so a check-up after each round costs only the new weights.
@@ -93,6 +118,9 @@ def play(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seeds: list[in
          give_up_below: float | None = None) -> dict:
     """One episode per seed on the grader's envs, the rebuilt network choosing, all episodes in lockstep.
 
+    A network from ``rebuild`` plays in the rebuild process; a plain function
+    of observations plays here.
+
     Actions are drawn from the network's probabilities with the grader's own
     random numbers (seeded by ``seeds``). With ``give_up_below``, play stops
     as soon as the finished episodes make a mean of that much impossible, even
@@ -101,6 +129,9 @@ def play(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seeds: list[in
     episode that settled it. ``seconds_per_call``: the network's time per
     step of all running episodes.
     """
+    remote = getattr(policy, "play_remotely", None)
+    if remote is not None:
+        return remote(env_id, seeds, timeout, give_up_below)
     rng = np.random.default_rng(seeds)
     envs = [make_env(env_id) for _ in seeds]
     try:
@@ -150,3 +181,15 @@ def not_probabilities(probabilities: np.ndarray, rows: int, num_actions: int) ->
         return ("self.model's output rows are not probabilities (each row must be >= 0 and sum to 1): put "
                 "activation=\"softmax\" on its last layer")
     return None
+
+
+def _sources() -> list[list[str]]:
+    """[module name, source] of SERVER_MODULES and this module, read from their files now."""
+    modules = [*SERVER_MODULES, sys.modules[__name__]]
+    return [[module.__name__, open(module.__file__, encoding="utf-8").read()] for module in modules]
+
+
+SOURCES = [] if __file__.startswith("<") else _sources()
+"""What the rebuild process runs (empty in the rebuild process itself, which was handed them)."""
+if SOURCES:
+    _rebuild_process.SERVER.sources = SOURCES

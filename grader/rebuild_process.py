@@ -1,0 +1,492 @@
+"""The agent's network rebuilt and played in a process of its own, so that what a child hands over costs only its
+own submission.
+
+What the child sends for train and solved (a Keras configuration and its
+weights) is data written by student code. Rebuilding it takes memory and time
+the configuration decides: a ``RepeatVector(50_000_000)``, three
+``Dense(30000)`` claimed by a hand-written ``to_json``, 30,000 layers. So:
+
+- ``bounds_problem`` reads the configuration first, in the grader's process
+  and without Keras, and refuses more than ``MAX_LAYERS`` layers,
+  ``MAX_PARAMETERS`` parameters, or a layer that outputs more than
+  ``MAX_OUTPUT`` numbers for one observation (or any size above
+  ``MAX_DIMENSION``);
+- what passes is rebuilt and played in **the rebuild process**: one per grader
+  process, started at the first rebuild, which the grader kills (and starts
+  again for the next network) when it uses more than ``memory_limit()`` or
+  takes longer than its time: a hostile network then costs its own check.
+
+The rebuild process imports nothing from the kit's folder or the working
+directory, which an uncontained child could have written after the grader
+started (a ``keras.py`` beside the grader once replaced its scoring): it is
+started as ``python -c`` with those two folders taken off ``sys.path``, in an
+empty folder of its own, and runs the sources of ``grader.network`` and of the
+modules it needs as they were read when the grader started
+(``network.SOURCES``). Before it reads a first request it confines itself as a
+child does (``grader.containment``: Landlock, no sockets, limits), so a
+configuration that exploited Keras itself would reach no file to write and no
+network. It never runs student code: the configuration is rebuilt with Keras'
+safe mode and no custom objects (``network.rebuild_here``).
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import os
+import select
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+from grader import containment, wire
+
+MAX_CONFIG_CHARS = 2_000_000
+MAX_LAYERS = 64
+"""Layers of a network, nested models' included (the exercise's has 2 or 3)."""
+MAX_PARAMETERS = 5_000_000
+"""Parameters of a network (the exercise's: under 1,000; Dense(1024) twice: about a million)."""
+MAX_OUTPUT = 100_000
+"""Numbers one layer outputs for one observation."""
+MAX_DIMENSION = 100_000
+"""The largest size anywhere in a layer's configuration (units, repeats, shapes)."""
+START_TIMEOUT = 120.0
+"""Seconds for the rebuild process to import Keras and confine itself."""
+SIZE_KEYS = ("units", "n", "filters", "output_dim", "input_dim", "size", "target_shape", "kernel_size", "num_heads",
+             "key_dim", "value_dim", "depth", "max_tokens", "output_sequence_length", "cropping", "dims")
+
+
+class NetworkRefused(ValueError):
+    """The network cannot be rebuilt without running code of the submission's own, or is too large to rebuild;
+    the message says why (``grader.network`` gives it its name)."""
+
+
+class Refused(ValueError):
+    """Inside bounds_problem: the configuration is refused, for the message's reason."""
+
+
+def _ints(value) -> list[int]:
+    if isinstance(value, bool):
+        return []
+    if isinstance(value, int):
+        return [value]
+    if isinstance(value, (list, tuple)):
+        return [item for element in value for item in _ints(element)]
+    return []
+
+
+def _product(values) -> int:
+    total = 1
+    for value in values:
+        total *= max(int(value), 1)
+    return total
+
+
+def _shape(value) -> list[int] | None:
+    """A Keras shape as written in a configuration ([null, 4]): its sizes after the batch, or None."""
+    if isinstance(value, dict) and "shape" in value:  # a __keras_tensor__
+        value = value["shape"]
+    if isinstance(value, (list, tuple)) and value and all(item is None or isinstance(item, int) for item in value):
+        return [item if isinstance(item, int) else 1 for item in value[1:]]
+    return None
+
+
+def _layers(node, found: list, depth: int = 0) -> None:
+    """Every layer of a configuration, nested models' included: (class name, its config, its input shape)."""
+    if depth > 50:
+        raise Refused("its configuration nests models more than 50 deep")
+    if not isinstance(node, dict):
+        return
+    config = node.get("config")
+    if not isinstance(config, dict):
+        return
+    if isinstance(config.get("layers"), list):
+        found.append((str(node.get("class_name")), {}, None))  # the model itself
+        for layer in config["layers"]:
+            _layers(layer, found, depth + 1)
+            if len(found) > MAX_LAYERS:
+                return
+        return
+    build = node.get("build_config") if isinstance(node.get("build_config"), dict) else {}
+    shape = _shape(build.get("input_shape"))
+    if shape is None and isinstance(node.get("inbound_nodes"), list) and node["inbound_nodes"]:
+        first = node["inbound_nodes"][0]
+        arguments = first.get("args") if isinstance(first, dict) else None
+        if isinstance(arguments, list) and arguments:
+            shape = _shape(arguments[0].get("config") if isinstance(arguments[0], dict) else None)
+    found.append((str(node.get("class_name")), config, shape))
+
+
+def bounds_problem(config: str, weights) -> str | None:
+    """Why a network of this configuration and these weights is too large to rebuild, or None.
+
+    Read from the configuration alone (no Keras): its layer count, the
+    parameters its layers' sizes imply, and the numbers each layer outputs for
+    one observation; then the weights sent.
+    """
+    if not isinstance(config, str):
+        return "its configuration is not text"
+    if len(config) > MAX_CONFIG_CHARS:
+        return f"its configuration is {len(config):,} characters long (at most {MAX_CONFIG_CHARS:,})"
+    try:
+        tree = json.loads(config)
+    except (ValueError, RecursionError):
+        return "its configuration is not JSON"
+    layers: list = []
+    try:
+        _layers(tree, layers)
+    except Refused as refusal:
+        return str(refusal)
+    except RecursionError:
+        return "its configuration nests too deep"
+    if len(layers) > MAX_LAYERS:
+        return (f"it has more than {MAX_LAYERS} layers (nested models' included), more than the grader rebuilds: "
+                "the exercise's network has two or three")
+    parameters = 0
+    previous: list[int] = []
+    for class_name, layer, shape in layers:
+        if not layer:
+            continue  # a model: its layers follow
+        sizes = [value for key in SIZE_KEYS for value in _ints(layer.get(key))]
+        shape = shape if shape is not None else previous
+        declared = _shape(layer.get("batch_shape")) if class_name == "InputLayer" else None
+        largest = max([*sizes, *(shape or []), *(declared or [])], default=0)
+        name = f"{layer.get('name', '?')!s:.60} ({class_name:.40})"
+        if largest > MAX_DIMENSION:
+            return (f"its layer {name} has a size of {largest:,} (the grader rebuilds layers of sizes up to "
+                    f"{MAX_DIMENSION:,})")
+        inputs = _product(shape or [1])
+        last = (shape or [1])[-1]
+        if declared is not None:
+            output = _product(declared)
+            previous = declared
+        elif class_name == "Dense":
+            units = _ints(layer.get("units"))[:1] or [1]
+            parameters += last * units[0] + units[0]
+            output = inputs // max(last, 1) * units[0]
+            previous = [*(shape or [1])[:-1], units[0]]
+        elif class_name == "RepeatVector":
+            output = inputs * _product(_ints(layer.get("n"))[:1])
+            previous = [_product(_ints(layer.get("n"))[:1]), *(shape or [1])]
+        elif class_name in ("Flatten", "Reshape"):
+            output = inputs
+            previous = [output] if class_name == "Flatten" else (_ints(layer.get("target_shape")) or [output])
+        elif sizes:  # any other layer that has sizes of its own: as if every size multiplied both
+            parameters += _product(sizes) * last
+            output = inputs * _product(sizes)
+            previous = [output]
+        else:  # activations, dropout, normalisation: the same numbers out, a few parameters per input
+            parameters += 4 * last
+            output = inputs
+            previous = shape or [1]
+        if output > MAX_OUTPUT:
+            return (f"its layer {name} outputs {output:,} numbers for one observation (the grader rebuilds layers "
+                    f"of at most {MAX_OUTPUT:,})")
+        if parameters > MAX_PARAMETERS:
+            return (f"its layers add up to more than {MAX_PARAMETERS:,} parameters (the exercise's network has "
+                    "about a thousand)")
+    if not isinstance(weights, list) or len(weights) > 8 * MAX_LAYERS:
+        return "its weights are not a list of arrays of its layers"
+    sent = sum(int(getattr(weight, "size", 0)) for weight in weights)
+    if sent > MAX_PARAMETERS:
+        return f"its weights hold {sent:,} numbers (at most {MAX_PARAMETERS:,})"
+    return None
+
+
+# -- the grader's side -------------------------------------------------------------------------------------
+
+
+KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SEED_VARIABLE = "GRADER_SEED"
+"""grader.sandbox.SEED_VARIABLE: never in the rebuild process's environment either."""
+
+
+def memory_limit() -> int:
+    """Resident bytes the rebuild process may use: the child's limit (GRADER_MEMORY_LIMIT_MB, see
+    grader.sandbox.memory_limit), at most 2 GB (Keras alone takes about 0.4)."""
+    return min(int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024, 2 * 1024**3)
+
+
+def _resident(pid: int) -> int | None:
+    try:
+        with open(f"/proc/{pid}/statm", encoding="ascii") as handle:
+            return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
+class ServerFailed(Exception):
+    """The rebuild process did not answer: the message says why (it has been stopped)."""
+
+
+def _write_frame(stream, data: bytes) -> None:
+    stream.write(len(data).to_bytes(4, "big") + data)
+    stream.flush()
+
+
+class _Server:
+    """The rebuild process, from the grader's end: one per grader process, restarted after a failure."""
+
+    def __init__(self) -> None:
+        self.process: subprocess.Popen | None = None
+        self.home: str | None = None
+        self.buffer = bytearray()
+        self.lock = threading.Lock()
+        self.sources: list = []
+        """[module name, source] of what the rebuild process runs: grader.network sets them when it is imported."""
+
+    def _start(self) -> None:
+        self.stop()
+        self.home = tempfile.mkdtemp(prefix="grader-rebuild-")
+        environment = {key: value for key, value in os.environ.items() if key != SEED_VARIABLE}
+        environment.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+        environment.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
+        environment.update(OPENBLAS_NUM_THREADS="1", HOME=self.home, TMPDIR=self.home)
+        excluded = sorted({os.path.realpath(KIT_ROOT), os.path.realpath(os.getcwd())})
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", BOOT, json.dumps(excluded)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, cwd=self.home, env=environment, start_new_session=True)
+        self.buffer = bytearray()
+        chosen = containment.mode()
+        features = containment.probe("user") if chosen != "off" else containment.Features()
+        plan = {"landlock": features.get("landlock", 0), "seccomp": features.get("seccomp", False),
+                "workdir": self.home, "submission": [],
+                "python": containment.python_folders(KIT_ROOT, [os.path.expanduser("~"), KIT_ROOT, os.getcwd()]),
+                "active": chosen != "off" and sys.platform.startswith("linux")}
+        setup = {"modules": self.sources, "plan": plan}
+        _write_frame(self.process.stdin, json.dumps(setup).encode("utf-8"))
+        reply = self._reply(time.monotonic() + START_TIMEOUT)
+        if reply != {"ready": True}:
+            raise ServerFailed(f"it did not start ({reply!r:.200})")
+
+    def stop(self) -> None:
+        if self.process is not None:
+            try:
+                self.process.kill()
+                self.process.wait(timeout=5)
+            except (OSError, subprocess.TimeoutExpired):
+                pass
+            for stream in (self.process.stdin, self.process.stdout):
+                try:
+                    stream.close()
+                except OSError:
+                    pass
+        self.process = None
+        if self.home is not None:
+            import shutil
+
+            shutil.rmtree(self.home, ignore_errors=True)
+            self.home = None
+
+    def _reply(self, deadline: float):
+        """The rebuild process's next answer as data; ServerFailed (and it stopped) for none within the deadline,
+        more memory than its limit, its end, or anything that is not an answer."""
+        descriptor = self.process.stdout.fileno()
+        while True:
+            if len(self.buffer) >= 4:
+                size = int.from_bytes(self.buffer[:4], "big")
+                if size > 256 * 1024 * 1024:
+                    self.stop()
+                    raise ServerFailed("it sent an answer too large to be one")
+                if len(self.buffer) >= 4 + size:
+                    frame = bytes(self.buffer[4:4 + size])
+                    del self.buffer[:4 + size]
+                    try:
+                        return wire.loads(frame)
+                    except Exception:  # noqa: BLE001 - not data: never the grader's crash
+                        self.stop()
+                        raise ServerFailed("it sent something that is not data") from None
+            now = time.monotonic()
+            if now > deadline:
+                self.stop()
+                raise ServerFailed("it took longer than its time limit")
+            memory = _resident(self.process.pid)
+            if memory is not None and memory > memory_limit():
+                self.stop()
+                raise ServerFailed(f"it needed more than {memory_limit() // 2**20:,} MB of memory")
+            readable, _, _ = select.select([descriptor], [], [], min(0.1, deadline - now))
+            if readable:
+                chunk = os.read(descriptor, 1 << 20)
+                if not chunk:
+                    code = self.process.poll()
+                    self.stop()
+                    raise ServerFailed(f"it ended (exit code {code})")
+                self.buffer += chunk
+
+    def ask(self, request: dict, timeout: float) -> dict:
+        """One request, one answer (a dict); ServerFailed when there is none."""
+        with self.lock:
+            if self.process is None or self.process.poll() is not None:
+                try:
+                    self._start()
+                except ServerFailed:
+                    raise
+                except Exception as error:  # noqa: BLE001 - the grader's own failure, said as such
+                    self.stop()
+                    raise ServerFailed(f"it could not be started ({type(error).__name__}: {error})") from None
+            try:
+                _write_frame(self.process.stdin, wire.dumps(request))
+            except (OSError, ValueError):
+                self.stop()
+                raise ServerFailed("it was not there to ask") from None
+            reply = self._reply(time.monotonic() + timeout)
+            if not isinstance(reply, dict):
+                self.stop()
+                raise ServerFailed("it answered something that is not an answer")
+            return reply
+
+
+SERVER = _Server()
+atexit.register(SERVER.stop)
+
+
+class RemoteNetwork:
+    """A network rebuilt in the rebuild process: ``network.play`` plays it there."""
+
+    def __init__(self, config: str, weights: list):
+        self.config = config
+        self.weights = weights
+
+    def play_remotely(self, env_id: str, seeds: list, timeout: float, give_up_below: float | None) -> dict:
+        request = {"op": "episodes", "config": self.config, "weights": self.weights, "env_id": env_id,
+                   "seeds": [int(seed) for seed in seeds], "timeout": float(timeout), "give_up_below": give_up_below}
+        try:
+            reply = SERVER.ask(request, float(timeout) + 60.0)
+        except ServerFailed as failure:
+            return {"error": f"the grader stopped playing its episodes: {failure}", "totals": []}
+        return _played(reply, len(seeds))
+
+
+def _played(reply: dict, episodes: int) -> dict:
+    """What ``network.play`` returns, from the rebuild process's answer, each field of its type."""
+    def numbers(values) -> list[float]:
+        return [float(value) for value in values[:episodes] if isinstance(value, (int, float))] if isinstance(
+            values, list) else []
+
+    if "refused" in reply or "error" in reply:
+        text = reply.get("refused", reply.get("error"))
+        return {"error": str(text)[:600], "totals": numbers(reply.get("totals", []))}
+    totals = numbers(reply.get("totals"))
+    calls = reply.get("calls", 0)
+    out = {"totals": totals, "calls": int(calls) if isinstance(calls, (int, float)) else 0}
+    if reply.get("gave_up"):
+        settled = reply.get("settled_by", 0.0)
+        out.update(gave_up=True, settled_by=float(settled) if isinstance(settled, (int, float)) else 0.0)
+    elif len(totals) != episodes:
+        return {"error": "the grader's process for networks answered with the wrong number of episodes",
+                "totals": totals}
+    else:
+        seconds = reply.get("seconds_per_call", 0.0)
+        out["seconds_per_call"] = float(seconds) if isinstance(seconds, (int, float)) else 0.0
+    return out
+
+
+def rebuild(config: str, weights: list, kept: dict | None = None) -> RemoteNetwork:
+    """network.rebuild: bounded here, then rebuilt in the rebuild process (where it stays, by configuration)."""
+    problem = bounds_problem(config, weights)
+    if problem:
+        raise NetworkRefused(problem)
+    try:
+        reply = SERVER.ask({"op": "rebuild", "config": config, "weights": weights}, 120.0)
+    except ServerFailed as failure:
+        raise NetworkRefused(f"rebuilding it failed: {failure}") from None
+    if "refused" in reply:
+        raise NetworkRefused(str(reply["refused"])[:600])
+    if reply.get("ok") is not True:
+        raise NetworkRefused(f"rebuilding it failed ({str(reply.get('error', reply))[:300]})")
+    if kept is not None:
+        kept[config] = True
+    return RemoteNetwork(config, weights)
+
+
+# -- the rebuild process's side ----------------------------------------------------------------------------------
+
+BOOT = r"""
+import json, os, sys, types
+excluded = set(json.loads(sys.argv[1]))
+sys.path[:] = [entry for entry in sys.path if entry and os.path.realpath(entry) not in excluded]
+stdin = os.fdopen(os.dup(0), "rb")
+protocol = os.fdopen(os.dup(1), "wb")
+null = os.open(os.devnull, os.O_RDWR)
+os.dup2(null, 0)
+os.dup2(null, 1)
+header = stdin.read(4)
+setup = json.loads(stdin.read(int.from_bytes(header, "big")))
+for name, source in setup["modules"]:
+    package, _, leaf = name.rpartition(".")
+    if package and package not in sys.modules:
+        holder = types.ModuleType(package)
+        holder.__path__ = []
+        sys.modules[package] = holder
+    module = types.ModuleType(name)
+    module.__file__ = "<" + name + ">"
+    sys.modules[name] = module
+    if package:
+        setattr(sys.modules[package], leaf, module)
+    exec(compile(source, "<" + name + ">", "exec"), module.__dict__)
+sys.modules[setup["modules"][-2][0]].serve(stdin, protocol, setup)
+"""
+"""The rebuild process's first lines: the sources handed over become modules (the last two: this module and
+grader.network), then ``serve``."""
+
+
+def _read_frame(stream) -> bytes:
+    header = stream.read(4)
+    if len(header) < 4:
+        raise EOFError
+    size = int.from_bytes(header, "big")
+    data = stream.read(size)
+    if len(data) < size:
+        raise EOFError
+    return data
+
+
+def serve(stdin, out, setup: dict) -> None:
+    """The rebuild process: import Keras, confine itself, then answer requests until the grader hangs up."""
+    import collections
+
+    network = sys.modules[setup["modules"][-1][0]]
+    try:
+        import gymnasium  # noqa: F401
+        import keras  # noqa: F401
+    except Exception as error:  # noqa: BLE001
+        _write_frame(out, wire.dumps({"error": f"{type(error).__name__}: {error}"[:300]}))
+        return
+    plan = setup.get("plan") or {}
+    if plan.get("active"):
+        try:
+            containment.set_limits(containment.PROCESS_LIMIT + containment.tasks_of(os.getuid()))
+            containment.no_new_privileges()
+            if plan.get("landlock"):
+                containment.restrict_landlock(plan["landlock"], containment.read_rules(plan))
+            if plan.get("seccomp"):
+                containment.deny_calls()
+        except OSError:
+            pass  # the grader's own side: as contained as the kernel allows
+    _write_frame(out, wire.dumps({"ready": True}))
+    models: collections.OrderedDict = collections.OrderedDict()
+    while True:
+        try:
+            request = wire.loads(_read_frame(stdin))
+        except EOFError:
+            os._exit(0)
+        try:
+            reply = _answer(network, request, models)
+        except Exception as error:  # noqa: BLE001 - whatever the network does, an answer
+            reply = {"error": f"{type(error).__name__}: {str(error)[:300]}"}
+        while len(models) > 8:
+            models.popitem(last=False)
+        _write_frame(out, wire.dumps(reply))
+
+
+def _answer(network, request: dict, models) -> dict:
+    try:
+        policy = network.rebuild_here(request["config"], request["weights"], models)
+    except network.NetworkRefused as refusal:
+        return {"refused": str(refusal)}
+    models.move_to_end(request["config"])
+    if request["op"] == "rebuild":
+        return {"ok": True}
+    return network.play(policy, request["env_id"], request["seeds"], request["timeout"], request["give_up_below"])
