@@ -96,7 +96,8 @@ def workflow(budget: float = 600.0) -> str:
     return f"""# GitHub Classroom's autograding for the CartPole kit, written by `python -m grader classroom`.
 # One step per check of the grader: a step earns its points when the check passes, none otherwise.
 # The seed: a repository or organisation secret called GRADER_SEED (Settings > Secrets and variables >
-# Actions); without it the grader uses its public default seed and the seed step says so.
+# Actions), 128 random bits (python -c 'import secrets; print(secrets.randbits(128))'); without it the
+# grader uses its public default seed and the seed step says so.
 name: Autograding Tests
 'on':
 - push

@@ -10,7 +10,7 @@ import argparse
 import os
 import sys
 
-from grader import batch, engine, packaging, plots, registry, sandbox
+from grader import batch, check, containment, engine, packaging, plots, registry, sandbox
 from grader.report import gradescope, printable_everywhere, write_json
 
 
@@ -43,6 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="read the grader's seed from this file (empty: the default seed); GitHub Classroom's "
                              "workflow writes its secret there, where a step's environment cannot carry it")
     parser.add_argument("--json", metavar="PATH", help="write Gradescope's results.json schema to PATH")
+    parser.add_argument("--containment", choices=containment.MODES, default=None,
+                        help="confine the submissions' code (Linux: Landlock, namespaces, no sockets, limits): auto "
+                             "(the default, or $GRADER_CONTAINMENT) uses what the kernel allows and says what it "
+                             "does not; required refuses to grade where anything is not contained; off is for "
+                             "debugging the grader")
     parser.add_argument("--plot", metavar="PATH.png",
                         help="draw what the solved check saw of the training (mean and bound per iteration, the "
                              "check-ups, the evaluation) to PATH.png")
@@ -147,6 +152,17 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     except UsageError as error:
         print(f"python -m grader: error: {error}", file=err)
         return 2
+    containment.set_mode(arguments.containment)
+    contained = sandbox.containment_summary()
+    if contained["mode"] == "required" and contained["not_contained"]:
+        print(f"python -m grader: error: --containment required, and here {contained['summary'][len('Containment: '):]}",
+              file=err)
+        return 2
+    print(contained["summary"], file=out, flush=True)
+    secret = arguments.seed is None and seed != engine.DEFAULT_SEED
+    short = check.short_secret(seed) if secret else None
+    if short:
+        print(f"grader: warning: {short}", file=err, flush=True)
     checks = selected_checks(arguments)
     if batch_mode:
         return batch.grade_batch(paths, checks, seed, arguments.budget, arguments.jobs or batch.default_jobs(),
@@ -154,10 +170,12 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     all_full = True
     for path in paths:
         results, elapsed = engine.grade(path, checks, seed, arguments.budget, arguments.verbose, out=out,
-                                        secret_seed=arguments.seed is None and seed != engine.DEFAULT_SEED)
+                                        secret_seed=secret)
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
-            write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))
+            data = gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}")
+            data["extra_data"] = {"containment": contained}  # for the instructor (Gradescope's field for it)
+            write_json(arguments.json, data)
         if arguments.plot:
             drawn = plots.plot_training_of(results, arguments.plot, os.path.basename(path))
             print(f"Wrote {arguments.plot}: the training the solved check saw." if drawn else

@@ -570,63 +570,62 @@ def _probe_linux(how: str) -> dict:
 
 
 def parts(features: Features, own_uid: bool, active: bool = True) -> dict[str, str | None]:
-    """Each part of the containment and how it is ensured here, or None where it is not.
+    """Each part of the containment and what ensures it here, or None where nothing does.
 
     ``own_uid``: the child runs as a user id of its own (the grader runs as root).
     """
     if not active:
-        return {"files": "a user id of its own" if own_uid else None, "network": None,
-                "grader": "a user id of its own" if own_uid else None,
-                "lifetime": "every process of its user id killed" if own_uid else None, "limits": None}
+        uid = "its own user id" if own_uid else None
+        return {"files": None, "network": None, "grader": None, "lifetime": uid and "its user id's processes killed",
+                "limits": None}
     abi = features.get("landlock", 0)
-    namespaces = features.get("namespaces")
-    network = [name for name, present in (("no sockets (seccomp)", features.get("seccomp")),
+    namespaces = bool(features.get("namespaces"))
+    network = [name for name, present in (("no sockets", features.get("seccomp")),
                                           ("a network namespace", namespaces)) if present]
-    grader = []
-    if abi >= 6:
-        grader.append(f"Landlock ABI {abi} (no signal, ptrace or /proc outside)")
-    elif own_uid:
-        grader.append("a user id of its own" + (f", Landlock ABI {abi} (no ptrace or /proc outside)" if abi else ""))
+    # Signals and ptrace need a barrier (a PID namespace hides the grader's number, Landlock 6 scopes signals,
+    # another user id is another user); the grader's command line in /proc needs Landlock.
+    signals = [name for name, present in (("a PID namespace", namespaces), (f"Landlock ABI {abi}", abi >= 6),
+                                          ("its own user id", own_uid)) if present]
+    grader = ", ".join(signals) + (f", Landlock ABI {abi} for /proc" if abi < 6 else "") if signals and abi else None
     lifetime = [name for name, present in (("a PID namespace", namespaces),
-                                           ("every process of its user id killed", own_uid)) if present]
-    return {
-        "files": f"Landlock ABI {abi}" if abi else None,
-        "network": " and ".join(network) or None,
-        "grader": "; ".join(grader) or None,
-        "lifetime": " and ".join(lifetime) or None,
-        "limits": "processes, open files, file size" if hasattr(resource, "RLIMIT_NPROC") else None,
-    }
+                                           ("its user id's processes killed", own_uid)) if present]
+    return {"files": f"Landlock ABI {abi}" if abi else None, "network": ", ".join(network) or None,
+            "grader": grader, "lifetime": ", ".join(lifetime) or None,
+            "limits": "processes, open files, file size"}
 
 
 PART_NAMES = {
-    "files": "reading and writing your files",
+    "files": "your files",
     "network": "the network",
-    "grader": "signalling, tracing or reading the grader's process",
-    "lifetime": "processes that outlive the grade",
-    "limits": "limits on processes, open files and file size",
+    "grader": "the grader's process",
+    "lifetime": "processes outliving the grade",
+    "limits": "limits",
 }
+"""What each part keeps from the submission's code."""
 
 
 def summary(features: Features, own_uid: bool, chosen: str) -> dict:
-    """The containment of this grader process's children, for the report's header and the JSON."""
-    active = chosen != "off" and sys.platform.startswith("linux")
-    found = parts(features, own_uid, active)
+    """The containment of this grader process's children: the report's header line and the JSON's entry."""
+    linux = sys.platform.startswith("linux")
+    found = parts(features, own_uid, chosen != "off" and linux)
     contained = [name for name, how in found.items() if how]
     missing = [name for name, how in found.items() if not how]
+    described = "; ".join(f"{PART_NAMES[name]}: {found[name]}" for name in contained)
     if chosen == "off":
         line = ("Containment: off (--containment off): the submission's code runs with your rights"
-                + (" (as a user id of its own)" if own_uid else "") + ".")
-    elif not sys.platform.startswith("linux"):
+                + (", as a user id of its own" if own_uid else "") + ".")
+    elif not linux:
         line = (f"Containment: none on {platform.system() or sys.platform}: the submission's code can read and write "
                 "your files and use the network; only its time and memory are limited.")
     elif not missing:
-        line = "Containment: on: " + "; ".join(f"{name} by {found[name]}" for name in contained) + "."
+        line = f"Containment: on ({described})."
     else:
-        line = ("Containment: partial: not contained: " + ", ".join(PART_NAMES[name] for name in missing)
-                + "; contained: " + ("; ".join(f"{name} by {found[name]}" for name in contained) or "nothing") + ".")
+        line = (f"Containment: partial: NOT contained: {', '.join(PART_NAMES[name] for name in missing)}"
+                + (f"; contained: {described}" if described else "") + ".")
     return {"mode": chosen, "summary": line, "contained": {name: found[name] for name in contained},
             "not_contained": missing, "landlock_abi": features.get("landlock", 0),
-            "namespaces": bool(features.get("namespaces")), "seccomp": bool(features.get("seccomp"))}
+            "namespaces": bool(features.get("namespaces")), "seccomp": bool(features.get("seccomp")),
+            "own_user_id": own_uid}
 
 
 # -- the child's side ------------------------------------------------------------------

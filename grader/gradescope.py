@@ -6,7 +6,9 @@ Gradescope lays out ``/autograder``: ``source/`` (this bundle), ``submission/``
 from the bundle's ``config.json``, which students never see: it is made
 readable by root alone, and student code runs as a user of its own
 (``grader.sandbox.Unprivileged``), all of whose processes are killed before
-``results.json`` is written.
+``results.json`` is written, and which is contained (``grader.containment``;
+``config.json``'s ``"containment": "required"`` refuses to grade where it
+cannot be; the log's first line says what is contained).
 """
 
 from __future__ import annotations
@@ -17,9 +19,9 @@ import sys
 import time
 from pathlib import Path
 
-from grader import engine, registry, sandbox
+from grader import check, containment, engine, registry, sandbox
 from grader.batch import PREFERRED_NAME
-from grader.report import gradescope
+from grader.report import gradescope, write_json
 
 VISIBILITY = "visible"
 """Students see each check's score and feedback as soon as it is graded: the feedback is the point."""
@@ -60,10 +62,19 @@ def run(root: Path) -> int:
         os.chmod(config_path, 0o600)  # the seed: for root alone; student code runs as a user of its own
     seed = int(os.environ.get(sandbox.SEED_VARIABLE) or config.get("seed", engine.DEFAULT_SEED))
     budget = float(config.get("budget", 600.0))
+    containment.set_mode(config.get("containment"))  # else $GRADER_CONTAINMENT, else auto
+    contained = sandbox.containment_summary()
+    print(contained["summary"], flush=True)  # the autograder's log: the instructor's
+    short = check.short_secret(seed)
+    if short:
+        print(f"grader: warning: {short}", flush=True)
     results_dir = root / "results"
     results_dir.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
     candidate, problem = find_candidate(root / "submission")
+    if contained["mode"] == "required" and contained["not_contained"]:
+        candidate, problem = None, ("The autograder refused to grade: its configuration requires the submission's "
+                                    "code to be contained, and here " + contained["summary"])
     if candidate is None:
         data = results_for_problem(problem)
     else:
@@ -76,7 +87,8 @@ def run(root: Path) -> int:
             test["visibility"] = VISIBILITY
     sandbox.end_every_child()  # nothing the submission started is left to touch results.json
     data["execution_time"] = round(time.monotonic() - start, 3)
-    (results_dir / "results.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+    data["extra_data"] = {"containment": contained}  # not shown to students
+    write_json(str(results_dir / "results.json"), data)  # no symbolic link followed
     print(f"Wrote {results_dir / 'results.json'}: {data['score']:g}/{data['max_score']:g}")
     return 0  # a low score is a result, not an autograder failure
 

@@ -67,7 +67,7 @@ def write_zip(path: str, files: dict[str, bytes | str], executable: set[str] = f
 def bundle(out: str, seed: int | None, budget: float) -> str:
     """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements."""
     if seed is None:
-        seed = secrets.randbelow(2**31)  # the instructor's secret: it lives only inside the bundle
+        seed = secrets.randbits(128)  # the instructor's secret (128 bits: not to be guessed): only inside the bundle
     files: dict[str, bytes | str] = {
         "setup.sh": SETUP_SH,
         "run_autograder": RUN_AUTOGRADER,
@@ -177,7 +177,8 @@ def handout(out: str, on_classroom: bool = False, budget: float = 600.0) -> str:
     lines.append(f"  cd {out} && git init -b main && git add . && git commit -m 'The CartPole kit' && "
                  "git remote add origin <the template repository's URL> && git push -u origin main")
     if on_classroom:
-        lines.append("and add the secret GRADER_SEED (a number) to the repository or the organisation.")
+        lines.append("and add the secret GRADER_SEED (128 random bits as a number: python -c 'import secrets; "
+                     "print(secrets.randbits(128))') to the repository or the organisation.")
     return "\n".join(lines)
 
 
@@ -259,5 +260,6 @@ def main(argv: list[str], out, err) -> int:
         for line in classroom_into(arguments.out, arguments.budget):
             print(line, file=out)
         print(f"Commit and push {arguments.out} as the assignment's template repository, and add the secret "
-              "GRADER_SEED (a number) to the repository or the organisation.", file=out)
+              "GRADER_SEED (128 random bits as a number: python -c 'import secrets; print(secrets.randbits(128))') "
+              "to the repository or the organisation.", file=out)
     return 0

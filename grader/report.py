@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import secrets
 import textwrap
 
 from grader.check import Result
@@ -120,5 +122,31 @@ def gradescope(results: list[Result], execution_time: float, header: str = "") -
 
 
 def write_json(path: str, data: dict) -> None:
-    with open(path, "w", encoding="utf-8") as handle:
-        json.dump(data, handle, indent=2)
+    """Write ``data`` to ``path`` as JSON without following a symbolic link: into a new file beside it (created,
+    never opened if it exists), renamed over ``path`` at once. A link planted at ``path`` (by a submission's
+    process, say) is replaced, its target untouched; a reader never sees half a file."""
+    folder, name = os.path.split(os.path.abspath(path))
+    text = json.dumps(data, indent=2).encode("utf-8")
+    temporary = f".{name}.{secrets.token_hex(8)}.tmp"
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+    posix = os.name == "posix"  # POSIX: the folder opened once, the file made and renamed relative to it
+    directory = os.open(folder, os.O_RDONLY | os.O_DIRECTORY) if posix else None
+    try:
+        where = temporary if posix else os.path.join(folder, temporary)
+        descriptor = os.open(where, flags, 0o666, dir_fd=directory)
+        try:
+            with os.fdopen(descriptor, "wb") as handle:
+                handle.write(text)
+            if posix:
+                os.rename(temporary, name, src_dir_fd=directory, dst_dir_fd=directory)
+            else:
+                os.replace(where, os.path.join(folder, name))
+        except BaseException:
+            try:
+                os.unlink(where, dir_fd=directory)
+            except OSError:
+                pass
+            raise
+    finally:
+        if directory is not None:
+            os.close(directory)
