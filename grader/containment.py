@@ -569,15 +569,16 @@ def _probe_linux(how: str) -> dict:
 # -- what is and is not contained ---------------------------------------------------
 
 
-def parts(features: Features, own_uid: bool, active: bool = True) -> dict[str, str | None]:
+def parts(features: Features, own_uid: bool, active: bool = True, root_id: bool = False) -> dict[str, str | None]:
     """Each part of the containment and what ensures it here, or None where nothing does.
 
-    ``own_uid``: the child runs as a user id of its own (the grader runs as root).
+    ``own_uid``: the child runs as a user id of its own (the grader runs as root). ``root_id``: it runs as root's
+    user id (the grader is root and Python is in a private folder), whose processes the kernel never limits.
     """
     if not active:
         uid = "its own user id" if own_uid else None
         return {"files": None, "network": None, "grader": None, "lifetime": uid and "its user id's processes killed",
-                "limits": None}
+                "processes": None, "limits": None}
     abi = features.get("landlock", 0)
     namespaces = bool(features.get("namespaces"))
     network = [name for name, present in (("no sockets", features.get("seccomp")),
@@ -591,7 +592,7 @@ def parts(features: Features, own_uid: bool, active: bool = True) -> dict[str, s
                                            ("its user id's processes killed", own_uid)) if present]
     return {"files": f"Landlock ABI {abi}" if abi else None, "network": ", ".join(network) or None,
             "grader": grader, "lifetime": ", ".join(lifetime) or None,
-            "limits": "processes, open files, file size"}
+            "processes": None if root_id else f"at most {PROCESS_LIMIT}", "limits": "open files, file size"}
 
 
 PART_NAMES = {
@@ -599,15 +600,16 @@ PART_NAMES = {
     "network": "the network",
     "grader": "the grader's process",
     "lifetime": "processes outliving the grade",
+    "processes": "the number of processes",
     "limits": "limits",
 }
 """What each part keeps from the submission's code."""
 
 
-def summary(features: Features, own_uid: bool, chosen: str) -> dict:
+def summary(features: Features, own_uid: bool, chosen: str, root_id: bool = False) -> dict:
     """The containment of this grader process's children: the report's header line and the JSON's entry."""
     linux = sys.platform.startswith("linux")
-    found = parts(features, own_uid, chosen != "off" and linux)
+    found = parts(features, own_uid, chosen != "off" and linux, root_id)
     contained = [name for name, how in found.items() if how]
     missing = [name for name, how in found.items() if not how]
     described = "; ".join(f"{PART_NAMES[name]}: {found[name]}" for name in contained)

@@ -210,7 +210,7 @@ def containment_summary() -> dict:
     how, own_uid = containment_kind()
     chosen = containment.mode()
     features = containment.probe(how) if chosen != "off" else containment.Features()
-    return containment.summary(features, own_uid, chosen)
+    return containment.summary(features, own_uid, chosen, root_id=runs_as_root() and not own_uid)
 
 
 _PYTHON_FOLDERS: dict[tuple, list[str]] = {}
