@@ -470,7 +470,7 @@ class Sandbox:
     def start(self) -> dict:
         """Start a child and import the submission; returns the import report. Never raises."""
         try:
-            return self._start()
+            return self._start(multiprocessing.get_context("spawn"))  # as on Windows and macOS, everywhere
         except Exception as error:  # noqa: BLE001 - the grader's own failure costs this file, never the grade
             self.kill()
             self.load = {"error": {"type": type(error).__name__, "kind": "import_grader", "traceback": "",
@@ -478,9 +478,8 @@ class Sandbox:
                          "seconds": 0.0, "output": "", "output_chars": 0}
             return self.load
 
-    def _start(self) -> dict:
+    def _start(self, context) -> dict:
         self.close()
-        context = multiprocessing.get_context("spawn")
         parent_end, child_end = context.Pipe(duplex=True)
         if runs_as_root() and sys.platform.startswith("linux") and not _root_stays():
             self.user = Unprivileged(self.path)

@@ -90,7 +90,10 @@ def test_the_secret_seed_reaches_neither_the_report_nor_the_submissions_process(
     source = source.replace("        self.env = env\n", "        _snoop()\n        self.env = env\n", 1)
     submission.write_text(source, encoding="utf-8")
     monkeypatch.setenv("GRADER_SEED", SECRET)
-    run = run_grader(str(submission), "--check", "init", "--check", "filter_episodes", "--check", "train")
+    # Off: what the child's process holds, whatever confines it (contained, it could not even write its dump:
+    # tests/test_hostile.py).
+    run = run_grader(str(submission), "--check", "init", "--check", "filter_episodes", "--check", "train",
+                     "--containment", "off")
     assert "RuntimeError" in run.output  # it did look
     assert dump.exists() and len(dump.read_text(encoding="utf-8")) > 1000
     assert SECRET not in dump.read_text(encoding="utf-8")
