@@ -18,6 +18,12 @@ full run in this checkout and in DIR, alternately (the order swapped every
 pair), because this machine's speed drifts more from minute to minute than
 most changes gain.
 
+With ``--containment PAIRS`` it measures what containing the submission's
+process costs (``grader.containment``): a child started and ended
+(``Sandbox.start`` then ``close``, importing TensorFlow and the solution)
+with containment on and off, alternately, then the template and ``--quick``
+as whole runs (``GRADER_CONTAINMENT=auto`` against ``off``).
+
 Each run is a fresh ``python -m grader`` process, one after the other (never
 side by side), timed from start to exit, as a student or lecturer would run
 it. The full run's time depends on the seed: the solved check trains until
@@ -39,12 +45,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def timed_grader(*arguments: str, root: Path = ROOT) -> dict:
+def timed_grader(*arguments: str, root: Path = ROOT, environment: dict | None = None) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         json_path = Path(folder) / "results.json"
         start = time.monotonic()
         completed = subprocess.run([sys.executable, "-m", "grader", *arguments, "--json", str(json_path)], cwd=root,
-                                   capture_output=True, text=True)
+                                   capture_output=True, text=True, env=environment)
         seconds = time.monotonic() - start
         results = json.loads(json_path.read_text())
     row = {"seconds": seconds, "score": results["score"], "code": completed.returncode}
@@ -107,6 +113,48 @@ def compare(other: Path, pairs: int) -> None:
     print(f"\nMean of {pairs} alternating pairs. " + speed_line(before))
 
 
+CHILD = """
+import json, sys, time
+sys.path.insert(0, {root!r})
+from grader import containment, sandbox
+if __name__ == "__main__":
+    containment.set_mode({mode!r})
+    child = sandbox.Sandbox({path!r}, 1)
+    start = time.perf_counter()
+    load = child.start()
+    child.close()
+    print(json.dumps({{"seconds": time.perf_counter() - start, "ok": "error" not in load}}))
+"""
+
+
+def containment_cost(pairs: int) -> None:
+    """What containment costs a child, and whole runs: on and off alternately, the order swapped every pair."""
+    import os
+
+    seconds = {"auto": [], "off": []}
+    runs = {(run, mode): [] for run in SHORT_RUNS for mode in seconds}
+    before = machine_speed()
+    with tempfile.TemporaryDirectory() as folder:
+        script = Path(folder) / "child.py"
+        for pair in range(pairs):
+            for mode in (("auto", "off") if pair % 2 == 0 else ("off", "auto")):
+                script.write_text(CHILD.format(root=str(ROOT), mode=mode, path=str(ROOT / "agent_solution.py")))
+                done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True)
+                row = json.loads(done.stdout.strip().splitlines()[-1])
+                seconds[mode].append(row["seconds"])
+                print(f"pair {pair + 1}: a child, containment {mode}: {row['seconds']:.2f} s", flush=True)
+                for run, arguments in SHORT_RUNS.items():
+                    environment = {**os.environ, "GRADER_CONTAINMENT": mode}
+                    runs[(run, mode)].append(timed_grader(*arguments, environment=environment)["seconds"])
+    print("\n| what | containment on | off | on minus off |\n|---|---|---|---|")
+    on, off = statistics.median(seconds["auto"]), statistics.median(seconds["off"])
+    print(f"| a child started and ended (median) | {on:.2f} s | {off:.2f} s | {on - off:+.2f} s |")
+    for run in SHORT_RUNS:
+        on, off = statistics.median(runs[(run, "auto")]), statistics.median(runs[(run, "off")])
+        print(f"| {run} (median) | {on:.1f} s | {off:.1f} s | {on - off:+.1f} s |")
+    print(f"\nMedians of {pairs} alternating pairs. " + speed_line(before))
+
+
 BEFORE = {
     "the solution": "default seed 123 s; seeds 1-3: median 130 s, max 251 s",
     "a student-style agent": "403 s and 451 s",
@@ -139,7 +187,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="seeds for the solution's full runs")
     parser.add_argument("--compare", type=Path, metavar="DIR", help="another checkout of the kit to time against")
     parser.add_argument("--pairs", type=int, default=3, help="alternating pairs of runs with --compare (default: 3)")
+    parser.add_argument("--containment", type=int, metavar="PAIRS",
+                        help="what containment costs: a child and the short runs, on and off, PAIRS times")
     arguments = parser.parse_args()
+    if arguments.containment:
+        containment_cost(arguments.containment)
+        return
     if arguments.compare is not None:
         if not (arguments.compare / "grader").is_dir():
             parser.error(f"{arguments.compare} is not a checkout of the kit (it has no grader/)")

@@ -57,9 +57,13 @@ import ctypes
 import errno
 import os
 import platform
-import resource
 import sys
 import threading
+
+try:
+    import resource
+except ImportError:  # Windows: no limits of this kind, and nothing here is called there
+    resource = None
 
 MODES = ("auto", "required", "off")
 MODE_VARIABLE = "GRADER_CONTAINMENT"

@@ -34,7 +34,7 @@ from __future__ import annotations
 import atexit
 import json
 import os
-import select
+import queue
 import subprocess
 import sys
 import tempfile
@@ -232,7 +232,7 @@ class _Server:
     def __init__(self) -> None:
         self.process: subprocess.Popen | None = None
         self.home: str | None = None
-        self.buffer = bytearray()
+        self.answers: queue.Queue | None = None
         self.lock = threading.Lock()
         self.sources: list = []
         """[module name, source] of what the rebuild process runs: grader.network sets them when it is imported."""
@@ -248,7 +248,9 @@ class _Server:
         self.process = subprocess.Popen(
             [sys.executable, "-c", BOOT, json.dumps(excluded)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL, cwd=self.home, env=environment, start_new_session=True)
-        self.buffer = bytearray()
+        self.answers = queue.Queue()
+        threading.Thread(target=_read_answers, args=(self.process.stdout, self.answers), daemon=True,
+                         name="grader-rebuild-answers").start()
         chosen = containment.mode()
         features = containment.probe("user") if chosen != "off" else containment.Features()
         plan = {"landlock": features.get("landlock", 0), "seccomp": features.get("seccomp", False),
@@ -283,21 +285,7 @@ class _Server:
     def _reply(self, deadline: float):
         """The rebuild process's next answer as data; ServerFailed (and it stopped) for none within the deadline,
         more memory than its limit, its end, or anything that is not an answer."""
-        descriptor = self.process.stdout.fileno()
         while True:
-            if len(self.buffer) >= 4:
-                size = int.from_bytes(self.buffer[:4], "big")
-                if size > 256 * 1024 * 1024:
-                    self.stop()
-                    raise ServerFailed("it sent an answer too large to be one")
-                if len(self.buffer) >= 4 + size:
-                    frame = bytes(self.buffer[4:4 + size])
-                    del self.buffer[:4 + size]
-                    try:
-                        return wire.loads(frame)
-                    except Exception:  # noqa: BLE001 - not data: never the grader's crash
-                        self.stop()
-                        raise ServerFailed("it sent something that is not data") from None
             now = time.monotonic()
             if now > deadline:
                 self.stop()
@@ -306,14 +294,19 @@ class _Server:
             if memory is not None and memory > memory_limit():
                 self.stop()
                 raise ServerFailed(f"it needed more than {memory_limit() // 2**20:,} MB of memory")
-            readable, _, _ = select.select([descriptor], [], [], min(0.1, deadline - now))
-            if readable:
-                chunk = os.read(descriptor, 1 << 20)
-                if not chunk:
-                    code = self.process.poll()
-                    self.stop()
-                    raise ServerFailed(f"it ended (exit code {code})")
-                self.buffer += chunk
+            try:
+                frame = self.answers.get(timeout=min(0.1, max(deadline - now, 0.001)))
+            except queue.Empty:
+                continue
+            if frame is None:
+                code = self.process.poll()
+                self.stop()
+                raise ServerFailed(f"it ended (exit code {code})")
+            try:
+                return wire.loads(frame)
+            except Exception:  # noqa: BLE001 - not data: never the grader's crash
+                self.stop()
+                raise ServerFailed("it sent something that is not data") from None
 
     def ask(self, request: dict, timeout: float) -> dict:
         """One request, one answer (a dict); ServerFailed when there is none."""
@@ -336,6 +329,26 @@ class _Server:
                 self.stop()
                 raise ServerFailed("it answered something that is not an answer")
             return reply
+
+
+def _read_answers(stream, answers: queue.Queue) -> None:
+    """The rebuild process's answers, one frame each, into ``answers``; None when it ends (or sends one that
+    cannot be an answer). A thread: waiting on a pipe with select does not work everywhere (Windows)."""
+    try:
+        while True:
+            header = stream.read(4)
+            if len(header) < 4:
+                break
+            size = int.from_bytes(header, "big")
+            if size > 256 * 1024 * 1024:
+                break
+            data = stream.read(size)
+            if len(data) < size:
+                break
+            answers.put(data)
+    except (OSError, ValueError):
+        pass
+    answers.put(None)
 
 
 SERVER = _Server()

@@ -330,6 +330,24 @@ class _Frames:
             self.buffer += chunk
 
 
+class _PolledFrames:
+    """The same as _Frames where a pipe cannot be waited for with select (Windows' named pipes): through the
+    connection's own poll and recv_bytes."""
+
+    def __init__(self, connection, limit: int):
+        self.connection = connection
+        self.limit = limit
+
+    def next(self, timeout: float) -> bytes | None:
+        if not self.connection.poll(timeout):
+            return None
+        return self.connection.recv_bytes(maxlength=self.limit)
+
+
+def _frames_of(connection, limit: int = 64 * 1024 * 1024):
+    return _Frames(connection.fileno(), limit) if os.name == "posix" else _PolledFrames(connection, limit)
+
+
 def _text(value, most: int = 20_000) -> str:
     return value[:most] if isinstance(value, str) else ("" if value is None else repr(value)[:most])
 
@@ -507,7 +525,7 @@ class Sandbox:
                         os.environ["OPENBLAS_NUM_THREADS"] = threads
         child_end.close()
         self.connection = parent_end
-        self.frames = _Frames(parent_end.fileno(), 64 * 1024 * 1024)
+        self.frames = _frames_of(parent_end)
         self.starts += 1
         start = time.monotonic()
         self.free_at_start = _free_bytes(plan["workdir"]) if plan else None
