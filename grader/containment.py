@@ -456,37 +456,39 @@ def python_folders(kit_root: str, private: list[str]) -> list[str]:
     return list(dict.fromkeys(found))
 
 
-_NEIGHBOURS: dict[str, bool] = {}
+_NEIGHBOURS: dict[str, set[str]] = {}
 _NEIGHBOURS_LOCK = threading.Lock()
+
+
+def _agent_files(folder: str) -> set[str]:
+    """The .py and .ipynb files of ``folder`` that define an Agent (read once per folder and grader process)."""
+    with _NEIGHBOURS_LOCK:
+        if folder in _NEIGHBOURS:
+            return _NEIGHBOURS[folder]
+    found = set()
+    try:
+        entries = sorted(os.listdir(folder))
+    except OSError:
+        entries = []
+    for name in entries:
+        if name.endswith((".py", ".ipynb")):
+            try:
+                with open(os.path.join(folder, name), "rb") as handle:
+                    if b"class Agent" in handle.read(2_000_000):
+                        found.add(name)
+            except OSError:
+                continue
+    with _NEIGHBOURS_LOCK:
+        _NEIGHBOURS[folder] = found
+    return found
 
 
 def folder_is_its_own(path: str) -> bool:
     """Whether the submission's folder is its own: no other .py or .ipynb beside it defines an Agent (in a batch
     folder of files, or the kit's folder with the solution, the others do). Then the child may read the folder
     (its helpers); else only its file."""
-    folder = os.path.dirname(os.path.abspath(path))
-    with _NEIGHBOURS_LOCK:
-        key = folder + "\0" + os.path.basename(path)
-        if key in _NEIGHBOURS:
-            return _NEIGHBOURS[key]
-    own = True
-    try:
-        entries = sorted(os.listdir(folder))
-    except OSError:
-        entries = []
-    for name in entries:
-        if name == os.path.basename(path) or not name.endswith((".py", ".ipynb")):
-            continue
-        try:
-            with open(os.path.join(folder, name), "rb") as handle:
-                if b"class Agent" in handle.read(2_000_000):
-                    own = False
-                    break
-        except OSError:
-            continue
-    with _NEIGHBOURS_LOCK:
-        _NEIGHBOURS[key] = own
-    return own
+    folder, name = os.path.split(os.path.abspath(path))
+    return not (_agent_files(folder) - {name})
 
 
 def read_rules(plan: dict) -> list[tuple[str, int]]:
