@@ -123,7 +123,8 @@ if __name__ == "__main__":
     start = time.perf_counter()
     load = child.start()
     child.close()
-    print(json.dumps({{"seconds": time.perf_counter() - start, "ok": "error" not in load}}))
+    print(json.dumps({{"seconds": time.perf_counter() - start, "ok": "error" not in load,
+                      "parent": child.containment_seconds, "child": child.child_containment_seconds}}))
 """
 
 
@@ -132,6 +133,7 @@ def containment_cost(pairs: int) -> None:
     import os
 
     seconds = {"auto": [], "off": []}
+    steps = {"parent": [], "child": []}
     runs = {(run, mode): [] for run in SHORT_RUNS for mode in seconds}
     before = machine_speed()
     with tempfile.TemporaryDirectory() as folder:
@@ -142,13 +144,21 @@ def containment_cost(pairs: int) -> None:
                 done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True)
                 row = json.loads(done.stdout.strip().splitlines()[-1])
                 seconds[mode].append(row["seconds"])
-                print(f"pair {pair + 1}: a child, containment {mode}: {row['seconds']:.2f} s", flush=True)
+                if mode == "auto":
+                    steps["parent"].append(row["parent"])
+                    steps["child"].append(row["child"])
+                print(f"pair {pair + 1}: a child, containment {mode}: {row['seconds']:.2f} s (containment's own steps: "
+                      f"{row['parent'] * 1000:.0f} ms in the grader, {row['child'] * 1000:.0f} ms in the child)",
+                      flush=True)
                 for run, arguments in SHORT_RUNS.items():
                     environment = {**os.environ, "GRADER_CONTAINMENT": mode}
                     runs[(run, mode)].append(timed_grader(*arguments, environment=environment)["seconds"])
     print("\n| what | containment on | off | on minus off |\n|---|---|---|---|")
     on, off = statistics.median(seconds["auto"]), statistics.median(seconds["off"])
     print(f"| a child started and ended (median) | {on:.2f} s | {off:.2f} s | {on - off:+.2f} s |")
+    parent, child = statistics.median(steps["parent"]), statistics.median(steps["child"])
+    print(f"| containment's own steps for a child (median): in the grader (plan, folder, end) and in the child "
+          f"(namespaces, limits, Landlock, seccomp) | {parent + child:.3f} s | - | {parent + child:+.3f} s |")
     for run in SHORT_RUNS:
         on, off = statistics.median(runs[(run, "auto")]), statistics.median(runs[(run, "off")])
         print(f"| {run} (median) | {on:.1f} s | {off:.1f} s | {on - off:+.1f} s |")

@@ -461,6 +461,10 @@ class Sandbox:
         self.contained: dict | None = None
         """What the child applied of its containment (grader.containment), as it said before any student code."""
         self.free_at_start: int | None = None
+        self.containment_seconds = 0.0
+        """What containing the child cost this process so far (its plan, its folder, waiting for its end)."""
+        self.child_containment_seconds = 0.0
+        """What the children said containing themselves cost them (benchmarks/grader_time.py)."""
 
     # -- life cycle ----------------------------------------------------------
 
@@ -504,7 +508,9 @@ class Sandbox:
             user = {"uid": self.user.uid, "home": self.user.home, "path": self.user.path}
         else:
             user = None
+        began = time.perf_counter()
         plan = self._plan()
+        self.containment_seconds += time.perf_counter() - began
         self.process = context.Process(target=worker.main, args=(child_end, self.path, self.seed, KIT_ROOT, user, plan),
                                        daemon=True, name="grader-submission")
         with _SPAWNING:  # the spawned interpreter inherits os.environ as it is now: without the grader's seed
@@ -560,7 +566,8 @@ class Sandbox:
         failed = [_text(item, 300) for item in applied.get("failed", [])] if isinstance(
             applied.get("failed", []), list) else ["?"]
         self.contained = {"failed": failed, "landlock": applied.get("landlock", 0),
-                          "namespaces": bool(applied.get("namespaces")), "seccomp": bool(applied.get("seccomp"))}
+                          "namespaces": bool(applied.get("namespaces")), "seccomp": bool(applied.get("seccomp")),
+                          "seconds": _number(applied.get("seconds"))}
         worker, reaper = applied.get("pid"), applied.get("reaper")
         if applied.get("namespaces") and not (_is_pid(worker) and _is_pid(reaper) and _parent_of(worker) == reaper
                                               and _parent_of(reaper) == self.process.pid):
@@ -569,6 +576,7 @@ class Sandbox:
         self.contained["pid"], self.contained["reaper"] = (worker, reaper) if _is_pid(worker) else (None, None)
         if isinstance(applied.get("threads"), int) and applied["threads"] > 1:
             failed.append(f"Landlock: {applied['threads']} threads were running, only one is confined")
+        self.child_containment_seconds += self.contained["seconds"]
         if not failed:
             return None
         if plan["mode"] == "required":
@@ -590,6 +598,7 @@ class Sandbox:
                 self.process.kill()
                 self.process.join(timeout=5.0)
             self._end_group()
+        began = time.perf_counter()
         reaper = (self.contained or {}).get("reaper")
         if reaper:  # its death kills every process left in the child's PID namespace
             for _attempt in range(100):
@@ -607,6 +616,7 @@ class Sandbox:
         if self.workdir is not None:
             shutil.rmtree(self.workdir, ignore_errors=True)
             self.workdir = None
+        self.containment_seconds += time.perf_counter() - began
         if self.connection is not None:
             self.connection.close()
         self.process = None

@@ -115,6 +115,7 @@ def contain(user: dict | None, plan: dict | None = None) -> dict:
     grader.containment); become ``user`` (when the grader runs as root); die with the grader (Linux).
 
     Returns what was applied so far (the rest comes after TensorFlow's import, ``containment.confine``)."""
+    began = time.perf_counter()
     if hasattr(os, "setsid"):
         try:
             os.setsid()
@@ -134,6 +135,7 @@ def contain(user: dict | None, plan: dict | None = None) -> dict:
     home = user["home"] if user is not None else plan["workdir"] if plan else None
     if home is not None:
         os.environ.update(HOME=home, USER="grader-child", LOGNAME="grader-child", TMPDIR=home)
+    applied["seconds"] = time.perf_counter() - began  # what containing itself cost (benchmarks/grader_time.py)
     return applied
 
 
@@ -187,7 +189,10 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
     if plan:
         # Before any student code: Landlock, seccomp and the limits, told to the grader while nothing of the
         # submission has run that could change what is said.
-        channel.send(("contained", containment.confine(plan, applied)))
+        began = time.perf_counter()
+        applied = containment.confine(plan, applied)
+        applied["seconds"] = applied.get("seconds", 0.0) + time.perf_counter() - began
+        channel.send(("contained", applied))
     child = Child(channel, path, seed)
     load: dict[str, Any] = {}
     start = time.perf_counter()
