@@ -10,7 +10,8 @@ import argparse
 import os
 import sys
 
-from grader import batch, check, containment, engine, packaging, plots, registry, sandbox
+from grader import batch, containment, engine, packaging, plots, registry, sandbox
+from grader.check import short_secret
 from grader.report import gradescope, printable_everywhere, write_json
 
 
@@ -160,7 +161,7 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         return 2
     print(contained["summary"], file=out, flush=True)
     secret = arguments.seed is None and seed != engine.DEFAULT_SEED
-    short = check.short_secret(seed) if secret else None
+    short = short_secret(seed) if secret else None
     if short:
         print(f"grader: warning: {short}", file=err, flush=True)
     checks = selected_checks(arguments)

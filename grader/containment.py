@@ -91,6 +91,8 @@ FILE_SIZE_LIMIT = 64 * 1024 * 1024
 """Bytes of one file the child writes (a saved model of the exercise is under 1 MB)."""
 DISK_LIMIT = 512 * 1024 * 1024
 """Bytes the child's working folder may hold before the grader stops it."""
+FILES_LIMIT = 200_000
+"""Files (inodes) the child may make before the grader stops it."""
 
 # -- the kernel's constants ------------------------------------------------------
 

@@ -22,7 +22,7 @@ import time
 from typing import Any
 
 from grader import containment, registry, wire, worker
-from grader.check import derive_seed, seed_for_child
+from grader.check import seed_for_child
 
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SEED_VARIABLE = "GRADER_SEED"
@@ -231,8 +231,8 @@ def _warn_once(text: str) -> None:
         print(f"grader: warning: {text}", file=sys.stderr, flush=True)
 
 
-def folder_bytes(folder: str, most: int = 200_000) -> int:
-    """Bytes the files below ``folder`` take on disk (at most ``most`` entries are looked at)."""
+def folder_bytes(folder: str, most: int = 250_000) -> tuple[int, int]:
+    """(bytes the files below ``folder`` take on disk, entries), looking at ``most`` entries at most."""
     total, seen, pending = 0, 0, [folder]
     while pending and seen < most:
         try:
@@ -248,13 +248,14 @@ def folder_bytes(folder: str, most: int = 200_000) -> int:
                         continue
         except OSError:
             continue
-    return total
+    return total, seen
 
 
-def _free_bytes(folder: str) -> int | None:
+def _free_bytes(folder: str) -> tuple[int, int] | None:
+    """(bytes, files) that can still be made on ``folder``'s filesystem."""
     try:
         stats = os.statvfs(folder)
-        return stats.f_bavail * stats.f_frsize
+        return stats.f_bavail * stats.f_frsize, stats.f_favail
     except (OSError, AttributeError):
         return None
 
@@ -460,7 +461,7 @@ class Sandbox:
         """The child's fresh working folder, when it is contained and not a user of its own (whose home it is)."""
         self.contained: dict | None = None
         """What the child applied of its containment (grader.containment), as it said before any student code."""
-        self.free_at_start: int | None = None
+        self.free_at_start: tuple[int, int] | None = None
         self.containment_seconds = 0.0
         """What containing the child cost this process so far (its plan, its folder, waiting for its end)."""
         self.child_containment_seconds = 0.0
@@ -739,9 +740,14 @@ class Sandbox:
         if folder is None or self.free_at_start is None:
             return None
         free = _free_bytes(folder)
-        if free is None or self.free_at_start - free <= containment.DISK_LIMIT:
+        if free is None:
             return None
-        used = folder_bytes(folder)  # the disk may have filled for another reason: count its own folder
+        if (self.free_at_start[0] - free[0] <= containment.DISK_LIMIT
+                and self.free_at_start[1] - free[1] <= containment.FILES_LIMIT):
+            return None
+        used, files = folder_bytes(folder)  # the disk may have filled for another reason: count its own folder
+        if files > containment.FILES_LIMIT:
+            return f"made more than {containment.FILES_LIMIT:,} files and was stopped"
         if used <= containment.DISK_LIMIT:
             return None
         return (f"wrote more than {containment.DISK_LIMIT // 2**20:,} MB of files ({used // 2**20:,} MB) and was "
