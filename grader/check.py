@@ -98,7 +98,7 @@ def derive_seed(seed: int, purpose: str) -> int:
 
 def seed_for_child(seed: int) -> int:
     """The submission's process's own seed: 128 bits, derived like ``derive_seed``."""
-    digest = hashlib.sha256(seed_key(seed) + b":child").digest()
+    digest = hashlib.sha256(seed_key(seed) + b":child process").digest()
     return int.from_bytes(digest[:16], "little")
 
 
