@@ -15,8 +15,9 @@ import os
 import sys
 from typing import Callable
 
-from grader import (actions, batch, classroom, classroom50, engine, gradescope_defaults, messages, packaging, plots,
-                    registry, sandbox)
+from grader import (actions, batch, classroom, classroom50, containment, engine, gradescope_defaults, messages,
+                    packaging, plots, registry, sandbox)
+from grader.check import short_secret
 from grader.report import gradescope, printable_everywhere, write_json
 
 DEFAULT_SUBMISSION = "agent_template.py"
@@ -139,6 +140,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="read the grader's seed from this file (empty: the default seed); GitHub Classroom's "
                              "workflow writes its secret there, where a step's environment cannot carry it")
     parser.add_argument("--json", metavar="PATH", help="write Gradescope's results.json schema to PATH")
+    parser.add_argument("--containment", choices=containment.MODES, default=None,
+                        help="confine the submissions' code (Linux: Landlock, namespaces, no sockets, limits): auto "
+                             "(the default, or $GRADER_CONTAINMENT) uses what the kernel allows and says what it "
+                             "does not; required refuses to grade where anything is not contained; off is for "
+                             "debugging the grader")
     parser.add_argument("--plot", metavar="PATH.png", type=file_ending_in(".png"),
                         help="draw what the solved check saw of the training (mean and bound per iteration, the "
                              "check-ups, the evaluation) to PATH.png")
@@ -321,7 +327,7 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         print(list_checks(arguments.markdown) if arguments.list else messages.listing(registry.message_tables()),
               file=out)
         return 0
-    return grade(arguments, selected_checks(arguments), out)
+    return grade(arguments, selected_checks(arguments), out, err)
 
 
 def selected_checks(arguments) -> list:
@@ -332,8 +338,19 @@ def selected_checks(arguments) -> list:
     return list(registry.CHECKS)
 
 
-def grade(arguments: argparse.Namespace, checks: list, out) -> int:
-    """Grade the paths (as a class in batch mode); the exit code: 0 when every check earned all its points."""
+def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
+    """Grade the paths (as a class in batch mode); the exit code: 0 when every check earned all its points, 2 when
+    --containment required cannot be had here."""
+    containment.set_mode(arguments.containment)
+    contained = sandbox.containment_summary()
+    if contained["mode"] == "required" and contained["not_contained"]:
+        print(f"python -m grader: error: --containment required, and here "
+              f"{contained['summary'][len('Containment: '):]}", file=err or sys.stderr)
+        return 2
+    print(contained["summary"], file=out, flush=True)
+    short = short_secret(arguments.seed) if arguments.secret_seed else None
+    if short:
+        print(f"grader: warning: {short}", file=err or sys.stderr, flush=True)
     if in_batch_mode(arguments):
         return batch.grade_batch(arguments.paths, checks, arguments.seed, arguments.budget,
                                  arguments.jobs or batch.default_jobs(), arguments.csv, arguments.json_dir,
@@ -344,7 +361,9 @@ def grade(arguments: argparse.Namespace, checks: list, out) -> int:
                                         secret_seed=arguments.secret_seed)
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
-            write_json(arguments.json, gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}"))
+            data = gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}")
+            data["extra_data"] = {"containment": contained}  # for the instructor (Gradescope's field for it)
+            write_json(arguments.json, data)
         if arguments.plot:
             drawn = plots.plot_training_of(results, arguments.plot, os.path.basename(path))
             print(f"Wrote {arguments.plot}: the training the solved check saw." if drawn else
@@ -378,4 +397,5 @@ def hand_out(command: str, arguments: argparse.Namespace) -> list[str]:
         return [packaging.handout(arguments.out, arguments.classroom, arguments.budget)]
     return [classroom50.RETIRED, *packaging.classroom_into(arguments.out, arguments.budget),
             f"Commit and push {arguments.out} as the assignment's template repository, and add the secret "
-            f"{sandbox.SEED_VARIABLE} (a number) to the repository or the organisation."]
+            f"{sandbox.SEED_VARIABLE} (128 random bits as a number: python -c 'import secrets; "
+            "print(secrets.randbits(128))') to the repository or the organisation."]

@@ -67,7 +67,7 @@ def bundle(out: str, seed: int | None, budget: float, alongside: bool = False) -
     """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements; by default
     fitted to a new assignment's limits (grader.gradescope_defaults)."""
     if seed is None:
-        seed = secrets.randbelow(2**31)  # the instructor's secret: it lives only inside the bundle
+        seed = secrets.randbits(128)  # the instructor's secret (128 bits: not to be guessed): only inside the bundle
     files: dict[str, bytes | str] = {
         "setup.sh": SETUP_SH,
         "run_autograder": RUN_AUTOGRADER,

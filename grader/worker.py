@@ -17,6 +17,7 @@ import sys
 import time
 from typing import Any
 
+from grader import containment
 from grader.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
 
 
@@ -35,7 +36,7 @@ def run_operation(child: Child, name: str, arguments: dict) -> dict:
                                "message": f"the grader asked for an unknown operation {name!r}"}
             return _finished(result, output, start, child)
         if getattr(operation, "reseed", True):
-            child.seed_everything(child.seed)
+            child.seed_everything(child.seed % 2**32)  # 128 bits; NumPy's global seed takes 32
         result["value"] = operation(child, **arguments)
     except BaseException as error:  # noqa: BLE001 - student code may raise anything, SystemExit too
         result["error"] = describe_error(error, child.path)
@@ -103,21 +104,9 @@ def load_submission(path: str) -> tuple[Any, dict]:
     return module, counts
 
 
-def contain(user: dict | None) -> None:
-    """Lead a process group of its own, which the grader ends with the grade; become ``user`` (when the grader
-    runs as root); die with the grader (Linux)."""
-    if hasattr(os, "setsid"):
-        try:
-            os.setsid()
-        except OSError:
-            pass
-    if user is not None:  # no way back: from here on nothing of root's is within reach
-        os.environ.update(HOME=user["home"], USER="grader-child", LOGNAME="grader-child", TMPDIR=user["home"])
-        os.chdir(user["home"])
-        os.setgroups([])
-        os.setgid(user["uid"])
-        os.setuid(user["uid"])
-    if sys.platform.startswith("linux"):  # after setuid, which clears the parent-death signal
+def die_with_parent() -> None:
+    """The parent-death signal (Linux); setuid and fork clear it."""
+    if sys.platform.startswith("linux"):
         try:
             import ctypes
             import signal
@@ -139,15 +128,47 @@ def resolve_operations(keys: list[str]) -> dict:
     return table
 
 
+def contain(user: dict | None, plan: dict | None = None) -> dict:
+    """Lead a process group of its own, which the grader ends with the grade; make the namespaces (``plan``,
+    grader.containment); become ``user`` (when the grader runs as root); die with the grader (Linux).
+
+    Returns what was applied so far (the rest comes after TensorFlow's import, ``containment.confine``)."""
+    began = time.perf_counter()
+    if hasattr(os, "setsid"):
+        try:
+            os.setsid()
+        except OSError:
+            pass
+    applied = containment.before_user(plan) if plan else {"failed": []}
+    if user is not None:  # no way back: from here on nothing of root's is within reach
+        os.chdir(user["home"])
+        os.setgroups([])
+        os.setgid(user["uid"])
+        os.setuid(user["uid"])
+    die_with_parent()
+    if plan:
+        os.chdir(plan["workdir"])
+        containment.after_user(plan, applied)  # with namespaces, it returns in a new process, inside them
+        die_with_parent()
+    home = user["home"] if user is not None else plan["workdir"] if plan else None
+    if home is not None:
+        os.environ.update(HOME=home, USER="grader-child", LOGNAME="grader-child", TMPDIR=home)
+    applied["seconds"] = time.perf_counter() - began  # what containing itself cost (benchmarks/grader_time.py)
+    return applied
+
+
 def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None,
-         operations: list[str] = ()) -> None:
+         operations: list[str] = (), plan: dict | None = None) -> None:
     """Entry point of the child process (started with the spawn method).
 
     ``user``: the unprivileged user to become ({"uid", "home", "path"}: its
-    id, its home, the copy of the file it can read), when the grader runs as root.
-    ``operations``: the keys of what the grader may ask it to run (``grader.sandbox.operation_key``).
+    id, its home, the copy of the file it can read), when the grader runs as
+    root. ``operations``: the keys of what the grader may ask it to run
+    (``grader.sandbox.operation_key``). ``plan``: how to confine itself
+    (``grader.containment``; None: not at all).
     """
-    contain(user)
+    applied = contain(user, plan)
+    sys.dont_write_bytecode = True  # no __pycache__ beside the student's file
     if user is not None and user["path"] != path:
         shown_as[user["path"]] = path
         path = user["path"]
@@ -182,10 +203,19 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
 
         tf.config.threading.set_inter_op_parallelism_threads(1)
         tf.config.threading.set_intra_op_parallelism_threads(1)
+        import keras  # noqa: F401 - read now, before the filesystem's rules narrow what can be read
     except Exception:  # the import error is reported when the submission needs it
         pass
+    table = resolve_operations(list(operations))  # the kit's modules, read before the rules narrow what can be
+    if plan:
+        # Before any student code: Landlock, seccomp and the limits, told to the grader while nothing of the
+        # submission has run that could change what is said.
+        began = time.perf_counter()
+        applied = containment.confine(plan, applied)
+        applied["seconds"] = applied.get("seconds", 0.0) + time.perf_counter() - began
+        channel.send(("contained", applied))
     child = Child(channel, path, seed)
-    child.operations = resolve_operations(list(operations))
+    child.operations = table
     load: dict[str, Any] = {}
     start = time.perf_counter()
     try:

@@ -16,7 +16,7 @@ import time
 from grader import wire
 
 
-def main(connection, path: str, seed: int, kit_root: str, user=None, operations=()) -> None:
+def main(connection, path: str, seed: int, kit_root: str, user=None, operations=(), plan=None) -> None:
     name = os.path.basename(path)
     if name == "import-hangs":
         time.sleep(60)
@@ -25,6 +25,8 @@ def main(connection, path: str, seed: int, kit_root: str, user=None, operations=
     if name == "garbage":
         connection.send_bytes(b"\xff not json")
         time.sleep(60)
+    if plan:  # the real child confines itself first and says so: this one applies nothing and says that
+        connection.send_bytes(wire.dumps(("contained", {"failed": [], "landlock": 0, "seconds": 0.0})))
     connection.send_bytes(wire.dumps(("ready", {"counts": {}, "seconds": 0.0, "output": "", "output_chars": 0})))
     while True:
         kind, operation, arguments = wire.loads(connection.recv_bytes())
