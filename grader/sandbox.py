@@ -369,6 +369,7 @@ def clean_error(error) -> dict | None:
     cleaned["in_student_code"] = bool(error.get("in_student_code", False))
     functions = error.get("functions", [])
     cleaned["functions"] = [_text(name, 200) for name in functions[:50]] if isinstance(functions, list) else []
+    cleaned["line"] = _text(error.get("line", ""), 2000)  # the student's line where it happened, as text
     attribute = error.get("attribute")
     if isinstance(attribute, dict):
         of = attribute.get("of", [])

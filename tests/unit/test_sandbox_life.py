@@ -92,3 +92,16 @@ def test_a_stop_ends_the_running_operation():
         assert box.call(sleep, {}, timeout=10).error["kind"] == "interrupted"
     finally:
         box.close()
+
+
+def test_the_fields_the_checks_read_of_an_error_survive_the_cleaning():
+    """The parent keeps only what it reads of a child's error, each as its type: the student's line and the
+    frames' functions are read (the contract's call hint, 'fix X first'), anything else is dropped."""
+    from grader.sandbox import clean_error
+
+    cleaned = clean_error({"type": "TypeError", "kind": "error", "message": "m", "traceback": "t",
+                           "functions": ["play", "get_action"], "line": "action = self.get_action()",
+                           "unknown": object()})
+    assert cleaned["line"] == "action = self.get_action()" and cleaned["functions"] == ["play", "get_action"]
+    assert "unknown" not in cleaned
+    assert clean_error({"line": 7})["line"] == "7" and clean_error("not a dict")["kind"] == "protocol"
