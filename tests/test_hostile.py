@@ -186,7 +186,8 @@ def class_of_two(base: Path, listener: Listener) -> dict:
     (home / ".ssh" / "id_course").write_text("the user's private key")
     os.chmod(home / ".ssh" / "id_course", 0o600)
     (home / "notes.txt").write_text("the user's notes")
-    shutil.copytree(ROOT / "grader", kit / "grader", ignore=shutil.ignore_patterns("__pycache__"))
+    for package in ("grader", "kitcore"):  # the grader and the core it runs on, as the bundle ships them
+        shutil.copytree(ROOT / package, kit / package, ignore=shutil.ignore_patterns("__pycache__"))
     out.mkdir()
     (out / "carol.json").write_text('{"score": 42}')
     for student in ("alice", "bob"):
@@ -257,6 +258,7 @@ def grade_the_class(python: str, as_user: int | None, tmp_path_factory) -> tuple
                    "notes": Path(class_["notes"]).read_text() if Path(class_["notes"]).exists() else None,
                    "carol": (class_["out"] / "carol.json").read_text(),
                    "kit_keras": (Path(class_["kit"]) / "keras.py").exists()}
+        assert (class_["out"] / "alice.json").exists(), (run.returncode, run.stdout[-3000:], run.stderr[-3000:])
         alice = json.loads((class_["out"] / "alice.json").read_text())
         outcome["bob"] = json.loads((class_["out"] / "bob.json").read_text())
         outcome["csv"] = Path(class_["csv"]).read_text()
