@@ -48,6 +48,8 @@ MESSAGES = Messages(
     train_does_not_run="not attempted: train() does not run (see the train check); fix it first.",
     balances_untrained="not attempted: before any training the network already averaged {mean:.1f} (see the train "
                        "check); points are for what train() learns.",
+    weights_replaced="not attempted: train() put weights in place of the network instead of learning them (see "
+                     "the train check); points are for what train() learns.",
     no_better_than_random="not attempted: train() does not beat random play (the train check's best round averaged "
                           "{best:.1f} over the grader's episodes; random actions average {random}); make it learn "
                           "first.",
@@ -77,6 +79,8 @@ def not_attempted(ctx: Context) -> Said | None:
     train_result = ctx.results.get(train.CHECK.id)
     if train_result is None:
         return None
+    if train_result.facts.get("replaced") is not None:
+        return MESSAGES.weights_replaced()
     if train_result.score == 0 and train_result.has(*TRAIN_DID_NOT_RUN):
         return MESSAGES.train_does_not_run()
     untrained = train_result.facts.get("balances_untrained")
@@ -102,6 +106,8 @@ def check_solved(ctx: Context, result: Result) -> None:
     budget = min(ctx.budget, ctx.remaining() - training.EVALUATION_RESERVE)
     ctx.progress(f"  training in rounds (budget {budget:.0f} s)")
     outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, functools.partial(checkup, ctx, result))
+    if outcome.flags:
+        result.facts["flags"] = outcome.flags
     if outcome.crashed:
         return
     evaluation = grader_test(ctx, result, 2, FINAL_TEST, "solved:final", evaluation_timeout(ctx), "the evaluation",
@@ -134,6 +140,7 @@ def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budg
                                  pass_error=FINAL_TEST.pass_error)
     scheme = MESSAGES.scheme(bar=SOLVED_BAR, points=result.max_score, share=PARTIAL_SHARE)
     result.score = solved_score(mean, result.max_score)
+    result.facts["network"] = outcome.network
     result.facts["curve"] = curve = {**outcome.curve, "final": mean, "final_episodes": len(totals),
                                      "bar": SOLVED_BAR}
     shapes = training.training_shape(curve)

@@ -63,6 +63,10 @@ def check_train(ctx: Context, result: Result) -> None:
     outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, TRAIN_TIME_LIMIT, checkup)
     if outcome.balances_untrained is not None:
         result.facts["balances_untrained"] = outcome.balances_untrained
+    if outcome.replaced is not None:
+        result.facts["replaced"] = outcome.replaced
+    if outcome.flags:
+        result.facts["flags"] = outcome.flags
     if outcome.crashed:
         return
     result.details.append(training.fresh_detail(outcome.fresh_mean))

@@ -21,7 +21,7 @@ from typing import Callable, Iterable, NamedTuple
 import gymnasium as gym
 import numpy as np
 
-from grader import network
+from grader import lineage, network
 from grader.check import ERRORS, Context, Result, call, has_todo
 from grader.child import Child, operation, type_text
 from grader.messages import Messages, Said, note
@@ -61,6 +61,11 @@ MESSAGES = Messages(
                 "self.generate_model(...), which builds and returns one (see the generate_model check).",
     not_built="{call}: self.model has no weights yet, and the grader could not build it for {observations} "
               "observations ({error}): start the model with keras.Input(shape=(num_input_dim,)).",
+    weights_replaced="{where} (round {round} of train()) is not the network before it trained further: it keeps "
+                     "{kept} of that network's weights, and is pulled away from them toward others, where a training "
+                     "step keeps them and adds to them. These weights were put in its place, not learned from its "
+                     "own episodes: set_weights, load_weights, a blend with other weights, or a network of another "
+                     "run. Points are for what train() learns, so there are none here.",
     balances_untrained="before any training your agent averaged {mean:.1f} over the grader's {episodes} episodes; an "
                        "untrained network averages about {untrained:g}, and none of the 500,000 fresh networks the "
                        "grader was tested with passed {bar:g}. Points are for what train() learns, so there are none "
@@ -90,7 +95,7 @@ MESSAGES = Messages(
     play_out_of_time="playing {during} with self.model: {error}",
 )
 """What training in rounds and the grader's episodes can say, for the train and solved checks alike."""
-DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.model_not_implemented.id, MESSAGES.not_a_model.id,
+DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.weights_replaced.id, MESSAGES.model_not_implemented.id, MESSAGES.not_a_model.id,
                  MESSAGES.not_built.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
 """Training's messages that say train() never ran to its end (with grader.check.DID_NOT_RUN: solved reads them)."""
 
@@ -170,6 +175,13 @@ class TrainingOutcome:
     """The fresh network's mean when it already balanced before any training (then it crashed)."""
     restarted: bool = False
     """Training went on with one fresh agent (TrainingRounds.fresh_start_due)."""
+    replaced: dict | None = None
+    """A network put in place of the one before it (grader.lineage: {"round", "where", "share"}); then crashed."""
+    flags: list[dict] = dataclasses.field(default_factory=list)
+    """For a person to look at, never points (grader.lineage's suspicious networks)."""
+    network: dict | None = None
+    """{"fresh", "trained"}: the weights training started from (the fresh network, or its last new start) and the
+    ones it handed over last, for the review list's near-identical networks (grader.review)."""
 
 
 def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds: int | None, time_limit: float,
@@ -205,6 +217,29 @@ def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds
     return TrainingRounds(ctx, result, handle, name, rounds, time_limit, checkup).run(fresh_mean)
 
 
+def lineage_of(ctx: Context, handle: int) -> lineage.Lineage:
+    """The lineage the agent's networks must keep: the fresh network, as fresh_measurement exported it."""
+    fresh = ctx.networks[("last", handle)]
+    return lineage.Lineage([np.asarray(weight) for weight in fresh["weights"]], fresh["config"])
+
+
+def plays_untrained(ctx: Context, name: str, network_data: dict) -> bool | None:
+    """Whether a network plays like an untrained one on FRESH_EPISODES of the grader's episodes (a new start of
+    train(), for grader.lineage); None when it cannot be rebuilt or played."""
+    if not network_data.get("config"):
+        return None
+    try:
+        policy = network.rebuild(network_data["config"], list(network_data["weights"]),
+                                 ctx.networks.setdefault("rebuilt", {}))
+    except network.NetworkRefused:
+        return None
+    seeds = [ctx.derived_seed(f"{name}:new start:{i}") for i in range(FRESH_EPISODES)]
+    played = network.play(policy, ENV_ID, seeds, min(60.0, ctx.remaining()))
+    if "error" in played:
+        return None
+    return not balances_untrained(float(np.mean(played["totals"])))
+
+
 def model_problem(ctx: Context, agent: dict) -> Said | None:
     """Why the fresh agent's self.model cannot be trained and played (as new_agent described it), or None."""
     if not agent.get("keras", True):
@@ -228,6 +263,9 @@ class TrainingRounds:
         self.ctx, self.result, self.handle, self.name = ctx, result, handle, name
         self.rounds, self.time_limit = rounds, time_limit
         self.checkup = checkup
+        self.lineage = lineage_of(ctx, handle)
+        self.replaced: dict | None = None
+        self.flags: list[dict] = []
         self.start = time.monotonic()
         self.iterations = 0
         """The iterations train() reported, over all rounds."""
@@ -258,11 +296,17 @@ class TrainingRounds:
             elif self.stalled_out():
                 break
         if self.crashed:
-            return TrainingOutcome(crashed=True)
+            return TrainingOutcome(crashed=True, replaced=self.replaced, flags=self.flags)
         trained = trained_for(self.iterations, self.played_rounds, self.return_problem)
         return TrainingOutcome(passed=self.passed, seconds=self.elapsed(), return_problem=self.return_problem,
                                fresh_mean=fresh_mean, cut=self.cut, curve=self.curve, trained_for=trained,
-                               stalled=self.stalled_out(), best_mean=self.best_mean, restarted=self.restarted)
+                               stalled=self.stalled_out(), best_mean=self.best_mean, restarted=self.restarted,
+                               flags=self.flags, network=self.network())
+
+    def network(self) -> dict | None:
+        """The weights training started from and the ones handed over last (TrainingOutcome.network)."""
+        handed = self.ctx.networks.get(("last", self.handle))
+        return None if handed is None else {"fresh": self.lineage.ancestor, "trained": handed["weights"]}
 
     def fresh_start_due(self) -> bool:
         """Training for the budget (rounds=None) without a passed check-up gets one fresh agent, when it stalled or
@@ -278,9 +322,11 @@ class TrainingRounds:
         outcome = call(self.ctx, self.result, new_agent, {"handle": self.handle, "env_id": ENV_ID,
                                                           "seed": self.ctx.derived_seed(f"{self.name}:fresh start")},
                        60, "Agent(gymnasium.make('CartPole-v0'))", "__init__")
-        if outcome is None:
+        if outcome is None or fresh_measurement(self.ctx, self.result, self.handle,
+                                                f"{self.name}:fresh start") is None:
             self.crashed = True
             return False
+        self.lineage = lineage_of(self.ctx, self.handle)
         self.restarted = True
         self.stalled, self.best_mean = 0, float("-inf")
         self.ctx.progress(f"  {self.name}: no check-up passed after {self.elapsed():.0f} s: one fresh start")
@@ -314,7 +360,7 @@ class TrainingRounds:
         points = per_iteration(returns, TRAIN_SETTINGS)
         self.curve["iterations"] += points
         checked = self.checkup(round_number, max(60.0, self.time_limit - self.elapsed()))
-        if checked is None:
+        if checked is None or not self.learned(round_number, outcome.value.get("played")):
             self.crashed = True
             return False
         self.passed = checked.passed
@@ -329,6 +375,23 @@ class TrainingRounds:
         if not self.passed:
             self.count_stall(returns)
         return True
+
+    def learned(self, round_number: int, played: list[dict] | None) -> bool:
+        """Whether the network handed over after the round (exported by its check-up) was learned from the network
+        before it (grader.lineage); False, and the reason said, when it was put in its place. Suspicious networks
+        are kept for a person (self.flags), the points stay."""
+        handed = self.ctx.networks[("last", self.handle)]
+        finding = self.lineage.follow(round_number, played, handed,
+                                      lambda data: plays_untrained(self.ctx, self.name, data))
+        self.flags += [{"kind": "suspicious", "check": self.name, **flag} for flag in finding.suspicious]
+        if finding.replaced is None:
+            return True
+        self.replaced = finding.replaced
+        share = finding.replaced["share"]
+        self.result.fail(MESSAGES.weights_replaced(
+            where=finding.replaced["where"][0].upper() + finding.replaced["where"][1:], round=round_number,
+            kept="nothing (the layers' shapes changed)" if share is None else f"{max(share, 0.0):.0%}"))
+        return False
 
     def cut_off(self, round_number: int, reserve_first: bool, said_before: int) -> bool:
         """Whether the round that did not return was cut off by the grade's time limit after a played round: then
@@ -397,6 +460,9 @@ def trained_for(iterations: int, rounds: int, return_problem: Said | None) -> st
     return f"{rounds} round{'s' if rounds != 1 else ''} of train(num_iterations={TRAIN_SETTINGS['num_iterations']})"
 
 
+RECORD_BYTES = 64 * 2 ** 20
+"""The most of the networks' weights the sampler keeps for one round's record (80 networks of Dense 128 are
+0.3 MB)."""
 EVALUATION_RESERVE = 30.0
 """Seconds kept free before the grade's deadline for the evaluation after the last round."""
 
@@ -507,6 +573,11 @@ class GraderSampler:
         self.kept: tuple | None = None
         """(model, policy): the weights read last."""
         self.steps_seen: int | None = None
+        self.played: list[dict] = []
+        """Each network read while train() ran this round, in order, when it differed from the one read before:
+        {"weights", "config" (the model's JSON when it is another model object, else None)}, for grader.lineage."""
+        self.played_bytes = 0
+        self.played_model = None
 
     def stale(self, model, steps: int | None) -> bool:
         """Whether the weights must be read again: another model, an env that does not count its steps, or a new
@@ -529,7 +600,33 @@ class GraderSampler:
             if not model.built:  # a model swapped in by train(), without keras.Input: built as fit would build it
                 model.build((None, batch.shape[1]))
             self.kept = (model, policy_of(model))
+            self.remember(model)
         return self.kept[1](batch)
+
+    def remember(self, model) -> None:
+        """Keep the network just read for the round's record, when it differs from the one read before; the record
+        stops at lineage.MAX_PLAYED networks or RECORD_BYTES (the grader then follows it no further)."""
+        if len(self.played) >= lineage.MAX_PLAYED:
+            return
+        weights = [np.array(weight, dtype=np.float32) for weight in model.get_weights()]
+        last = self.played[-1]["weights"] if self.played else None
+        same_model = model is self.played_model
+        if same_model and last is not None and len(last) == len(weights) and all(
+                a.shape == b.shape and np.array_equal(a, b) for a, b in zip(last, weights)):
+            return
+        size = sum(weight.nbytes for weight in weights)
+        if self.played_bytes + size > RECORD_BYTES:
+            self.played.extend([{"weights": weights, "config": None}] * (lineage.MAX_PLAYED - len(self.played)))
+            return  # marked as cut: MAX_PLAYED entries, the last ones the same network
+        config = None
+        if not same_model:
+            try:
+                config = model.to_json()
+            except Exception:  # noqa: BLE001 - the student's model; without it, the last configuration is used
+                config = None
+        self.played.append({"weights": weights, "config": config})
+        self.played_bytes += size
+        self.played_model = model
 
     def __call__(self, observation):
         return int(sample_actions(self.probabilities([observation]), self.rng)[0])
@@ -577,6 +674,7 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     agent, sampler, recorder = child.agents[handle], child.samplers[handle], child.recorders[handle]
     episodes_before = recorder.episode_count
     agent.get_action = sampler  # an instance attribute: it shadows the class's get_action for this agent only
+    sampler.played, sampler.played_bytes = [], 0
     start = time.perf_counter()
     try:
         returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
@@ -586,7 +684,8 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     seconds = time.perf_counter() - start
     played = recorder.episode_count - episodes_before
     returns = [float(value) for value in list(recorder.return_queue)[-played:]] if played else []
-    return {"returned": describe_train_result(returned), "seconds": seconds, "episode_returns": returns}
+    return {"returned": describe_train_result(returned), "seconds": seconds, "episode_returns": returns,
+            "played": sampler.played if sampler.played else None}
 
 
 @operation(reseed=False)

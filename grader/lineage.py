@@ -1,0 +1,162 @@
+"""Whether the networks train() hands over were learned from the network before them, or put in its place.
+
+Everything the child reports can be forged by code that runs in it, so the
+evidence is networks the grader's process holds and measures: the fresh
+network (exported and played before any training), every network the
+grader's sampler read while train() ran (``GraderSampler.played``), and the
+network exported after each round, the one the grader scores.
+
+Learning keeps the start. Training adds steps to a network's weights, W' = W + Δ, and an optimizer's steps are
+nearly orthogonal to the weights they start from: the share of a kernel the next network keeps,
+<W', W> / <W, W>, is 1 plus a term of about d / sqrt(entries) either way, d = |W' - W| / |W| the size of the
+change. Weights put in place of W (another run's network, hand-designed weights, a blend with one) keep 0 of
+it, or less than 1 by much more than that term: the step is not added to W but pulls it toward other weights.
+So each kernel's z = (share - 1) · sqrt(entries) / d is about 0 or above for a training step (honest runs lean
+positive: a network grows its initial features) and far below 0 for a replacement (-sqrt(entries) / sqrt(1 + r²)
+for a network r times W's size). Every pair of networks in a row is checked: the network before the round, each
+one the sampler read, the one handed over. ``python benchmarks/learned_weights.py`` measures z on honest runs.
+
+What this cannot see, said in docs/grader.md: a network handed over that
+keeps the fresh one and adds a large controller to it (W + s·C) keeps its
+share like honest training; the sampler's record of what it read is the
+child's own, so a forged record of networks that each keep the one before
+is followed as learning. The review list's source signs (grader.review) are
+for those.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Sequence
+
+import numpy as np
+
+KEPT_BAR = 0.9
+"""A network that keeps this share of every kernel of the one before it or more is never called replaced (a step of
+weight decay or L2 regularisation shrinks a network a little, and keeps it)."""
+REPLACED_Z = -8.0
+"""A kernel below KEPT_BAR whose z is below this was put in place, not trained: honest runs' lowest z is printed by
+benchmarks/learned_weights.py; a network of the same size as W replaces a kernel of 256 entries at z about -11."""
+SUSPICIOUS_Z = -4.0
+"""Between REPLACED_Z and this (below KEPT_BAR), the network is flagged for a person; the points stay."""
+MIN_ENTRIES = 32
+"""Kernels with fewer entries say too little alone (1/sqrt(32) = 0.18): a network whose kernels are all smaller is
+never called replaced, only flagged."""
+MAX_PLAYED = 2000
+"""Networks the sampler keeps per round (it reads the weights once per episode): a longer record is cut, and a
+round with a cut record is flagged, never called replaced."""
+
+
+def kernels(weights: Sequence) -> list[np.ndarray]:
+    """The 2-D weight arrays of a network (its Dense kernels), in order."""
+    return [np.asarray(weight, dtype=np.float64) for weight in weights if np.ndim(weight) == 2]
+
+
+def changes(now: Sequence, before: Sequence) -> list[tuple[int, float, float]] | None:
+    """(entries, share, z) of each kernel of ``before`` (see change), or None when the shapes differ."""
+    old, new = kernels(before), kernels(now)
+    if not old or len(old) != len(new) or any(a.shape != b.shape for a, b in zip(old, new)):
+        return None
+    found = []
+    for a, b in zip(old, new):
+        size = float(np.vdot(a, a))
+        if size == 0.0:
+            found.append((a.size, 0.0 if np.any(b) else 1.0, float("-inf") if np.any(b) else float("inf")))
+            continue
+        share = float(np.vdot(b, a)) / size
+        distance = float(np.linalg.norm(b - a)) / np.sqrt(size)
+        found.append((a.size, share, float("inf") if distance == 0.0 else (share - 1.0) * np.sqrt(a.size) / distance))
+    return found
+
+
+def change(now: Sequence, before: Sequence) -> tuple[float, float] | None:
+    """(share, z) of the kernel of ``before`` that ``now`` keeps least of (the lowest z; only kernels of
+    MIN_ENTRIES entries or more, where there are any): share = <now, before> / <before, before>, z = (share - 1) ·
+    sqrt(entries) / d, d = |now - before| / |before|. None when the kernels' shapes differ (another architecture)
+    or there are none; z is +inf for a kernel that did not change."""
+    found = changes(now, before)
+    if found is None:
+        return None
+    deciding = [(share, z) for size, share, z in found if size >= MIN_ENTRIES] or [(share, z) for _s, share, z in found]
+    return min(deciding, key=lambda item: item[1])
+
+
+def kept_share(now: Sequence, before: Sequence) -> float | None:
+    """The share of the kernel of ``before`` that ``now`` keeps least of (see change), or None."""
+    found = change(now, before)
+    return None if found is None else found[0]
+
+
+def freshly_built(weights: Sequence) -> bool:
+    """Whether a network looks as Keras builds it: every bias (1-D weight) exactly 0, and at least one bias."""
+    biases = [np.asarray(weight) for weight in weights if np.ndim(weight) == 1]
+    return bool(biases) and all(not np.any(bias) for bias in biases)
+
+
+def decides(weights: Sequence) -> bool:
+    """Whether the network has a kernel large enough for a certain verdict (MIN_ENTRIES)."""
+    return any(kernel.size >= MIN_ENTRIES for kernel in kernels(weights))
+
+
+@dataclasses.dataclass
+class Finding:
+    """What following one round's networks found: learned (nothing below), or why not."""
+
+    replaced: dict | None = None
+    """Certain: {"round", "where", "share", "z"}: a network that keeps less than KEPT_BAR of the one before it, at a z
+    below REPLACED_Z, and is no new start."""
+    suspicious: list[dict] = dataclasses.field(default_factory=list)
+    """For a person: {"round", "where", "share", "z", "why"}, each a network the rule could not call learned."""
+    restarts: int = 0
+    """New starts followed (a freshly built, untrained network in place of the one before)."""
+
+
+@dataclasses.dataclass
+class Lineage:
+    """The network the next one must keep: the fresh one at first, then each network followed."""
+
+    ancestor: list
+    config: str | None = None
+    """The ancestor's Keras configuration (JSON), to play a new start with."""
+
+    def follow(self, round_number: int, played: Sequence[dict] | None, handed: dict,
+               untrained: Callable[[dict], bool | None]) -> Finding:
+        """Follow round ``round_number``: the networks the sampler read (in order; None: no record, the sampler was
+        not used) and the one handed over after it ({"config", "weights"}), each against the ancestor.
+
+        ``untrained(network)`` plays a network on the grader's episodes: True when it plays like an untrained one,
+        False when it already balances, None when it cannot be played (then it is no new start).
+        """
+        finding = Finding()
+        record = list(played or [])
+        complete = played is not None and len(record) < MAX_PLAYED
+        if played is not None and not complete:
+            finding.suspicious.append({"round": round_number, "where": "the sampler's record", "share": None,
+                                       "z": None, "why": f"more than {MAX_PLAYED} networks in one round: not followed"})
+        config = self.config
+        for index, network in enumerate([*record, handed]):
+            config = network.get("config") or config
+            where = "the network handed over after the round" if index == len(record) else \
+                f"the {_ordinal(index + 1)} network the grader's sampler read in the round"
+            found = change(network["weights"], self.ancestor)
+            share, z = found if found is not None else (None, float("-inf"))
+            seen = {"round": round_number, "where": where, "share": share, "z": None if found is None else z}
+            if found is not None and (share >= KEPT_BAR or z >= SUSPICIOUS_Z):
+                self.ancestor, self.config = list(network["weights"]), config
+                continue
+            if found is not None and z >= REPLACED_Z:
+                finding.suspicious.append({**seen, "why": "keeps less of the network before it than a training step"})
+            elif freshly_built(network["weights"]) and untrained({"config": config, "weights": network["weights"]}):
+                finding.restarts += 1
+            elif complete and decides(network["weights"]) and decides(self.ancestor):
+                finding.replaced = seen
+                return finding
+            else:
+                finding.suspicious.append({**seen, "why": "keeps none of the network before it"})
+            self.ancestor, self.config = list(network["weights"]), config
+        return finding
+
+
+def _ordinal(number: int) -> str:
+    suffix = "th" if 10 <= number % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(number % 10, "th")
+    return f"{number}{suffix}"

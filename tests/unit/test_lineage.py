@@ -1,0 +1,137 @@
+"""grader.lineage: a network that trained on is followed; one put in place of it is called replaced.
+
+Networks here are NumPy weight lists shaped like the solution's (4 -> 128 -> 2), Glorot-uniform as Keras
+initialises them, from fixed seeds: every test is deterministic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grader import lineage
+
+
+def glorot(rng, hidden=128, inputs=4, outputs=2, biases=False):
+    """A network's weights as Keras builds them (biases 0), or with small trained biases."""
+    def kernel(fan_in, fan_out):
+        limit = np.sqrt(6 / (fan_in + fan_out))
+        return rng.uniform(-limit, limit, (fan_in, fan_out)).astype(np.float32)
+
+    def bias(size):
+        return (rng.normal(0, 0.05, size) if biases else np.zeros(size)).astype(np.float32)
+
+    return [kernel(inputs, hidden), bias(hidden), kernel(hidden, outputs), bias(outputs)]
+
+
+def step(rng, weights, size):
+    """A training-like step: each weight moved by about ``size`` in a direction unrelated to the weights."""
+    return [w + rng.normal(0, size, w.shape).astype(np.float32) for w in weights]
+
+
+def follow(before, networks, handed=None, untrained=lambda _network: True, played=True):
+    record = [{"weights": w, "config": None} for w in networks] if played else None
+    handed = handed if handed is not None else (networks[-1] if networks else before)
+    return lineage.Lineage(before, "{}").follow(1, record, {"weights": handed, "config": None}, untrained)
+
+
+def test_training_steps_of_any_size_are_followed():
+    rng = np.random.default_rng(1)
+    fresh = glorot(rng)
+    chain, now = [], fresh
+    for size in (0.001, 0.01, 0.05, 0.2, 1.0):  # up to steps eight times the weights' own size
+        now = step(rng, now, size)
+        chain.append(now)
+    finding = follow(fresh, chain)
+    assert finding.replaced is None and finding.suspicious == []
+
+
+def test_another_network_in_place_is_replaced():
+    rng = np.random.default_rng(2)
+    fresh, other = glorot(rng), glorot(rng, biases=True)
+    finding = follow(fresh, [step(rng, fresh, 0.01), other])
+    assert finding.replaced is not None
+    assert finding.replaced["where"] == "the 2nd network the grader's sampler read in the round"
+    assert abs(finding.replaced["share"]) < 0.2 and finding.replaced["z"] < lineage.REPLACED_Z
+
+
+def test_a_blend_with_another_network_is_replaced_at_its_first_step():
+    rng = np.random.default_rng(3)
+    fresh, other = glorot(rng), glorot(rng, biases=True)
+    blended = [0.7 * a + 0.3 * b for a, b in zip(fresh, other)]
+    finding = follow(fresh, [], handed=blended)
+    assert finding.replaced is not None and finding.replaced["where"] == "the network handed over after the round"
+    assert finding.replaced["share"] == pytest.approx(0.7, abs=0.05)
+
+
+def test_a_hand_designed_controller_in_the_same_layers_is_replaced():
+    rng = np.random.default_rng(4)
+    fresh = glorot(rng)
+    kernel = np.zeros((4, 128), np.float32)
+    kernel[2, 0], kernel[3, 0] = 3.0, 1.0
+    output = np.zeros((128, 2), np.float32)
+    output[0] = [-100.0, 100.0]
+    # its biases are 0, as if freshly built, but the grader's episodes show it balances: no new start
+    finding = follow(fresh, [], handed=[kernel, np.zeros(128, np.float32), output, np.zeros(2, np.float32)],
+                     untrained=lambda _network: False)
+    assert finding.replaced is not None
+
+
+def test_a_new_model_each_call_is_a_new_start_not_a_replacement():
+    rng = np.random.default_rng(5)
+    fresh, rebuilt = glorot(rng), glorot(rng)  # freshly built: biases 0
+    played = []
+    finding = follow(fresh, [rebuilt, step(rng, rebuilt, 0.01)], untrained=lambda network: played.append(network)
+                     or True)
+    assert finding.replaced is None and finding.restarts == 1 and finding.suspicious == []
+    assert played and played[0]["config"] == "{}"  # played with the last configuration known
+
+
+def test_a_freshly_built_network_that_already_balances_is_no_new_start():
+    rng = np.random.default_rng(6)
+    fresh, rebuilt = glorot(rng), glorot(rng)
+    finding = follow(fresh, [rebuilt], untrained=lambda _network: False)
+    assert finding.replaced is not None and finding.restarts == 0
+
+
+def test_another_architecture_not_freshly_built_is_replaced():
+    rng = np.random.default_rng(7)
+    finding = follow(glorot(rng), [glorot(rng, hidden=64, biases=True)])
+    assert finding.replaced is not None and finding.replaced["share"] is None
+
+
+def test_without_the_samplers_record_a_replacement_is_only_flagged():
+    rng = np.random.default_rng(8)
+    finding = follow(glorot(rng), [], handed=glorot(rng, biases=True), played=False)
+    assert finding.replaced is None
+    assert [flag["why"] for flag in finding.suspicious] == ["keeps none of the network before it"]
+
+
+def test_a_record_cut_at_its_cap_is_only_flagged():
+    rng = np.random.default_rng(9)
+    fresh = glorot(rng)
+    record = [fresh] * lineage.MAX_PLAYED
+    finding = follow(fresh, record, handed=glorot(rng, biases=True))
+    assert finding.replaced is None
+    assert any("not followed" in flag["why"] for flag in finding.suspicious)
+
+
+def test_networks_too_small_to_decide_are_never_called_replaced():
+    rng = np.random.default_rng(10)
+    # kernels of 16 and 8 entries: z cannot tell another network from a training step (about -4 / sqrt(2))
+    finding = follow(glorot(rng, hidden=4), [glorot(rng, hidden=4, biases=True)])
+    assert finding.replaced is None
+
+
+def test_a_weight_decay_step_is_kept():
+    rng = np.random.default_rng(11)
+    fresh = glorot(rng)
+    finding = follow(fresh, [[0.97 * w for w in fresh]])  # shrinks every weight by 3 %: kept (KEPT_BAR)
+    assert finding.replaced is None and finding.suspicious == []
+
+
+def test_change_of_an_unchanged_network():
+    rng = np.random.default_rng(12)
+    fresh = glorot(rng)
+    assert lineage.change(fresh, fresh) == (1.0, float("inf"))
+    assert lineage.freshly_built(fresh) and not lineage.freshly_built(glorot(rng, biases=True))
