@@ -19,7 +19,7 @@ import threading
 import time
 from pathlib import Path
 
-from grader import class_report, engine, plots, sandbox
+from grader import class_report, engine, plots, review, sandbox
 from grader.check import Result
 from grader.messages import Messages, Said
 from grader.report import gradescope, write_json
@@ -188,13 +188,15 @@ class Grading:
                 with open(os.path.join(self.json_dir, submission.file_stem + ".txt"), "w", encoding="utf-8") as handle:
                     handle.write(report.getvalue())
         data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
+        flagged = review.review_data(results, submission.path if not submission.problem else None)
+        data["extra_data"] = {"review": flagged}  # for course staff: the review list (grader.review)
         json_path = self.json_path(submission)
         if json_path:
             write_json(json_path, data)
             plots.plot_training_of(results, os.path.join(self.json_dir, submission.file_stem + ".png"),
                                    submission.name)
         progress.tick(submission.name, data["score"], data["max_score"])
-        return _row(submission.name, results, elapsed)
+        return {**_row(submission.name, results, elapsed), "review": flagged, "path": submission.path}
 
 
 def plan(submissions: list[Submission], grading: Grading, resume: bool) -> tuple[dict[str, dict], list[Submission]]:
@@ -204,7 +206,7 @@ def plan(submissions: list[Submission], grading: Grading, resume: bool) -> tuple
     for submission in submissions:
         json_path = grading.json_path(submission)
         if resume and json_path and os.path.exists(json_path):
-            rows[submission.name] = _row_from_json(submission.name, json_path, grading.checks)
+            rows[submission.name] = _row_from_json(submission.name, json_path, grading.checks, submission.path)
         else:
             todo.append(submission)
     return rows, todo
@@ -254,8 +256,10 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     if ordered:
         class_summary = class_report.summarise(ordered, checks)
         print("\n" + class_report.terminal(class_summary), file=out)
+        found = class_report.review_list(ordered, with_code=bool(report_path))
+        print("\n" + class_report.review_terminal(found), file=out)
         if report_path:
-            histogram = class_report.write(report_path, class_summary)
+            histogram = class_report.write(report_path, class_summary, found)
             print(f"\nWrote {report_path} (and its histogram, {histogram})", file=out)
     if interrupted:
         print(f"Interrupted: {len(ordered)} of {len(submissions)} submissions graded, "
@@ -272,15 +276,16 @@ def _row(name: str, results, seconds: float) -> dict:
             "mistakes": {r.id: class_report.mistake(r) for r in results if not r.passed}}
 
 
-def _row_from_json(name: str, path: str, checks) -> dict:
+def _row_from_json(name: str, path: str, checks, submission_path: str | None = None) -> dict:
     data = json.loads(Path(path).read_text(encoding="utf-8"))
     tests = {t["name"]: t for t in data["tests"]}
-    return {"name": name, "total": data["score"], "max": data["max_score"],
+    return {"name": name, "total": data["score"], "max": data["max_score"], "path": submission_path,
             "points": {c.id: tests[c.id]["score"] for c in checks if c.id in tests},
             "seconds": data["execution_time"],
             "reasons": {k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"},
             "mistakes": {k: class_report.mistake_from_data(t.get("extra_data", {}).get("said", []))
-                         for k, t in tests.items() if t["status"] != "passed"}}
+                         for k, t in tests.items() if t["status"] != "passed"},
+            "review": data.get("extra_data", {}).get("review", {})}
 
 
 def write_csv(path: str, rows: list[dict], checks) -> None:

@@ -15,7 +15,7 @@ import statistics
 
 import numpy as np
 
-from grader import registry
+from grader import registry, review
 from grader.report import plain
 
 
@@ -88,6 +88,70 @@ def summarise(rows: list[dict], checks) -> dict:
             "full": sum(1 for total in totals if total >= maximum), "bins": (counts.tolist(), edges.tolist())}
 
 
+def review_list(rows: list[dict], with_code: bool = True) -> dict:
+    """For course staff, never points: each submission's flags with their evidence, and the pairs of submissions
+    whose code (the template's lines left out) or whose training looks alike (grader.review). ``with_code``:
+    compare the code (copydetect, about REVIEW_COST for a class; the Markdown report's list)."""
+    flagged = [{"name": row["name"], "flags": row["review"]["flags"]} for row in rows
+               if row.get("review", {}).get("flags")]
+    networks = {row["name"]: row.get("review", {}).get("network") for row in rows}
+    paths = {row["name"]: row["path"] for row in rows if row.get("path")}
+    return {"flagged": flagged, "networks": review.network_pairs(networks),
+            "code": review.code_pairs(paths, review.TEMPLATE) if with_code else None}
+
+
+REVIEW_TEXT = (
+    "For course staff, not for students, and no accusation: a reason to read a submission, never points. A "
+    "*replaced* network already cost its points (the train check says what was seen); the other flags cost "
+    "nothing. Network flags come from what the grader's process measured of the networks train() handed over; "
+    "source signs are calls in the file (weights set or loaded, files read, a library patched, the stack or the "
+    "grader's names looked at), which honest code can also have. Similar code is copydetect's share of each "
+    "file's tokens found in the other, the template's own code left out: starter code a class shares, or a "
+    "solution from the same tutorial, also looks alike. Near-identical networks changed the same fresh network "
+    "the same way in training: with one seed for the class, two files that compute the same thing train the same "
+    "network. What it cannot show: a student whose code controls its own process can forge what that process "
+    "reports (a record of networks that each keep the one before, a controller added onto the fresh weights), "
+    "and a network trained from a hand-written teacher's labels looks like learning; read the code for those.")
+"""What the review list can and cannot show, at its head."""
+REVIEW_COST = "a few seconds"
+
+
+def review_markdown(found: dict) -> list[str]:
+    """The class report's review list (Markdown lines)."""
+    lines = ["", "## Review list", "", REVIEW_TEXT, ""]
+    if found["flagged"]:
+        lines += ["| submission | flags |", "|---|---|"]
+        for entry in found["flagged"]:
+            lines.append(f"| {_cell(entry['name'])} | "
+                         f"{'<br>'.join(_cell(review.describe_flag(flag)) for flag in entry['flags'])} |")
+    else:
+        lines.append("No submission was flagged.")
+    lines += ["", "Code unusually similar (share of each file's tokens found in the other, template excluded):", ""]
+    if found["code"] is None:
+        lines.append("Not compared.")
+    elif found["code"]:
+        lines += ["| submissions | similarity |", "|---|---|"]
+        lines += [f"| {_cell(' and '.join(pair['names']))} | {pair['similarity'][0]:.0%} / {pair['similarity'][1]:.0%} |"
+                  for pair in found["code"]]
+    else:
+        lines.append(f"None above {review.SIMILAR_CODE:.0%}.")
+    lines += ["", "Trained networks near-identical (correlation of what training changed):", ""]
+    if found["networks"]:
+        lines += ["| submissions | correlation |", "|---|---|"]
+        lines += [f"| {_cell(' and '.join(pair['names']))} | {pair['correlation']:.3f} |" for pair in found["networks"]]
+    else:
+        lines.append(f"None above {review.NEAR_IDENTICAL:g}.")
+    return lines
+
+
+def review_terminal(found: dict) -> str:
+    """One line for the terminal: how much the review list holds."""
+    code = "" if found["code"] is None else f", {len(found['code'])} pairs of similar code"
+    return (f"Review list (for staff, no points): {len(found['flagged'])} submissions flagged{code}, "
+            f"{len(found['networks'])} pairs of near-identical trained networks"
+            + (" (the --report PATH.md lists them)" if found["flagged"] or found["networks"] or found["code"] else ""))
+
+
 def _statistics(summary: dict) -> str:
     totals = summary["totals"]
     if not totals:
@@ -128,7 +192,7 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def markdown(summary: dict, histogram: str | None) -> str:
+def markdown(summary: dict, histogram: str | None, found: dict | None = None) -> str:
     """The class report as Markdown (GitHub and any editor): totals and their histogram, pass rates, mistakes."""
     lines = ["# Class report", "", _statistics(summary) + ".", ""]
     if histogram:
@@ -152,10 +216,12 @@ def markdown(summary: dict, histogram: str | None) -> str:
         for group in summary["mistakes"]:
             lines.append(f"| {len(group['names'])} | {_cell(group['mistake'])} | {_checks(group)} | "
                          f"{_cell(_who(group))} |")
+    if found is not None:
+        lines += review_markdown(found)
     return "\n".join(lines) + "\n"
 
 
-def write(path: str, summary: dict) -> str:
+def write(path: str, summary: dict, found: dict | None = None) -> str:
     """The Markdown report at path and its histogram beside it (PATH-totals.png); returns the histogram's path."""
     from grader.plots import plot_totals
 
@@ -163,5 +229,5 @@ def write(path: str, summary: dict) -> str:
     histogram = stem + "-totals.png"
     plot_totals(histogram, *summary["bins"], summary["maximum"], f"Totals of {summary['count']} submissions")
     with open(path, "w", encoding="utf-8") as handle:
-        handle.write(markdown(summary, os.path.basename(histogram)))
+        handle.write(markdown(summary, os.path.basename(histogram), found))
     return histogram

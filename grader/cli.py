@@ -16,7 +16,7 @@ import sys
 from typing import Callable
 
 from grader import (actions, batch, classroom, classroom50, containment, engine, gradescope_defaults, messages,
-                    packaging, plots, registry, sandbox)
+                    packaging, plots, registry, review, sandbox)
 from grader.check import short_secret
 from grader.report import gradescope, printable_everywhere, write_json
 
@@ -362,7 +362,8 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
             data = gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}")
-            data["extra_data"] = {"containment": contained}  # for the instructor (Gradescope's field for it)
+            # for the instructor (Gradescope's field for it): what was contained, and what to review
+            data["extra_data"] = {"containment": contained, "review": review.review_data(results, path)}
             write_json(arguments.json, data)
         if arguments.plot:
             drawn = plots.plot_training_of(results, arguments.plot, os.path.basename(path))

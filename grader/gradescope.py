@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from grader import check, containment, engine, registry, sandbox
+from grader import check, containment, engine, registry, review, sandbox
 from grader.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
 from grader.report import gradescope, write_json
 
@@ -88,7 +88,9 @@ def run(root: Path) -> int:
             test["visibility"] = VISIBILITY
     sandbox.end_every_child()  # nothing the submission started is left to touch results.json
     data["execution_time"] = round(time.monotonic() - start, 3)
-    data["extra_data"] = {"containment": contained}  # not shown to students
+    # not shown to students: what was contained, and the review list's flags (grader.review)
+    data["extra_data"] = {"containment": contained,
+                          "review": review.review_data(results, str(candidate)) if candidate is not None else {}}
     write_json(str(results_dir / "results.json"), data)  # no symbolic link followed
     print(f"Wrote {results_dir / 'results.json'}: {data['score']:g}/{data['max_score']:g}")
     return 0  # a low score is a result, not an autograder failure
