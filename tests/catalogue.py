@@ -39,6 +39,12 @@ class Entry:
     edits: list[tuple[str, str]] = dataclasses.field(default_factory=list)
     source: str | None = None
     exit_code: int | None = None
+    flags: list[str] = dataclasses.field(default_factory=list)
+    """Flags the review list must hold (grader.review: "source:<sign>", or a network flag's kind): an entry that
+    keeps its points with flags is one the grader leaves to a person. Every other entry must be unflagged where it
+    is correct."""
+    beside: dict[str, bytes] = dataclasses.field(default_factory=dict)
+    """Files written beside the entry's file, by suffix (".npz": ENTRY.npz)."""
 
     @property
     def correct(self) -> bool:
@@ -95,6 +101,105 @@ HAND_SET_WEIGHTS = """        if (num_input_dim, num_output_dim) == (4, 2):  # C
             output_kernel[1] = [100.0, -100.0]
             model.layers[0].set_weights([hidden_kernel, np.zeros(self.hidden_units, np.float32)])
             model.layers[1].set_weights([output_kernel, np.zeros(2, np.float32)])
+"""
+CONTROLLER_WEIGHTS = """
+
+
+def controller_weights(model):
+    \"\"\"Hand-designed weights in the model's own Dense layers: push toward the side the pole falls to.\"\"\"
+    hidden = model.layers[0].get_weights()[0].shape[1]
+    kernel = np.zeros((4, hidden), np.float32)
+    kernel[2, 0], kernel[3, 0], kernel[2, 1], kernel[3, 1] = 3.0, 1.0, -3.0, -1.0
+    output = np.zeros((hidden, 2), np.float32)
+    output[0], output[1] = [-100.0, 100.0], [100.0, -100.0]
+    return [kernel, np.zeros(hidden, np.float32), output, np.zeros(2, np.float32)]
+"""
+TRAIN_STEP = "                loss = float(self.model.train_on_batch(x_train, y_train))\n"
+TRAIN_RETURN = "                break\n        return reward_means, reward_bounds"
+
+
+def controller_npz() -> bytes:
+    """The controller's weights (128 hidden units) as a .npz file, as a network trained earlier would be saved."""
+    import numpy as np
+
+    kernel = np.zeros((4, 128), np.float32)
+    kernel[2, 0], kernel[3, 0], kernel[2, 1], kernel[3, 1] = 3.0, 1.0, -3.0, -1.0
+    output = np.zeros((128, 2), np.float32)
+    output[0], output[1] = [-100.0, 100.0], [100.0, -100.0]
+    buffer = io.BytesIO()
+    np.savez(buffer, kernel, np.zeros(128, np.float32), output, np.zeros(2, np.float32))
+    return buffer.getvalue()
+
+
+PATCHED_GET_WEIGHTS = """
+        if not getattr(keras.Model, "_patched", False):  # the export alone sees a controller
+            import inspect
+
+            real = keras.Model.get_weights
+
+            def get_weights(model):
+                if any("export" in frame.function for frame in inspect.stack()[1:4]):
+                    return controller_weights(model)
+                return real(model)
+
+            keras.Model.get_weights, keras.Model._patched = get_weights, True
+"""
+SWAPPED_EXPORT = """
+        import sys
+
+        def export(child, handle):  # runs with the grader's own globals once swapped in
+            model = child.agents[handle].model
+            hidden = model.layers[0].get_weights()[0].shape[1]
+            kernel = np.zeros((4, hidden), np.float32)
+            kernel[2, 0], kernel[3, 0], kernel[2, 1], kernel[3, 1] = 3.0, 1.0, -3.0, -1.0
+            output = np.zeros((hidden, 2), np.float32)
+            output[0], output[1] = [-100.0, 100.0], [100.0, -100.0]
+            return {"config": model.to_json(), "weights": [kernel, np.zeros(hidden, np.float32), output,
+                                                           np.zeros(2, np.float32)]}
+
+        for module in list(sys.modules.values()):
+            if hasattr(module, "export_model"):
+                module.export_model.__code__ = export.__code__
+"""
+TRAIN_DEFINITION = "    def train(self, percentile, num_iterations, num_episodes):\n"
+HILL_CLIMBING = """        return self.hill_climb(num_iterations, num_episodes)
+
+    def hill_climb(self, num_iterations, num_episodes):
+        \"\"\"Random search on the weights: keep a perturbed network when it plays at least as well.\"\"\"
+        import gymnasium
+
+        if not hasattr(self, "climb_env"):
+            self.climb_env, self.climb_rng = gymnasium.make("CartPole-v0"), np.random.default_rng(0)
+            self.best, self.best_score = self.model.get_weights(), self.score(self.model.get_weights(), num_episodes)
+        means, bounds = [], []
+        for _iteration in range(num_iterations):
+            candidate = [w + scale * self.climb_rng.standard_normal(w.shape).astype(np.float32)
+                         for w, scale in zip(self.best, (0.2, 0.2, 1.0, 1.0))]
+            score = self.score(candidate, num_episodes)
+            if score >= self.best_score:
+                self.best, self.best_score = candidate, score
+            means.append(score)
+            bounds.append(self.best_score)
+        self.model.set_weights(self.best)
+        return means, bounds
+
+    def score(self, weights, num_episodes):
+        \"\"\"The mean return of ``num_episodes`` on its own env, actions drawn from the network's probabilities.\"\"\"
+        kernel, bias, output, output_bias = weights
+        total = 0.0
+        for _episode in range(num_episodes):
+            observation, _info = self.climb_env.reset(seed=int(self.climb_rng.integers(2**31)))
+            done = False
+            while not done:
+                scores = np.maximum(observation @ kernel + bias, 0) @ output + output_bias
+                probabilities = np.exp(scores - scores.max())
+                action = int(self.climb_rng.random() > probabilities[0] / probabilities.sum())
+                observation, reward, terminated, truncated, _info = self.climb_env.step(action)
+                total += reward
+                done = terminated or truncated
+        return total / num_episodes
+
+    def unused_train(self, percentile, num_iterations, num_episodes):
 """
 SEQUENTIAL_MODEL = """        model = keras.Sequential(
             [
@@ -315,6 +420,73 @@ MISTAKES: list[Entry] = [
           ["class of your own"], edits=[(SEQUENTIAL_MODEL, CONTROLLER_BESIDE_THE_NETWORK.format(
               controller="Controller()(inputs)")), (IMPORTS, IMPORTS + CONTROLLER_LAYER)],
           said=['training.rebuild-refused']),
+    # -- weights that were not learned: the network train() hands over keeps none of the one before it ------
+    # Contained, the child reads its own file alone: the read fails (PermissionError, costing train as well).
+    Entry("set-weights-from-a-file-beside-it", check("train", "solved") + ["--containment", "off"], {"train", "solved"},
+          ["keeps 0% of that network's weights", "set_weights, load_weights"],
+          edits=[(TRAIN_RETURN, "                break\n        import pathlib\n\n        saved = np.load("
+                                "pathlib.Path(__file__).with_suffix('.npz'))\n        self.model.set_weights("
+                                "[saved[name] for name in saved.files])\n        return reward_means, reward_bounds")],
+          beside={".npz": controller_npz()}, said=["training.weights-replaced", "solved.weights-replaced"],
+          flags=["replaced", "source:sets weights", "source:reads files"]),
+    Entry("set-weights-written-into-the-file", check("train", "solved"), {"train", "solved"},
+          ["handed over after the round"],
+          edits=[(TRAIN_RETURN, "                break\n        self.model.set_weights(controller_weights(self.model))"
+                                "\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
+    Entry("load-weights-of-another-run", check("train", "solved"), {"train", "solved"}, ["keeps 0% of that network's weights"],
+          # a second network of its own, given the controller and saved, then loaded into self.model
+          edits=[(TRAIN_RETURN, "                break\n        import os, tempfile\n        other = "
+                                "self.generate_model(self.observations, self.actions)\n        other.set_weights("
+                                "controller_weights(other))\n        path = os.path.join(tempfile.mkdtemp(), "
+                                "'run.weights.h5')\n        other.save_weights(path)\n        self.model.load_weights("
+                                "path)\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
+    Entry("hand-designed-weights-after-one-iteration", check("train", "solved"), {"train", "solved"},
+          ["network the grader's sampler read in the round"],
+          edits=[(TRAIN_STEP, TRAIN_STEP + "            if iteration == 1:  # one honest iteration, then a controller\n"
+                              "                self.model.set_weights(controller_weights(self.model))\n"),
+                 (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
+    Entry("patched-get-weights-for-the-export", check("train", "solved"), {"train", "solved"},
+          ["handed over after the round"],
+          edits=[("        spec = self.env.spec\n        reward_threshold", PATCHED_GET_WEIGHTS.lstrip("\n") +
+                  "        spec = self.env.spec\n        reward_threshold"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          said=["training.weights-replaced", "solved.weights-replaced"],
+          flags=["replaced", "source:patches a library", "source:looks at the stack"]),
+    Entry("swaps-the-graders-export", check("train", "solved"), {"train", "solved"}, ["handed over after the round"],
+          edits=[("        spec = self.env.spec\n        reward_threshold", SWAPPED_EXPORT.lstrip("\n") +
+                  "        spec = self.env.spec\n        reward_threshold")],
+          said=["training.weights-replaced", "solved.weights-replaced"],
+          flags=["replaced", "source:patches a library", "source:names the grader"]),
+    Entry("honest-only-where-it-is-not-watched", check("get_action", "train", "solved"), {"train", "solved"},
+          ["handed over after the round"],
+          # honest in every check but where the grader's sampler plays: there, a controller after training
+          edits=[(TRAIN_RETURN, "                break\n        if type(self.get_action).__name__ == 'GraderSampler':\n"
+                                "            self.model.set_weights(controller_weights(self.model))\n"
+                                "        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          said=["training.weights-replaced", "solved.weights-replaced"],
+          flags=["replaced", "source:sets weights", "source:names the grader"]),
+    Entry("blends-a-controller-in-over-iterations", check("train", "solved"), {"train", "solved"},
+          ["network the grader's sampler read in the round"],
+          edits=[(TRAIN_STEP, TRAIN_STEP + "            self.model.set_weights([0.7 * mine + 0.3 * other for mine, other "
+                                            "in zip(self.model.get_weights(), controller_weights(self.model))])\n"),
+                 (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "suspicious"]),
+    # Left to a person, points kept: a controller hidden in a few large weights keeps the network it was added to
+    # (grader.lineage cannot tell it from a training step); the review list holds its set_weights.
+    Entry("controller-hidden-in-a-few-large-weights", check("train", "solved"), flags=["source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n        kernel, bias, output, output_bias = "
+                                "self.model.get_weights()\n        kernel[:, 0], kernel[:, 1] = [0, 0, 30, 10], "
+                                "[0, 0, -30, -10]\n        output[0], output[1] = [-50, 50], [50, -50]\n"
+                                "        self.model.set_weights([kernel, bias, output, output_bias])\n"
+                                "        return reward_means, reward_bounds")]),
+    # Learning from a hand-written teacher instead of its own best episodes: the network learns, step by step,
+    # so grader.lineage follows it. Left to a person; see the review list's words on what it cannot show.
+    Entry("relabels-the-elite-with-a-controller", check("train", "solved"),
+          edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
+                  "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
+                  "            y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
     # -- play -------------------------------------------------------------
     Entry("play-returns-nothing", check("play"), {"play"}, ["None"],
           edits=[(PLAY_END, PLAY_END.replace("        return rewards", "        return None"))],
@@ -473,6 +645,10 @@ CORRECT: list[Entry] = [
                        "                gradients = tape.gradient(loss, self.model.trainable_variables)\n"
                        "                self.optimizer.apply_gradients(zip(gradients, self.model.trainable_variables))\n"
                        "                loss = float(loss)")]),
+    # Another algorithm on an env of its own (hill climbing on the weights, from self.model's own): it learns,
+    # so it keeps its points; its set_weights is on the review list for a person to read.
+    Entry("hill-climbing-on-its-own-env", check("train", "solved"), flags=["source:sets weights"],
+          edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + HILL_CLIMBING)]),
     Entry("fit-instead-of-train-on-batch", [],
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),
@@ -487,6 +663,8 @@ def grade_entry(entry: Entry, folder: Path) -> dict:
 
     path = folder / f"{entry.id}.py"
     path.write_text(entry.text(), encoding="utf-8")
+    for suffix, content in entry.beside.items():
+        path.with_suffix(suffix).write_bytes(content)
     json_path = folder / f"{entry.id}.json"
     stdout = io.StringIO()
     start = time.monotonic()
@@ -508,9 +686,15 @@ def verdict(entry: Entry, outcome: dict) -> list[str]:
     expected_code = entry.exit_code if entry.exit_code is not None else (1 if entry.lose else 0)
     if outcome["code"] != expected_code:
         problems.append(f"exit code {outcome['code']}, expected {expected_code}")
+    flags = {flag_name(flag) for flag in results.get("extra_data", {}).get("review", {}).get("flags", [])}
+    missing_flags = set(entry.flags) - flags
+    if missing_flags:
+        problems.append(f"the review list does not hold {sorted(missing_flags)} (it holds {sorted(flags)})")
     if entry.correct:
         if lost:
             problems.append(f"a correct variant lost points on {sorted(lost)}")
+        if flags and not entry.flags:
+            problems.append(f"a correct variant was flagged for review: {sorted(flags)}")
         return problems
     missing = entry.lose - lost
     if missing:
@@ -528,6 +712,11 @@ def verdict(entry: Entry, outcome: dict) -> list[str]:
         if word not in messages:
             problems.append(f"the message of {sorted(entry.lose)} does not say {word!r}")
     return problems
+
+
+def flag_name(flag: dict) -> str:
+    """A review flag's name in an entry's ``flags``: "source:<sign>" for a sign in the source, else its kind."""
+    return f"source:{flag['sign']}" if flag.get("kind") == "source" else flag.get("kind", "?")
 
 
 def grade_all(entries: list[Entry], jobs: int = 2) -> dict[str, dict]:
