@@ -1,0 +1,195 @@
+"""How honest training changes a network, against the rule that calls a network replaced (grader/lineage.py).
+
+    python benchmarks/learned_weights.py                  # record what is missing (3 runs per agent), then the table
+    python benchmarks/learned_weights.py --runs 1 --agents solution,textbook    # a quick look
+    python benchmarks/learned_weights.py --replay         # the table from benchmarks/data/learned_weights.json.gz
+
+Honest cross-entropy agents of several kinds (the solution; aggressive and
+small variants of it; the textbook agent with one fit epoch; several
+epochs, learning rates, sizes, SGD, an L2-regularised network; the
+student-style agent) train for ``--iterations`` iterations of 16 episodes.
+After every iteration, the network is compared with the one before it as
+the grader compares every pair of networks in a row (grader.lineage.change:
+the share of each kernel kept, and z). The table gives, per agent, the
+lowest z of a step that kept less than KEPT_BAR, how many steps the rule
+called replaced or flagged (false flags: every agent here is honest), and
+the false-flag rate per run with its 95 % bound, by the rule of three on
+the runs and from a normal fit of the steps' z.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import gzip
+import io
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+DATA = ROOT / "benchmarks" / "data" / "learned_weights.json.gz"
+CACHE = ROOT / ".benchmark-cache" / "learned-weights"
+
+AGENTS = {
+    "solution": {"kind": "solution", "hidden": 128, "learning_rate": 0.01, "steps": 4},
+    "solution-lr0.05-20-steps": {"kind": "solution", "hidden": 128, "learning_rate": 0.05, "steps": 20},
+    "solution-16-units": {"kind": "solution", "hidden": 16, "learning_rate": 0.01, "steps": 4},
+    "textbook": {"kind": "fit", "hidden": 128, "learning_rate": 0.01, "steps": 1},
+    "fit-10-epochs-lr0.05": {"kind": "fit", "hidden": 128, "learning_rate": 0.05, "steps": 10},
+    "fit-32-units-5-epochs": {"kind": "fit", "hidden": 32, "learning_rate": 0.02, "steps": 5},
+    "fit-sgd0.5-64-units": {"kind": "fit", "hidden": 64, "learning_rate": 0.5, "steps": 5, "optimizer": "sgd"},
+    "fit-512-units": {"kind": "fit", "hidden": 512, "learning_rate": 0.01, "steps": 1},
+    "fit-l2-regularised": {"kind": "fit", "hidden": 128, "learning_rate": 0.01, "steps": 3, "l2": 1e-3},
+    "student-style": {"kind": "student"},
+}
+"""Honest agents: the solution's class with other settings, fit-based agents, and benchmarks/student_style_agent.py."""
+
+
+def agent_class(settings: dict):
+    """The Agent class of one of AGENTS."""
+    import keras
+    import numpy as np
+
+    if settings["kind"] == "student":
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        import student_style_agent
+
+        return student_style_agent.Agent
+    import agent_solution
+
+    class Agent(agent_solution.Agent):
+        hidden_units = settings["hidden"]
+        learning_rate = settings["learning_rate"]
+        gradient_steps = settings["steps"]
+
+        def generate_model(self, num_input_dim, num_output_dim):
+            regulariser = keras.regularizers.L2(settings["l2"]) if settings.get("l2") else None
+            model = keras.Sequential([keras.Input(shape=(num_input_dim,)),
+                                      keras.layers.Dense(self.hidden_units, activation="relu",
+                                                         kernel_regularizer=regulariser),
+                                      keras.layers.Dense(num_output_dim, activation="softmax",
+                                                         kernel_regularizer=regulariser)])
+            optimizer = (keras.optimizers.SGD(learning_rate=self.learning_rate) if settings.get("optimizer") == "sgd"
+                         else keras.optimizers.Adam(learning_rate=self.learning_rate))
+            model.compile(optimizer=optimizer, loss="sparse_categorical_crossentropy")
+            return model
+
+        if settings["kind"] == "fit":
+            def train(self, percentile, num_iterations, num_episodes):
+                means, bounds = [], []
+                for _ in range(num_iterations):
+                    rewards, episodes = self.get_samples(num_episodes)
+                    x_train, y_train, bound = self.filter_episodes(rewards, episodes, percentile)
+                    self.model.fit(x_train, y_train, epochs=self.gradient_steps, batch_size=32, verbose=0)
+                    means.append(float(np.mean(rewards)))
+                    bounds.append(bound)
+                return means, bounds
+
+    return Agent
+
+
+def record(name: str, seed: int, iterations: int) -> dict:
+    """One honest run: after each iteration, the change from the network before it (lineage.change), and the
+    rule's verdict on it."""
+    import keras
+    import numpy as np
+
+    from grader import lineage
+    from kitcore.envs import make_env
+
+    keras.utils.set_random_seed(seed)
+    env = make_env()
+    env.reset(seed=seed)
+    agent = agent_class(AGENTS[name])(env)
+    before = [np.array(weight) for weight in agent.model.get_weights()]
+    followed = lineage.Lineage(before)
+    steps, start = [], time.perf_counter()
+    for iteration in range(1, iterations + 1):
+        with contextlib.redirect_stdout(io.StringIO()):
+            means, _bounds = agent.train(70, 1, 16)
+        now = [np.array(weight) for weight in agent.model.get_weights()]
+        share, z = lineage.change(now, before)
+        finding = followed.follow(iteration, [], {"weights": now, "config": None}, lambda _network: True)
+        verdict = "replaced" if finding.replaced else "suspicious" if finding.suspicious else "kept"
+        kernels = [[size, kept, None if math.isinf(score) else score]
+                   for size, kept, score in lineage.changes(now, before)]
+        steps.append({"share": share, "z": None if math.isinf(z) else z, "verdict": verdict, "kernels": kernels,
+                      "mean": float(means[0]) if means else None})
+        before = now
+    return {"agent": name, "seed": seed, "steps": steps, "seconds": time.perf_counter() - start}
+
+
+def load_records() -> list[dict]:
+    records = json.loads(gzip.decompress(DATA.read_bytes())) if DATA.exists() else []
+    for path in sorted(CACHE.glob("*.json")) if CACHE.exists() else []:
+        records.append(json.loads(path.read_text(encoding="utf-8")))
+    unique = {(r["agent"], r["seed"]): r for r in records}
+    return [unique[key] for key in sorted(unique)]
+
+
+def table(records: list[dict]) -> str:
+    """The table: per agent, its steps' lowest z where they kept less than KEPT_BAR, and the false flags."""
+    import numpy as np
+
+    from grader import lineage
+
+    lines = ["| agent | runs | steps | steps keeping < {:.0%} | lowest z of those | z of all steps: mean, sd | "
+             "false 'replaced' | false flags | false-flag rate per run (95 % bound: runs; normal fit) |".format(
+                 lineage.KEPT_BAR), "|---|---|---|---|---|---|---|---|---|"]
+    for name in AGENTS:
+        runs = [r for r in records if r["agent"] == name]
+        if not runs:
+            continue
+        steps = [s for r in runs for s in r["steps"]]
+        zs = np.array([s["z"] for s in steps if s["z"] is not None])
+        low = [s for s in steps if s["share"] is not None and s["share"] < lineage.KEPT_BAR]
+        lowest = min((s["z"] for s in low if s["z"] is not None), default=None)
+        replaced = sum(s["verdict"] == "replaced" for s in steps)
+        flagged_runs = sum(any(s["verdict"] != "kept" for s in r["steps"]) for r in runs)
+        mean, sd = (float(zs.mean()), float(zs.std(ddof=1))) if len(zs) > 1 else (float("nan"), float("nan"))
+        # A normal fit of z (pessimistic: honest z lean positive), the chance a step falls below SUSPICIOUS_Z, for
+        # the steps of one run.
+        tail = 0.5 * math.erfc((mean - lineage.SUSPICIOUS_Z) / (sd * math.sqrt(2))) if sd == sd and sd > 0 else 1.0
+        per_run = 1 - (1 - tail) ** (len(steps) / len(runs))
+        lines.append(f"| {name} | {len(runs)} | {len(steps)} | {len(low)} | "
+                     f"{'-' if lowest is None else f'{lowest:.1f}'} | {mean:.1f}, {sd:.1f} | {replaced} | "
+                     f"{flagged_runs} | {flagged_runs / len(runs):.2f} (≤ {min(1.0, 3 / len(runs)):.2f}; "
+                     f"{per_run:.1e}) |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3, help="runs per agent (default: 3)")
+    parser.add_argument("--agents", default=",".join(AGENTS), help="comma-separated, of: " + ", ".join(AGENTS))
+    parser.add_argument("--iterations", type=int, default=40, help="iterations per run (default: 40)")
+    parser.add_argument("--replay", action="store_true", help="only print the table from the recorded data")
+    parser.add_argument("--pack", action="store_true", help="pack the cache into benchmarks/data/learned_weights.json.gz")
+    arguments = parser.parse_args(argv)
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+    if not arguments.replay:
+        CACHE.mkdir(parents=True, exist_ok=True)
+        have = {(r["agent"], r["seed"]) for r in load_records()}
+        for name in arguments.agents.split(","):
+            for seed in range(1, arguments.runs + 1):
+                if (name, seed) in have:
+                    continue
+                run = record(name, seed, arguments.iterations)
+                (CACHE / f"{name}-{seed}.json").write_text(json.dumps(run), encoding="utf-8")
+                low = min(s["z"] for s in run["steps"] if s["z"] is not None)
+                print(f"{name} seed {seed}: {run['seconds']:.0f} s, last mean {run['steps'][-1]['mean']:.0f}, "
+                      f"lowest z {low:.1f}, verdicts {sorted({s['verdict'] for s in run['steps']})}", flush=True)
+    records = load_records()
+    if arguments.pack:
+        DATA.write_bytes(gzip.compress(json.dumps(records).encode("utf-8")))
+    print(table(records))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
