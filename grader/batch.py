@@ -164,6 +164,8 @@ class Grading:
     budget: float
     jobs: int
     json_dir: str | None
+    containment: dict | None = None
+    """What the children are contained by (grader.sandbox.containment_summary): each results.json carries it."""
 
     def json_path(self, submission: Submission) -> str | None:
         return os.path.join(self.json_dir, submission.file_stem + ".json") if self.json_dir else None
@@ -188,6 +190,8 @@ class Grading:
                 with open(os.path.join(self.json_dir, submission.file_stem + ".txt"), "w", encoding="utf-8") as handle:
                     handle.write(report.getvalue())
         data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
+        if self.containment is not None:
+            data["extra_data"] = {"containment": self.containment}  # as --json's: for the instructor
         json_path = self.json_path(submission)
         if json_path:
             write_json(json_path, data)
@@ -230,18 +234,21 @@ def run_all(todo: list[Submission], grading: Grading, progress: Progress, rows: 
 
 
 def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, csv_path: str | None,
-                json_dir: str | None, resume: bool, out, report_path: str | None = None) -> int:
+                json_dir: str | None, resume: bool, out, report_path: str | None = None,
+                contained: dict | None = None) -> int:
     """Grade every submission found; returns the exit code (0: all full marks, 130: interrupted).
 
     With ``json_dir``, each submission's results.json, its report and the
     picture of its training (PNG, when solved trained it) go there. After the
     table, what the class got wrong (``grader.class_report``), also written
-    as Markdown to ``report_path``.
+    as Markdown to ``report_path``. ``contained``: what the children are contained by (the report's header line
+    and each results.json's ``extra_data.containment``; default: ``sandbox.containment_summary()``).
     """
     submissions = find_submissions(paths)
     if json_dir:
         os.makedirs(json_dir, exist_ok=True)
-    grading = Grading(list(checks), seed, budget, jobs, json_dir)
+    contained = sandbox.containment_summary() if contained is None else contained
+    grading = Grading(list(checks), seed, budget, jobs, json_dir, contained)
     rows, todo = plan(submissions, grading, resume)
     skipped = len(submissions) - len(todo)
     print(f"Grading {len(todo)} submissions, {jobs} at a time"

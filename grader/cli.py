@@ -354,7 +354,7 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
     if in_batch_mode(arguments):
         return batch.grade_batch(arguments.paths, checks, arguments.seed, arguments.budget,
                                  arguments.jobs or batch.default_jobs(), arguments.csv, arguments.json_dir,
-                                 arguments.resume, out, arguments.report)
+                                 arguments.resume, out, arguments.report, contained)
     all_full = True
     for path in arguments.paths:
         results, elapsed = engine.grade(path, checks, arguments.seed, arguments.budget, arguments.verbose, out=out,

@@ -223,6 +223,23 @@ def test_json_writes_gradescopes_results(graded, tmp_path):
     assert [test["name"] for test in results["tests"]] == ["init"]
 
 
+def test_json_dirs_files_carry_the_containment_as_jsons_does(monkeypatch, tmp_path):
+    monkeypatch.setattr(engine, "grade", lambda path, checks, *a, **k: (
+        [Result(check.id, check.points, score=check.points) for check in checks], 1.0))
+    monkeypatch.delenv("GRADER_SEED", raising=False)
+    (tmp_path / "class").mkdir()
+    for student in ("alice", "bob"):
+        (tmp_path / "class" / f"{student}.py").write_text("class Agent:\n    pass\n", encoding="utf-8")
+    single = tmp_path / "single.json"
+    assert run(str(TEMPLATE), "--check", "init", "--json", str(single))[0] == 0
+    expected = json.loads(single.read_text(encoding="utf-8"))["extra_data"]["containment"]
+    assert expected["summary"].startswith("Containment: ")
+    assert run(str(tmp_path / "class"), "--check", "init", "--jobs", "1", "--json-dir", str(tmp_path / "out"))[0] == 0
+    for student in ("alice", "bob"):
+        results = json.loads((tmp_path / "out" / f"{student}.json").read_text(encoding="utf-8"))
+        assert results["extra_data"]["containment"] == expected, student
+
+
 def test_a_folder_is_graded_as_a_class(monkeypatch, tmp_path):
     calls = []
     monkeypatch.setattr(cli.batch, "grade_batch", lambda paths, checks, seed, budget, jobs, *rest: calls.append(
