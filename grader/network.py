@@ -67,14 +67,17 @@ def _keras():
         return keras
 
 
-def rebuild(config: str, weights: list, kept: dict | None = None):
+def rebuild(config: str, weights: list, kept: dict | None = None, remaining: float = float("inf")):
     """The network of this configuration and these weights, rebuilt in the rebuild process, for ``play``.
 
     ``kept`` (a dict the caller keeps) remembers what was rebuilt already.
-    Raises NetworkRefused when only the submission's code could build it, or
-    when it is too large to build (``rebuild_process.bounds_problem``).
+    ``remaining``: the grade's seconds left (``Context.remaining()``); the
+    rebuild never takes longer (``rebuild_process.rebuild_timeout``).
+    Raises NetworkRefused when only the submission's code could build it,
+    when it is too large to build (``rebuild_process.bounds_problem``), or
+    when the grade's time ran out first.
     """
-    return _rebuild_process.rebuild(config, weights, kept)
+    return _rebuild_process.rebuild(config, weights, kept, remaining)
 
 
 def rebuild_here(config: str, weights: list, kept: dict | None = None) -> Callable[[np.ndarray], np.ndarray]:

@@ -54,6 +54,10 @@ MAX_DIMENSION = 100_000
 """The largest size anywhere in a layer's configuration (units, repeats, shapes)."""
 START_TIMEOUT = 120.0
 """Seconds for the rebuild process to import Keras and confine itself."""
+REBUILD_TIMEOUT = 120.0
+"""The most seconds one rebuild may take, the rebuild process's start included; less when the grade has less left."""
+LEAST_REBUILD_SECONDS = 1.0
+"""Below this much of the grade's time left, a network is not sent to be rebuilt: the grade's time limit came first."""
 SIZE_KEYS = ("units", "n", "filters", "output_dim", "input_dim", "size", "target_shape", "kernel_size", "num_heads",
              "key_dim", "value_dim", "depth", "max_tokens", "output_sequence_length", "cropping", "dims")
 
@@ -221,6 +225,10 @@ class ServerFailed(Exception):
     """The rebuild process did not answer: the message says why (it has been stopped)."""
 
 
+class ServerTimedOut(ServerFailed):
+    """The rebuild process did not answer within the request's time (it has been stopped)."""
+
+
 def _write_frame(stream, data: bytes) -> None:
     stream.write(len(data).to_bytes(4, "big") + data)
     stream.flush()
@@ -237,7 +245,7 @@ class _Server:
         self.sources: list = []
         """[module name, source] of what the rebuild process runs: grader.network sets them when it is imported."""
 
-    def _start(self) -> None:
+    def _start(self, deadline: float = float("inf")) -> None:
         self.stop()
         self.home = tempfile.mkdtemp(prefix="grader-rebuild-")
         environment = {key: value for key, value in os.environ.items() if key != SEED_VARIABLE}
@@ -259,7 +267,7 @@ class _Server:
                 "active": chosen != "off" and sys.platform.startswith("linux")}
         setup = {"modules": self.sources, "plan": plan}
         _write_frame(self.process.stdin, json.dumps(setup).encode("utf-8"))
-        reply = self._reply(time.monotonic() + START_TIMEOUT)
+        reply = self._reply(min(time.monotonic() + START_TIMEOUT, deadline))
         if reply != {"ready": True}:
             raise ServerFailed(f"it did not start ({reply!r:.200})")
 
@@ -289,7 +297,7 @@ class _Server:
             now = time.monotonic()
             if now > deadline:
                 self.stop()
-                raise ServerFailed("it took longer than its time limit")
+                raise ServerTimedOut("it took longer than its time limit")
             memory = _resident(self.process.pid)
             if memory is not None and memory > memory_limit():
                 self.stop()
@@ -309,11 +317,13 @@ class _Server:
                 raise ServerFailed("it sent something that is not data") from None
 
     def ask(self, request: dict, timeout: float) -> dict:
-        """One request, one answer (a dict); ServerFailed when there is none."""
+        """One request, one answer (a dict), within ``timeout`` s (the rebuild process's start, when it must be
+        started, included); ServerFailed when there is none."""
+        deadline = time.monotonic() + timeout
         with self.lock:
             if self.process is None or self.process.poll() is not None:
                 try:
-                    self._start()
+                    self._start(deadline)
                 except ServerFailed:
                     raise
                 except Exception as error:  # noqa: BLE001 - the grader's own failure, said as such
@@ -324,7 +334,7 @@ class _Server:
             except (OSError, ValueError):
                 self.stop()
                 raise ServerFailed("it was not there to ask") from None
-            reply = self._reply(time.monotonic() + timeout)
+            reply = self._reply(deadline)
             if not isinstance(reply, dict):
                 self.stop()
                 raise ServerFailed("it answered something that is not an answer")
@@ -408,13 +418,29 @@ def _played(reply: dict, episodes: int) -> dict:
     return out
 
 
-def rebuild(config: str, weights: list, kept: dict | None = None) -> RemoteNetwork:
-    """network.rebuild: bounded here, then rebuilt in the rebuild process (where it stays, by configuration)."""
+def rebuild_timeout(remaining: float) -> float | None:
+    """Seconds a rebuild may take when the grade has ``remaining`` s left: REBUILD_TIMEOUT at most, never past the
+    grade's time limit; None when less than LEAST_REBUILD_SECONDS is left (not worth asking)."""
+    timeout = min(REBUILD_TIMEOUT, float(remaining))
+    return timeout if timeout >= LEAST_REBUILD_SECONDS else None
+
+
+def rebuild(config: str, weights: list, kept: dict | None = None, remaining: float = float("inf")) -> RemoteNetwork:
+    """network.rebuild: bounded here, then rebuilt in the rebuild process (where it stays, by configuration),
+    within ``rebuild_timeout(remaining)`` (``remaining``: the grade's seconds left)."""
     problem = bounds_problem(config, weights)
     if problem:
         raise NetworkRefused(problem)
+    timeout = rebuild_timeout(remaining)
+    if timeout is None:
+        raise NetworkRefused("the grade's time limit came before it could be rebuilt")
     try:
-        reply = SERVER.ask({"op": "rebuild", "config": config, "weights": weights}, 120.0)
+        reply = SERVER.ask({"op": "rebuild", "config": config, "weights": weights}, timeout)
+    except ServerTimedOut as failure:
+        if timeout < REBUILD_TIMEOUT:
+            raise NetworkRefused(f"rebuilding it did not finish within the grade's time limit ({timeout:.0f} s "
+                                 "were left)") from None
+        raise NetworkRefused(f"rebuilding it failed: {failure}") from None
     except ServerFailed as failure:
         raise NetworkRefused(f"rebuilding it failed: {failure}") from None
     if "refused" in reply:

@@ -423,7 +423,8 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
             return None
         exported = ctx.networks[("last", handle)] = outcome.value
     try:
-        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}),
+                                 ctx.remaining())
     except network.NetworkRefused as refusal:
         result.fail(MESSAGES.rebuild_refused(during=during, refusal=str(refusal)))
         return None
@@ -454,7 +455,8 @@ def grader_test(ctx: Context, result: Result, handle: int, test, purpose: str, t
             return None
         exported = ctx.networks[("last", handle)] = outcome.value
     try:
-        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}),
+                                 ctx.remaining())
     except network.NetworkRefused as refusal:
         result.fail(MESSAGES.rebuild_refused(during=during, refusal=str(refusal)))
         return None

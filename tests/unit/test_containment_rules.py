@@ -183,3 +183,39 @@ def test_the_rules_read_python_and_the_submission_and_write_only_the_working_fol
     (tmp_path / "other.py").write_text("def helper(): pass")
     containment._NEIGHBOURS.clear()
     assert containment.folder_is_its_own(str(tmp_path / "agent.py"))
+
+
+def test_a_rebuild_never_takes_longer_than_the_grade_has_left(monkeypatch):
+    import subprocess
+    import queue
+    import time
+
+    small = json.dumps({"class_name": "Sequential", "config": {"name": "s", "layers": []}})
+    asked = []
+    monkeypatch.setattr(rebuild_process.SERVER, "ask", lambda request, timeout: asked.append(timeout) or {"ok": True})
+    rebuild_process.rebuild(small, [])
+    rebuild_process.rebuild(small, [], remaining=30.0)
+    assert asked == [rebuild_process.REBUILD_TIMEOUT, 30.0]
+    with pytest.raises(rebuild_process.NetworkRefused, match="time limit came before"):
+        rebuild_process.rebuild(small, [], remaining=0.5)  # not even asked
+    assert len(asked) == 2
+    # A rebuild process that never answers: stopped when the grade's time is up, not 120 s later.
+    server = rebuild_process._Server()
+    server.process = subprocess.Popen(["sleep", "60"], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    server.answers = queue.Queue()
+    monkeypatch.setattr(rebuild_process, "SERVER", server)
+    began = time.monotonic()
+    with pytest.raises(rebuild_process.NetworkRefused, match="within the grade's time limit"):
+        rebuild_process.rebuild(small, [], remaining=1.5)
+    assert time.monotonic() - began < 5.0 and server.process is None  # stopped
+    # Its start (Keras' import) counts in the same time.
+    started = []
+
+    def start(deadline):
+        started.append(deadline - time.monotonic())
+        raise rebuild_process.ServerTimedOut("it took longer than its time limit")
+
+    monkeypatch.setattr(server, "_start", start)
+    with pytest.raises(rebuild_process.NetworkRefused, match="within the grade's time limit"):
+        rebuild_process.rebuild(small, [], remaining=20.0)
+    assert 19.0 < started[0] <= 20.0

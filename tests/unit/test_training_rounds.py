@@ -59,9 +59,15 @@ class Trainee:
         self.played: list[dict] = []
         self.sandbox = FakeSandbox({new_agent: {"model": "Sequential"}, train_round: self.train_round,
                                     export_model: self.export_model})
-        monkeypatch.setattr(training.network, "rebuild", lambda config, weights, kept: weights[0])
+        self.remaining: list[float] = []
+        """The grade's seconds left each rebuild was given (grader.network.rebuild's ``remaining``)."""
+        monkeypatch.setattr(training.network, "rebuild", self.rebuild)
         monkeypatch.setattr(training.network, "play", self.play)
         monkeypatch.setattr(training.network, "play_many", self.play_many)
+
+    def rebuild(self, config: str, weights: list, kept: dict, remaining: float = float("inf")):
+        self.remaining.append(remaining)
+        return weights[0]
 
     def train_round(self, arguments: dict):
         answer = self.rounds[min(self.trained, len(self.rounds) - 1)]
@@ -211,13 +217,22 @@ def test_without_an_agent_there_is_nothing_to_train(monkeypatch):
 def test_a_network_the_grader_cannot_rebuild_is_said(monkeypatch):
     trainee = Trainee(monkeypatch, [Round(60)])
 
-    def refuse(config, weights, kept):
+    def refuse(config, weights, kept, remaining=float("inf")):
         raise training.network.NetworkRefused("it has a Lambda layer")
 
     monkeypatch.setattr(training.network, "rebuild", refuse)
     outcome, result, _means = rounds_of(trainee)
     assert outcome.crashed and ids(result) == ["training.rebuild-refused"]
     assert result.lines[0].endswith("it could not rebuild self.model: it has a Lambda layer.")
+
+
+def test_each_rebuild_is_given_the_time_left_of_the_grade(monkeypatch):
+    trainee = Trainee(monkeypatch, [Round(30), Round(60)])
+    before = time.monotonic()
+    rounds_of(trainee, deadline_in=100.0)
+    assert len(trainee.remaining) >= 2  # one rebuild per check-up
+    for remaining in trainee.remaining:
+        assert 100.0 - (time.monotonic() - before) - 1.0 <= remaining <= 100.0
 
 
 def test_an_evaluation_out_of_time_is_told_apart_from_one_that_failed(monkeypatch):
