@@ -15,6 +15,7 @@ import io
 import json
 import os
 import re
+import sys
 import threading
 import time
 from pathlib import Path
@@ -22,7 +23,7 @@ from pathlib import Path
 from grader import class_report, engine, plots, sandbox
 from grader.check import Result
 from grader.messages import Messages, Said
-from grader.report import gradescope, write_json
+from grader.report import CannotWrite, gradescope, write_json, write_text
 
 CANDIDATE_SUFFIXES = (".py", ".ipynb")
 PREFERRED_NAME = "agent_template.py"
@@ -166,6 +167,17 @@ class Grading:
     json_dir: str | None
     containment: dict | None = None
     """What the children are contained by (grader.sandbox.containment_summary): each results.json carries it."""
+    unwritten: list = dataclasses.field(default_factory=list)
+    """Why each file that could not be written was not (said as it happened; the batch then exits 2)."""
+
+    def write(self, writer, *arguments) -> None:
+        """``writer(*arguments)``; a file that cannot be written is said in one line (never a traceback) and noted."""
+        try:
+            writer(*arguments)
+        except OSError as error:
+            said = str(error) if isinstance(error, CannotWrite) else f"could not write a file: {error}"
+            self.unwritten.append(said)
+            print(f"python -m grader: error: {said}", file=sys.stderr, flush=True)
 
     def json_path(self, submission: Submission) -> str | None:
         return os.path.join(self.json_dir, submission.file_stem + ".json") if self.json_dir else None
@@ -187,16 +199,15 @@ class Grading:
             if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
                 return {"name": submission.name, "interrupted": True}
             if self.json_dir:
-                with open(os.path.join(self.json_dir, submission.file_stem + ".txt"), "w", encoding="utf-8") as handle:
-                    handle.write(report.getvalue())
+                self.write(write_text, os.path.join(self.json_dir, submission.file_stem + ".txt"), report.getvalue())
         data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
         if self.containment is not None:
             data["extra_data"] = {"containment": self.containment}  # as --json's: for the instructor
         json_path = self.json_path(submission)
         if json_path:
-            write_json(json_path, data)
-            plots.plot_training_of(results, os.path.join(self.json_dir, submission.file_stem + ".png"),
-                                   submission.name)
+            self.write(write_json, json_path, data)
+            self.write(plots.plot_training_of, results, os.path.join(self.json_dir, submission.file_stem + ".png"),
+                       submission.name)
         progress.tick(submission.name, data["score"], data["max_score"])
         return _row(submission.name, results, elapsed)
 
@@ -256,19 +267,24 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     interrupted = run_all(todo, grading, Progress(len(todo), out, jobs), rows)
     ordered = [rows[s.name] for s in submissions if s.name in rows and not rows[s.name].get("interrupted")]
     if csv_path:
-        write_csv(csv_path, ordered, checks)
+        grading.write(write_csv, csv_path, ordered, checks)
     print("\n" + summary(ordered, checks), file=out)
     if ordered:
         class_summary = class_report.summarise(ordered, checks)
         print("\n" + class_report.terminal(class_summary), file=out)
         if report_path:
-            histogram = class_report.write(report_path, class_summary)
-            print(f"\nWrote {report_path} (and its histogram, {histogram})", file=out)
+            written = []
+            grading.write(lambda: written.append(class_report.write(report_path, class_summary)))
+            if written:
+                print(f"\nWrote {report_path} (and its histogram, {written[0]})", file=out)
     if interrupted:
         print(f"Interrupted: {len(ordered)} of {len(submissions)} submissions graded, "
               f"{len(submissions) - len(ordered)} missing (run again with --resume to grade only those).",
               file=out, flush=True)
         return 130
+    if grading.unwritten:
+        print(f"{len(grading.unwritten)} file(s) could not be written (said above): exit code 2.", file=out)
+        return 2
     return 0 if all(row["total"] >= row["max"] for row in ordered) else 1
 
 
@@ -291,13 +307,16 @@ def _row_from_json(name: str, path: str, checks) -> dict:
 
 
 def write_csv(path: str, rows: list[dict], checks) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["name", "total", *[c.id for c in checks], "seconds", "lost"])
-        for row in rows:
-            lost = "; ".join(f"{check_id}: {reason}" for check_id, reason in row["reasons"].items())
-            writer.writerow([row["name"], f"{row['total']:g}", *[f"{row['points'].get(c.id, 0):g}" for c in checks],
-                             f"{row['seconds']:.1f}", lost])
+    """One row per submission at ``path``, written as every file of the grader's (``report.write_text``: no
+    symbolic link followed); CannotWrite when it cannot be."""
+    handle = io.StringIO(newline="")
+    writer = csv.writer(handle)
+    writer.writerow(["name", "total", *[c.id for c in checks], "seconds", "lost"])
+    for row in rows:
+        lost = "; ".join(f"{check_id}: {reason}" for check_id, reason in row["reasons"].items())
+        writer.writerow([row["name"], f"{row['total']:g}", *[f"{row['points'].get(c.id, 0):g}" for c in checks],
+                         f"{row['seconds']:.1f}", lost])
+    write_text(path, handle.getvalue())
 
 
 def summary(rows: list[dict], checks) -> str:

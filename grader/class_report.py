@@ -16,7 +16,7 @@ import statistics
 import numpy as np
 
 from grader import registry
-from grader.report import plain
+from grader.report import plain, write_text
 
 
 SHOWN_NAMES = 5
@@ -162,6 +162,5 @@ def write(path: str, summary: dict) -> str:
     stem = os.path.splitext(path)[0]
     histogram = stem + "-totals.png"
     plot_totals(histogram, *summary["bins"], summary["maximum"], f"Totals of {summary['count']} submissions")
-    with open(path, "w", encoding="utf-8") as handle:
-        handle.write(markdown(summary, os.path.basename(histogram)))
+    write_text(path, markdown(summary, os.path.basename(histogram)))  # no symbolic link followed
     return histogram

@@ -18,7 +18,7 @@ from typing import Callable
 from grader import (actions, batch, classroom, classroom50, containment, engine, gradescope_defaults, messages,
                     packaging, plots, registry, sandbox)
 from grader.check import short_secret
-from grader.report import gradescope, printable_everywhere, write_json
+from grader.report import CannotWrite, gradescope, printable_everywhere, write_json
 
 DEFAULT_SUBMISSION = "agent_template.py"
 
@@ -340,7 +340,7 @@ def selected_checks(arguments) -> list:
 
 def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
     """Grade the paths (as a class in batch mode); the exit code: 0 when every check earned all its points, 2 when
-    --containment required cannot be had here."""
+    --containment required cannot be had here or a file asked for could not be written (said in one line)."""
     containment.set_mode(arguments.containment)
     contained = sandbox.containment_summary()
     if contained["mode"] == "required" and contained["not_contained"]:
@@ -355,7 +355,7 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
         return batch.grade_batch(arguments.paths, checks, arguments.seed, arguments.budget,
                                  arguments.jobs or batch.default_jobs(), arguments.csv, arguments.json_dir,
                                  arguments.resume, out, arguments.report, contained)
-    all_full = True
+    all_full, unwritten = True, False
     for path in arguments.paths:
         results, elapsed = engine.grade(path, checks, arguments.seed, arguments.budget, arguments.verbose, out=out,
                                         secret_seed=arguments.secret_seed)
@@ -363,13 +363,22 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
         if arguments.json:
             data = gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}")
             data["extra_data"] = {"containment": contained}  # for the instructor (Gradescope's field for it)
-            write_json(arguments.json, data)
+            try:
+                write_json(arguments.json, data)
+            except CannotWrite as error:
+                print(f"python -m grader: error: {error}", file=err or sys.stderr)
+                unwritten = True
         if arguments.plot:
-            drawn = plots.plot_training_of(results, arguments.plot, os.path.basename(path))
+            try:
+                drawn = plots.plot_training_of(results, arguments.plot, os.path.basename(path))
+            except CannotWrite as error:
+                print(f"python -m grader: error: {error}", file=err or sys.stderr)
+                unwritten = True
+                continue
             print(f"Wrote {arguments.plot}: the training the solved check saw." if drawn else
                   f"No plot: the solved check did not train this agent (nothing written to {arguments.plot}).",
                   file=out)
-    return 0 if all_full else 1
+    return 2 if unwritten else 0 if all_full else 1
 
 
 def parse_command(command: str, argv: list[str]) -> argparse.Namespace:

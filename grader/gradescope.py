@@ -21,7 +21,7 @@ from pathlib import Path
 
 from grader import check, containment, engine, registry, sandbox
 from grader.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
-from grader.report import gradescope, write_json
+from grader.report import CannotWrite, gradescope, write_json
 
 VISIBILITY = "visible"
 """Students see each check's score and feedback as soon as it is graded: the feedback is the point."""
@@ -89,7 +89,11 @@ def run(root: Path) -> int:
     sandbox.end_every_child()  # nothing the submission started is left to touch results.json
     data["execution_time"] = round(time.monotonic() - start, 3)
     data["extra_data"] = {"containment": contained}  # not shown to students
-    write_json(str(results_dir / "results.json"), data)  # no symbolic link followed
+    try:
+        write_json(str(results_dir / "results.json"), data)  # no symbolic link followed
+    except CannotWrite as error:
+        print(f"grader: error: {error}", flush=True)
+        return 1  # no results: the autograder failed, and its log says why
     print(f"Wrote {results_dir / 'results.json'}: {data['score']:g}/{data['max_score']:g}")
     return 0  # a low score is a result, not an autograder failure
 

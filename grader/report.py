@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import sys
 import textwrap
 
 from grader.check import Result
@@ -158,32 +159,64 @@ def gradescope(results: list[Result], execution_time: float, header: str = "") -
     }
 
 
+class CannotWrite(OSError):
+    """A file the grader writes could not be written; the message names it and says why, for the user."""
+
+
+def write_text(path: str, text: str) -> None:
+    """``text`` (UTF-8) at ``path``, through ``write_bytes``: no symbolic link followed, never half a file."""
+    write_bytes(path, text.encode("utf-8"))
+
+
 def write_json(path: str, data: dict) -> None:
-    """Write ``data`` to ``path`` as JSON without following a symbolic link: into a new file beside it (created,
-    never opened if it exists), renamed over ``path`` at once. A link planted at ``path`` (by a submission's
-    process, say) is replaced, its target untouched; a reader never sees half a file."""
+    """``data`` as JSON at ``path``, through ``write_bytes``: no symbolic link followed, never half a file."""
+    write_text(path, json.dumps(data, indent=2))
+
+
+def write_bytes(path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` without following a symbolic link: into a new file beside it (created, never
+    opened if it exists), renamed over ``path`` at once. A link planted at ``path`` (by a submission's process,
+    say) is replaced, its target untouched, and a warning says so; a reader never sees half a file. Every file
+    the grader writes for the user goes through here. CannotWrite (a one-line reason) when it cannot be written."""
     folder, name = os.path.split(os.path.abspath(path))
-    text = json.dumps(data, indent=2).encode("utf-8")
     temporary = f".{name}.{secrets.token_hex(8)}.tmp"
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
     posix = os.name == "posix"  # POSIX: the folder opened once, the file made and renamed relative to it
-    directory = os.open(folder, os.O_RDONLY | os.O_DIRECTORY) if posix else None
+    try:
+        directory = os.open(folder, os.O_RDONLY | os.O_DIRECTORY) if posix else None
+    except OSError as error:
+        raise CannotWrite(f"could not write {path}: its folder {folder}: {error.strerror or error}") from None
+    link = None
     try:
         where = temporary if posix else os.path.join(folder, temporary)
-        descriptor = os.open(where, flags, 0o666, dir_fd=directory)
+        try:
+            link = os.readlink(name, dir_fd=directory) if posix else (
+                os.readlink(path) if os.path.islink(path) else None)
+        except OSError:
+            link = None  # not a link (or nothing there)
+        try:
+            descriptor = os.open(where, flags, 0o666, dir_fd=directory)
+        except OSError as error:
+            raise CannotWrite(f"could not write {path}: {error.strerror or error}") from None
         try:
             with os.fdopen(descriptor, "wb") as handle:
-                handle.write(text)
+                handle.write(data)
             if posix:
                 os.rename(temporary, name, src_dir_fd=directory, dst_dir_fd=directory)
             else:
                 os.replace(where, os.path.join(folder, name))
-        except BaseException:
+        except BaseException as error:
             try:
                 os.unlink(where, dir_fd=directory)
             except OSError:
                 pass
+            if isinstance(error, OSError):
+                raise CannotWrite(f"could not write {path}: {error.strerror or error}") from None
             raise
     finally:
         if directory is not None:
             os.close(directory)
+    if link is not None:
+        print(f"grader: warning: {path} was a symbolic link (to {link}): replaced by the grader's file, the link "
+              "not followed and its target left as it was", file=sys.stderr, flush=True)
+

@@ -89,3 +89,36 @@ def test_a_result_read_back_by_resume_names_the_same_mistake_as_when_it_was_grad
     # and the words the class report shows for it are the hint's
     summary = class_report.summarise([graded], registry.CHECKS)
     assert summary["mistakes"][0]["mistake"].startswith("old gym API: gymnasium's env.step() returns 5 values")
+
+
+def test_a_link_planted_where_the_batch_writes_is_replaced_never_followed(tmp_path, monkeypatch, capsys):
+    """The CSV, each .txt report, .json and the class report: a symbolic link there (planted by a submission's
+    process, where containment could not stop it) is replaced by the grader's file, its target untouched, and
+    said; a file that cannot be written is said in one line and the exit code is 2, never a traceback."""
+    folder = make_files(tmp_path / "class", ["alice.py", "bob.py"])
+    monkeypatch.setattr(batch.engine, "grade", lambda path, checks, *a, **k: (
+        [Result(check.id, check.points, score=check.points) for check in checks], 0.5))
+    out, precious = tmp_path / "out", tmp_path / "precious.txt"
+    out.mkdir()
+    precious.write_text("the user's file")
+    links = [tmp_path / "summary.csv", out / "alice.txt", out / "alice.json", tmp_path / "class-report.md"]
+    for link in links:
+        link.symlink_to(precious)
+    checks = [check for check in registry.CHECKS if check.id == "init"]
+    code = batch.grade_batch([str(folder)], checks, 1, 10.0, 1, str(links[0]), str(out), False, io.StringIO(),
+                             str(links[3]), contained={"summary": "Containment: on (a test)."})
+    assert code == 0
+    assert precious.read_text() == "the user's file"
+    for link in links:
+        assert not link.is_symlink() and link.is_file(), link
+    assert "alice" in links[0].read_text() and "Pass rate" in links[3].read_text()
+    err = capsys.readouterr().err
+    for link in links:
+        assert f"{link} was a symbolic link (to {precious}): replaced" in err
+    assert "Traceback" not in err
+    # A file that cannot be written (its folder is missing): one line, exit code 2, the rest written.
+    missing = tmp_path / "no-such-folder" / "summary.csv"
+    code = batch.grade_batch([str(folder)], checks, 1, 10.0, 1, str(missing), str(out), False, io.StringIO())
+    err = capsys.readouterr().err
+    assert code == 2 and f"python -m grader: error: could not write {missing}: its folder" in err
+    assert "Traceback" not in err and (out / "bob.json").is_file()

@@ -223,6 +223,13 @@ def test_json_writes_gradescopes_results(graded, tmp_path):
     assert [test["name"] for test in results["tests"]] == ["init"]
 
 
+def test_a_json_that_cannot_be_written_is_one_line_and_exit_code_2(graded, tmp_path):
+    path = tmp_path / "no-such-folder" / "results.json"
+    code, _out, err = run(str(TEMPLATE), "--check", "init", "--json", str(path))
+    assert code == 2 and err.startswith(f"python -m grader: error: could not write {path}: its folder")
+    assert "Traceback" not in err
+
+
 def test_json_dirs_files_carry_the_containment_as_jsons_does(monkeypatch, tmp_path):
     monkeypatch.setattr(engine, "grade", lambda path, checks, *a, **k: (
         [Result(check.id, check.points, score=check.points) for check in checks], 1.0))
