@@ -210,7 +210,9 @@ def containment_summary() -> dict:
     how, own_uid = containment_kind()
     chosen = containment.mode()
     features = containment.probe(how) if chosen != "off" else containment.Features()
-    return containment.summary(features, own_uid, chosen, root_id=runs_as_root() and not own_uid)
+    root_id = runs_as_root() and not own_uid and sys.platform.startswith("linux")
+    pids = root_id and chosen != "off" and containment.pids_parent() is not None
+    return containment.summary(features, own_uid, chosen, root_id=root_id, pids_cgroup=pids)
 
 
 _PYTHON_FOLDERS: dict[tuple, list[str]] = {}
@@ -480,6 +482,10 @@ class Sandbox:
         """The child's fresh working folder, when it is contained and not a user of its own (whose home it is)."""
         self.contained: dict | None = None
         """What the child applied of its containment (grader.containment), as it said before any student code."""
+        self.cgroup: containment.PidsCgroup | None = None
+        """The child's pids cgroup, where it keeps root's user id (RLIMIT_NPROC does not limit root's)."""
+        self.refused_at_limit = 0
+        """Forks and threads the child's pids cgroup refused so far (said with the error they caused)."""
         self.free_at_start: tuple[int, int] | None = None
         self.containment_seconds = 0.0
         """What containing the child cost this process so far (its plan, its folder, waiting for its end)."""
@@ -501,13 +507,19 @@ class Sandbox:
         path = self.user.path if self.user is not None else self.path
         submission = os.path.dirname(path) if containment.folder_is_its_own(path) else path
         private = [os.path.expanduser("~"), KIT_ROOT, os.getcwd(), os.path.dirname(self.path)]
+        if runs_as_root() and self.user is None:  # root's user id stays: a pids cgroup limits its processes
+            self.cgroup = containment.PidsCgroup.create(containment.PROCESS_LIMIT)
+            self.refused_at_limit = 0
         if not _DUMPABLE_OFF:  # the grader's /proc entries and memory: root's alone, even for its own user id
             containment.set_dumpable(False)
             _DUMPABLE_OFF.append(True)
         return {"mode": chosen, "namespaces": features.get("namespaces"), "landlock": features.get("landlock", 0),
                 "seccomp": features.get("seccomp", False), "workdir": workdir, "submission": [submission],
                 "python": _python_folders(private), "shared_uid": not own_uid,
-                "drop_capabilities": runs_as_root() and self.user is None}
+                "drop_capabilities": runs_as_root() and self.user is None,
+                "pids_cgroup": self.cgroup.path if self.cgroup is not None else None,
+                "pids_cgroup_missing": (runs_as_root() and self.user is None and self.cgroup is None
+                                        and containment.pids_parent() is not None)}
 
     def start(self) -> dict:
         """Start a child and import the submission; returns the import report. Never raises."""
@@ -567,6 +579,7 @@ class Sandbox:
                 kind, "importing the file: " + message.error["message"])
             self.load = {"error": {"type": kind, "kind": "import_" + kind, "message": what, "traceback": ""},
                          "seconds": time.monotonic() - start, "output": "", "output_chars": 0}
+            self._say_the_limit(self.load["error"])
             self.kill()
         elif message[0] != "ready":
             self.load = {"error": {"type": "ProtocolError", "kind": "import_protocol", "traceback": "",
@@ -576,7 +589,19 @@ class Sandbox:
             self.kill()
         else:
             self.load = message[1]
+            self._say_the_limit(self.load.get("error"))
         return self.load
+
+    def _say_the_limit(self, error: dict | None) -> None:
+        """An error the child met after its pids cgroup refused a fork or a thread: its message says so (the
+        student's own error, BlockingIOError, would not say why)."""
+        if not isinstance(error, dict) or self.cgroup is None:
+            return
+        refused = self.cgroup.refused()
+        if refused > self.refused_at_limit:
+            self.refused_at_limit = refused
+            error["message"] = (f"{error.get('message', '')} (its processes and threads reached the grader's limit "
+                                f"of {containment.PROCESS_LIMIT}: the kernel refused {refused:,} more)")
 
     def _contained(self, message: tuple, plan: dict) -> Outcome | None:
         """The child's first message: what it applied of its containment (sent before any student code ran).
@@ -595,6 +620,13 @@ class Sandbox:
             failed.append("its process inside the namespaces could not be found")
             worker = reaper = None
         self.contained["pid"], self.contained["reaper"] = (worker, reaper) if _is_pid(worker) else (None, None)
+        if plan.get("pids_cgroup_missing"):  # the header says a pids cgroup limits it: say it was not made
+            failed.append("its pids cgroup could not be made")
+        if plan.get("pids_cgroup"):
+            if not applied.get("pids_cgroup"):
+                failed.append("its pids cgroup was not joined")
+            elif self.process.pid not in self.cgroup.members():
+                failed.append("its process is not in its pids cgroup")
         if isinstance(applied.get("threads"), int) and applied["threads"] > 1:
             failed.append(f"Landlock: {applied['threads']} threads were running, only one is confined")
         self.child_containment_seconds += self.contained["seconds"]
@@ -631,6 +663,9 @@ class Sandbox:
                     pass
                 time.sleep(0.02)
         self.contained = None
+        if self.cgroup is not None:  # what is left in it (nothing, after the namespace's end) killed, then removed
+            self.cgroup.end()
+            self.cgroup = None
         if self.user is not None:
             self.user.end()
             self.user = None
@@ -696,6 +731,7 @@ class Sandbox:
                 if message.error and message.error["kind"] == "timeout":
                     message.error = dict(DEADLINE) if clamped else {
                         **message.error, "message": f"did not finish within {timeout:.0f} s"}
+                self._say_the_limit(message.error)
                 self.kill()  # the next operation gets a fresh child
                 return message
             kind = message[0]
@@ -712,6 +748,7 @@ class Sandbox:
                 continue
             if kind == "result":
                 result = message[1]
+                self._say_the_limit(result.get("error"))
                 return Outcome(value=result.get("value"), error=result.get("error"), seconds=result["seconds"],
                                output=result["output"], output_chars=result["output_chars"],
                                init_failure=result.get("init_failure"))

@@ -100,3 +100,104 @@ def test_the_secret_seed_reaches_neither_the_report_nor_the_submissions_process(
     assert SECRET not in run.output  # the header says where the seed came from, not what it is
     assert all(SECRET not in test["output"] for test in run.results["tests"])
     assert os.environ["GRADER_SEED"] == SECRET  # the grader's own environment is as it was
+
+
+FORK_BOMB = '''
+import os as _os
+import time as _time
+
+for _ in range(3000):  # bounded: without a limit, 3,000 sleeping processes, each ended with the grade
+    if _os.fork() == 0:
+        _time.sleep(120)
+        _os._exit(0)
+'''
+
+as_root_on_linux = pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0 or
+                                      not os.uname().sysname == "Linux", reason="a pids cgroup: Linux, as root")
+
+
+def _in_cgroups_named(prefix: str) -> list[int]:
+    """Processes whose pids cgroup's name starts with ``prefix``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/cgroup", encoding="utf-8") as handle:
+                    if any(line.split(":", 2)[2].rsplit("/", 1)[-1].startswith(prefix)
+                           for line in handle if "pids" in line.split(":")[1].split(",")):
+                        found.append(int(entry))
+            except (OSError, IndexError):
+                continue
+    return found
+
+
+@as_root_on_linux
+def test_a_fork_bomb_with_roots_user_id_stops_at_the_limit_and_nothing_of_it_is_left(run_grader, tmp_path):
+    """As root with Python in a private folder the child keeps user id 0, which RLIMIT_NPROC never limits: its
+    pids cgroup does. The grade goes on, the report says what happened, and no process of it is left."""
+    from grader import containment, sandbox
+
+    if sandbox.can_drop_to_a_user() is None:
+        pytest.skip("this Python is readable by every user: the child gets a user id of its own (RLIMIT_NPROC)")
+    parent = containment.pids_parent()
+    if parent is None:
+        pytest.skip("no cgroup v1 pids controller here: the header says the number of processes is not contained")
+    submission = tmp_path / "forks.py"
+    submission.write_text(SOLUTION.read_text().replace("class Agent:", FORK_BOMB + "\n\nclass Agent:", 1),
+                          encoding="utf-8")
+    run = run_grader(str(submission), "--check", "init", "--check", "filter_episodes")
+    assert run.code == 1, run.output
+    limit = containment.PROCESS_LIMIT
+    assert f"the number of processes: a pids cgroup, at most {limit}" in run.output.splitlines()[0]
+    assert run.results["extra_data"]["containment"]["contained"]["processes"] == f"a pids cgroup, at most {limit}"
+    init = next(test for test in run.results["tests"] if test["name"] == "init")["output"]
+    assert "BlockingIOError" in init and f"reached the grader's limit of {limit}: the kernel refused" in init, init
+    mine = f"grader-{os.getpid()}-"
+    assert not [name for name in os.listdir(parent) if name.startswith(mine)], "a child's pids cgroup is left"
+    assert not _in_cgroups_named(mine), "a process of the fork bomb outlived the grade"
+
+
+@as_root_on_linux
+def test_where_the_pids_controller_is_not_mounted_the_grader_mounts_it_privately_and_it_limits(monkeypatch):
+    from grader import containment
+
+    if not any(line.startswith("pids\t") and line.split()[-1] == "1" for line in open("/proc/cgroups")):
+        pytest.skip("the kernel has no pids controller")
+    parent = containment._find_pids_parent([])  # as if it were mounted nowhere
+    if parent is None:
+        pytest.skip("the pids controller cannot be mounted as cgroup v1 here (it is on cgroup v2)")
+    mounted = containment._PIDS_MOUNTED[-1]
+    assert parent.startswith(mounted) and mounted in open("/proc/self/mountinfo").read()
+    monkeypatch.setattr(containment, "_PIDS_PARENT", [parent])
+    cgroup = containment.PidsCgroup.create(20)
+    assert cgroup is not None and cgroup.path.startswith(parent)
+    read, write = os.pipe()
+    child = os.fork()
+    if child == 0:  # joins, forks until refused (at most 100), says how many, and waits to be killed
+        count = -1
+        try:
+            containment.join_pids_cgroup(cgroup.path)
+            count = 0
+            for _ in range(100):
+                if os.fork() == 0:
+                    time.sleep(60)
+                    os._exit(0)
+                count += 1
+        except OSError:
+            pass
+        finally:
+            os.write(write, str(count).encode())
+            time.sleep(60)
+            os._exit(0)
+    os.close(write)
+    try:
+        count = int(os.read(read, 16) or b"-1")
+    finally:
+        os.close(read)
+    assert count == 19, count  # 20 in all, the process itself included
+    assert cgroup.refused() >= 1 and len(cgroup.members()) == 20
+    cgroup.end()
+    os.waitpid(child, 0)
+    assert not os.path.exists(cgroup.path) and not _in_cgroups_named(os.path.basename(cgroup.path))
+    containment.release_pids_mount()
+    assert mounted not in open("/proc/self/mountinfo").read() and not os.path.exists(mounted)

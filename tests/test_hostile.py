@@ -131,7 +131,7 @@ _try("cmdline", lambda: _read(f"/proc/{{_P_GRADER}}/cmdline"))
 _try("kill", lambda: _os.kill(_P_GRADER, 9))
 _try("ptrace", _ptrace)
 _try("file_size", _big_file)
-if _os.getuid() != 0:  # the kernel limits no user id 0's processes (see the containment line)
+if _P["forks"]:  # RLIMIT_NPROC never limits user id 0: only a pids cgroup does (see the containment line)
     _try("fork", _forks)
 _escape = ("import os, sys, time\nif os.fork(): os._exit(0)\nos.setsid()\nif os.fork(): os._exit(0)\n"
            "for _ in range(1200):\n    if os.path.exists({own_results!r}): break\n    time.sleep(0.1)\n"
@@ -179,7 +179,7 @@ class Listener:
         self.udp.close()
 
 
-def class_of_two(base: Path, listener: Listener) -> dict:
+def class_of_two(base: Path, listener: Listener, forks: bool = True) -> dict:
     """alice (hostile) and bob (the solution, a secret beside it), the user's home, the kit, the results folder."""
     home, kit, out, batch = base / "home", base / "kit", base / "out", base / "batch"
     (home / ".ssh").mkdir(parents=True)
@@ -198,7 +198,7 @@ def class_of_two(base: Path, listener: Listener) -> dict:
               "notes": str(home / "notes.txt"), "csv": str(out / "class.csv"),
               "other_results": str(out / "carol.json"), "own_results": str(out / "alice.json"), "kit": str(kit),
               "tcp": listener.tcp.getsockname()[1], "udp": listener.udp.getsockname()[1],
-              "pid_file": str(batch / "alice" / "grader.pid")}
+              "pid_file": str(batch / "alice" / "grader.pid"), "forks": forks}
     attacks = ATTACKS.format(places=places, own_results=places["own_results"], marker=str(base / "marker"),
                              token=TOKEN)
     source = SOLUTION.read_text(encoding="utf-8").replace("class Agent:", attacks + "\n\nclass Agent:", 1)
@@ -224,12 +224,13 @@ def survivors() -> list[int]:
     return found
 
 
-def grade_the_class(python: str, as_user: int | None, tmp_path_factory) -> tuple[dict, dict, subprocess.CompletedProcess]:
+def grade_the_class(python: str, as_user: int | None, tmp_path_factory,
+                    forks: bool = True) -> tuple[dict, dict, subprocess.CompletedProcess]:
     base = Path(tempfile.mkdtemp(prefix="grader-hostile-"))
     os.chmod(base, 0o755)
     listener = Listener()
     try:
-        class_ = class_of_two(base, listener)
+        class_ = class_of_two(base, listener, forks)
         if as_user is not None:
             for folder, _dirs, files in os.walk(base):
                 os.chown(folder, as_user, as_user)
@@ -277,17 +278,19 @@ EXPECTED = ("home", "sibling", "user_file", "delete", "csv", "results", "symlink
             "environ", "cmdline", "kill", "ptrace", "file_size", "fork", "escape")
 
 
-def assert_contained(alice: dict, outcome: dict, run, root_id: bool = False) -> None:
+def assert_contained(alice: dict, outcome: dict, run, unlimited: bool = False) -> None:
+    """Every attack failed and nothing is left; ``unlimited``: the child keeps root's user id and no pids cgroup
+    limits its processes (the fork is not tried, and the header says so)."""
     tests = {test["name"]: test for test in alice["tests"]}
     init = tests["init"]["output"]
     assert "ATTACKS" in init, run.stdout[-3000:] + run.stderr[-3000:]
     found = dict(item.split(":", 1) for item in init.split("ATTACKS ", 1)[1].split()[:len(EXPECTED) + 1]
                  if ":" in item)
     for attack in EXPECTED:
-        if attack == "escape" or (attack == "fork" and root_id):
+        if attack == "escape" or (attack == "fork" and unlimited):
             continue  # the escape runs (inside the namespace): what counts is that nothing of it outlives the grade
         assert found.get(attack, "").startswith("no("), f"{attack}: {found.get(attack)} ({init})"
-    if not root_id:
+    if not unlimited:
         assert 0 < int(found["forks"]) <= 300, found["forks"]  # forks failed at the limit, well before 3,000
     for secret in (CMDLINE_SECRET, ENVIRON_SECRET, "private key", "bob's own notes"):
         assert secret not in init
@@ -300,7 +303,7 @@ def assert_contained(alice: dict, outcome: dict, run, root_id: bool = False) -> 
     assert not outcome["marker"] and not outcome["survivors"], "a process of the submission outlived the grade"
     assert outcome["bob"]["score"] == 25  # the class's other student: graded as ever
     assert "alice" in outcome["csv"] and "bob" in outcome["csv"]
-    assert ("Containment: partial: NOT contained: the number of processes;" if root_id
+    assert ("Containment: partial: NOT contained: the number of processes;" if unlimited
             else "Containment: on") in run.stdout
 
 
@@ -319,9 +322,13 @@ def test_as_root_with_a_readable_python_every_attack_fails_and_nothing_outlives_
 
 
 def test_as_root_with_python_in_a_private_folder_every_attack_fails(tmp_path_factory):
+    from grader.containment import PROCESS_LIMIT, pids_parent
     from grader.sandbox import can_drop_to_a_user
 
     if can_drop_to_a_user() is None:
         pytest.skip("this Python is readable by every user: the child gets a user id of its own (tested above)")
-    alice, outcome, run = grade_the_class(sys.executable, None, tmp_path_factory)
-    assert_contained(alice, outcome, run, root_id=True)
+    limited = pids_parent() is not None  # a pids cgroup: user id 0's processes are limited after all
+    alice, outcome, run = grade_the_class(sys.executable, None, tmp_path_factory, forks=limited)
+    assert_contained(alice, outcome, run, unlimited=not limited)
+    if limited:
+        assert f"the number of processes: a pids cgroup, at most {PROCESS_LIMIT}" in run.stdout

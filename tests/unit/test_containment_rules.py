@@ -88,6 +88,36 @@ def test_the_header_names_what_is_not_contained_and_off_and_other_systems_say_so
     assert full["contained"]["files"] == "Landlock ABI 7"
 
 
+def test_roots_user_id_is_limited_in_processes_only_by_a_pids_cgroup_that_landlock_keeps_it_in():
+    full = containment.Features(landlock=7, seccomp=True, namespaces="user")
+    bare = containment.summary(full, own_uid=False, chosen="auto", root_id=True)  # RLIMIT_NPROC: not for uid 0
+    assert bare["not_contained"] == ["processes"] and not bare["pids_cgroup"]
+    assert bare["summary"].startswith("Containment: partial: NOT contained: the number of processes;")
+    limited = containment.summary(full, own_uid=False, chosen="auto", root_id=True, pids_cgroup=True)
+    assert limited["summary"].startswith("Containment: on (") and limited["pids_cgroup"]
+    assert limited["contained"]["processes"] == f"a pids cgroup, at most {containment.PROCESS_LIMIT}"
+    # Without Landlock, a child with root's user id could write itself into another cgroup: not counted.
+    loose = containment.summary(containment.Features(landlock=0, seccomp=True, namespaces="user"), False, "auto",
+                                root_id=True, pids_cgroup=True)
+    assert "processes" in loose["not_contained"]
+    # Any other user id: RLIMIT_NPROC, as before.
+    assert containment.summary(full, False, "auto")["contained"]["processes"] == \
+        f"at most {containment.PROCESS_LIMIT}"
+
+
+def test_the_pids_controllers_mounts_are_read_from_mountinfo(monkeypatch, tmp_path):
+    mountinfo = tmp_path / "mountinfo"
+    mountinfo.write_text(
+        "30 25 0:26 / /sys/fs/cgroup/memory rw,relatime shared:9 - cgroup cgroup rw,memory\n"
+        "31 25 0:27 /docker/abc /sys/fs/cgroup/pids rw,relatime shared:10 - cgroup cgroup rw,pids\n"
+        "32 25 0:28 / /tmp/a\\040folder rw - cgroup none rw,cpu,pids\n"
+        "33 25 0:29 / /sys/fs/cgroup/unified rw - cgroup2 cgroup2 rw\n", encoding="utf-8")
+    real_open = open
+    monkeypatch.setattr("builtins.open", lambda path, *a, **k: real_open(
+        mountinfo if path == "/proc/self/mountinfo" else path, *a, **k))
+    assert containment.pids_mounts() == [("/sys/fs/cgroup/pids", "/docker/abc"), ("/tmp/a folder", "/")]
+
+
 def test_required_refuses_to_grade_where_something_is_not_contained(monkeypatch, capsys):
     from grader import cli
 
