@@ -230,7 +230,7 @@ def plays_untrained(ctx: Context, name: str, network_data: dict) -> bool | None:
         return None
     try:
         policy = network.rebuild(network_data["config"], list(network_data["weights"]),
-                                 ctx.networks.setdefault("rebuilt", {}))
+                                 ctx.networks.setdefault("rebuilt", {}), ctx.remaining())
     except network.NetworkRefused:
         return None
     seeds = [ctx.derived_seed(f"{name}:new start:{i}") for i in range(FRESH_EPISODES)]
@@ -489,7 +489,8 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
             return None
         exported = ctx.networks[("last", handle)] = outcome.value
     try:
-        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}),
+                                 ctx.remaining())
     except network.NetworkRefused as refusal:
         result.fail(MESSAGES.rebuild_refused(during=during, refusal=str(refusal)))
         return None
@@ -520,7 +521,8 @@ def grader_test(ctx: Context, result: Result, handle: int, test, purpose: str, t
             return None
         exported = ctx.networks[("last", handle)] = outcome.value
     try:
-        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}))
+        policy = network.rebuild(exported["config"], exported["weights"], ctx.networks.setdefault("rebuilt", {}),
+                                 ctx.remaining())
     except network.NetworkRefused as refusal:
         result.fail(MESSAGES.rebuild_refused(during=during, refusal=str(refusal)))
         return None
