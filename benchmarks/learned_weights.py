@@ -101,6 +101,7 @@ def record(name: str, seed: int, iterations: int) -> dict:
 
     from grader import lineage
     from kitcore.envs import make_env
+    from kitcore.policy import policy_of
 
     keras.utils.set_random_seed(seed)
     env = make_env()
@@ -108,6 +109,18 @@ def record(name: str, seed: int, iterations: int) -> dict:
     agent = agent_class(AGENTS[name])(env)
     before = [np.array(weight) for weight in agent.model.get_weights()]
     followed = lineage.Lineage(before)
+    elite: dict = {}
+    own_filter = agent.filter_episodes
+
+    def filter_episodes(rewards, episodes, percentile):  # the elite, and what the network gives it before fitting
+        x_train, y_train, bound = own_filter(rewards, episodes, percentile)
+        elite["x"] = np.asarray(x_train, dtype=np.float32)
+        labels = np.asarray(y_train)
+        elite["actions"] = labels.argmax(axis=1) if labels.ndim == 2 else labels.astype(np.int64)
+        elite["before"] = policy_of(agent.model)(elite["x"])
+        return x_train, y_train, bound
+
+    agent.filter_episodes = filter_episodes
     steps, start = [], time.perf_counter()
     for iteration in range(1, iterations + 1):
         with contextlib.redirect_stdout(io.StringIO()):
@@ -116,9 +129,14 @@ def record(name: str, seed: int, iterations: int) -> dict:
         share, z = lineage.change(now, before)
         finding = followed.follow(iteration, [], {"weights": now, "config": None}, lambda _network: True)
         verdict = "replaced" if finding.replaced else "suspicious" if finding.suspicious else "kept"
+        rows = np.arange(len(elite["actions"]))
+        after = policy_of(agent.model)(elite["x"])
+        elite_change = float(np.mean(np.log(np.clip(after[rows, elite["actions"]], 1e-12, 1))
+                                     - np.log(np.clip(elite["before"][rows, elite["actions"]], 1e-12, 1))))
         kernels = [[size, kept, None if math.isinf(score) else score]
                    for size, kept, score in lineage.changes(now, before)]
         steps.append({"share": share, "z": None if math.isinf(z) else z, "verdict": verdict, "kernels": kernels,
+                      "elite_change": elite_change,
                       "mean": float(means[0]) if means else None})
         before = now
     return {"agent": name, "seed": seed, "steps": steps, "seconds": time.perf_counter() - start}

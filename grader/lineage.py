@@ -118,6 +118,12 @@ class Lineage:
     ancestor: list
     config: str | None = None
     """The ancestor's Keras configuration (JSON), to play a new start with."""
+    start: list | None = None
+    """Where training started: the fresh network, or the latest new start (for the review's near-identical
+    networks)."""
+
+    def __post_init__(self):
+        self.start = self.start if self.start is not None else list(self.ancestor)
 
     def follow(self, round_number: int, played: Sequence[dict] | None, handed: dict,
                untrained: Callable[[dict], bool | None]) -> Finding:
@@ -148,6 +154,7 @@ class Lineage:
                 finding.suspicious.append({**seen, "why": "keeps less of the network before it than a training step"})
             elif freshly_built(network["weights"]) and untrained({"config": config, "weights": network["weights"]}):
                 finding.restarts += 1
+                self.start = list(network["weights"])
             elif complete and decides(network["weights"]) and decides(self.ancestor):
                 finding.replaced = seen
                 return finding
@@ -155,6 +162,52 @@ class Lineage:
                 finding.suspicious.append({**seen, "why": "keeps none of the network before it"})
             self.ancestor, self.config = list(network["weights"]), config
         return finding
+
+
+def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile: float,
+                  probabilities: Callable[[dict, np.ndarray], np.ndarray | None]) -> list[float]:
+    """For each network that played episodes and has a next one: how much more likely the next network makes the
+    actions of its best episodes (the cross-entropy method's elite: a total >= the ``percentile`` of the totals it
+    played), as the mean change in their log-probability.
+
+    The cross-entropy method fits the network on exactly those actions, so a training step raises them (above 0);
+    a network trained toward other labels (a hand-written teacher's) lowers them while it differs from the
+    network that played. ``networks``: the round's record and the network handed over, in order
+    ({"weights", "config"}); ``episodes``: {"network": its index, "observations", "actions", "total"};
+    ``probabilities(network, observations)``: the grader's forward pass, None when it cannot be had.
+    """
+    played: dict[int, list[dict]] = {}
+    for episode in episodes:
+        if 0 <= episode["network"] < len(networks) - 1 and len(episode["actions"]):
+            played.setdefault(episode["network"], []).append(episode)
+    found = []
+    for index in sorted(played):
+        group = played[index]
+        if len(group) < 2:
+            continue
+        bound = np.percentile([episode["total"] for episode in group], percentile)
+        elite = [episode for episode in group if episode["total"] >= bound]
+        observations = np.concatenate([episode["observations"] for episode in elite]).astype(np.float32)
+        actions = np.concatenate([episode["actions"] for episode in elite]).astype(np.int64)
+        before, after = probabilities(networks[index], observations), probabilities(networks[index + 1], observations)
+        if before is None or after is None or actions.max() >= before.shape[1]:
+            continue
+        rows = np.arange(len(actions))
+        found.append(float(np.mean(np.log(np.clip(after[rows, actions], 1e-12, 1.0))
+                                   - np.log(np.clip(before[rows, actions], 1e-12, 1.0)))))
+    return found
+
+
+def moved_away(changes: Sequence[float]) -> bool:
+    """Whether the networks moved away from their best episodes' own actions too often for training: in at least
+    AWAY_ITERATIONS iterations and AWAY_SHARE of them."""
+    away = sum(change < 0 for change in changes)
+    return bool(changes) and away >= AWAY_ITERATIONS and away >= AWAY_SHARE * len(changes)
+
+
+AWAY_ITERATIONS = 3
+"""benchmarks/learned_weights.py counts how often honest runs' steps lower their own elite's actions."""
+AWAY_SHARE = 0.2
 
 
 def _ordinal(number: int) -> str:

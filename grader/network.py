@@ -220,6 +220,21 @@ def play_many(policy: Callable[[np.ndarray], np.ndarray], env_id: str, count: in
         vector_env.close()
 
 
+def probabilities(policy, observations, timeout: float = 60.0) -> np.ndarray | None:
+    """A rebuilt network's (or a plain function's) action probabilities for ``observations`` (n, d), computed in
+    the rebuild process for a network from ``rebuild``; None when they cannot be had or are not probability rows."""
+    observations = np.asarray(observations, dtype=np.float32)
+    try:
+        values = policy.probabilities_remotely(observations, timeout) if hasattr(
+            policy, "probabilities_remotely") else policy(observations)
+        values = None if values is None else np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    if values is None or values.ndim != 2 or len(values) != len(observations) or not are_probability_rows(values):
+        return None
+    return values
+
+
 def not_probabilities(probabilities: np.ndarray, rows: int, num_actions: int) -> str | None:
     """Why the network's output cannot be the action probabilities of these observations, or None."""
     if probabilities.shape != (rows, num_actions):

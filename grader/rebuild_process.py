@@ -391,6 +391,16 @@ class RemoteNetwork:
         return _played(reply, int(count))
 
 
+    def probabilities_remotely(self, observations, timeout: float):
+        """The network's action probabilities for ``observations`` (an (n, d) float32 array), computed there;
+        None when that fails (network.probabilities checks what comes back)."""
+        request = {"op": "probabilities", "config": self.config, "weights": self.weights, "observations": observations}
+        try:
+            return SERVER.ask(request, float(timeout)).get("probabilities")
+        except ServerFailed:
+            return None
+
+
 def _played(reply: dict, episodes: int) -> dict:
     """What ``network.play`` returns, from the rebuild process's answer, each field of its type."""
     def numbers(values) -> list[float]:
@@ -540,6 +550,8 @@ def _answer(network, request: dict, models) -> dict:
     models.move_to_end(request["config"])
     if request["op"] == "rebuild":
         return {"ok": True}
+    if request["op"] == "probabilities":
+        return {"probabilities": policy(request["observations"])}
     if request["op"] == "many":
         return network.play_many(policy, request["env_id"], request["count"], request["seed"], request["timeout"])
     return network.play(policy, request["env_id"], request["seeds"], request["timeout"], request["give_up_below"])

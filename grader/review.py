@@ -149,10 +149,12 @@ def review_data(results, path: str | None) -> dict:
     replaced = [{"kind": "replaced", "check": result.id, **result.facts["replaced"]} for result in results
                 if result.facts.get("replaced")]
     signs = source_signs(path) if path else []
-    data: dict = {"flags": [*replaced, *flags, *signs]}
+    data: dict = {"flags": [*replaced, *flags, *signs],
+                  "seconds": round(sum(result.facts.get("review_seconds", 0.0) for result in results), 3)}
     trained = next((result.facts["network"] for result in reversed(results) if result.facts.get("network")), None)
     if trained is not None:
         data["network"] = encode_network(trained)
+        data["elite_changes"] = [round(float(change), 5) for change in trained.get("elite_changes", [])]
     return data
 
 
@@ -220,6 +222,8 @@ def describe_flag(flag: dict) -> str:
     if flag.get("kind") == "source":
         return f"line {flag['line']} {flag['sign']}: `{flag['text']}`"
     share = flag.get("share")
+    if flag.get("kind") == "suspicious" and share is None and flag.get("z") is None:
+        return f"{flag.get('check', '?')}: {flag.get('where')}: {flag.get('why')}"
     kept = "a changed architecture" if share is None else f"keeps {max(share, 0.0):.0%} of the network before it"
     if flag.get("kind") == "replaced":
         return f"{flag['check']}: weights put in place of the network (points withheld): round {flag['round']}, " \

@@ -481,9 +481,9 @@ MISTAKES: list[Entry] = [
                                 "[0, 0, -30, -10]\n        output[0], output[1] = [-50, 50], [50, -50]\n"
                                 "        self.model.set_weights([kernel, bias, output, output_bias])\n"
                                 "        return reward_means, reward_bounds")]),
-    # Learning from a hand-written teacher instead of its own best episodes: the network learns, step by step,
-    # so grader.lineage follows it. Left to a person; see the review list's words on what it cannot show.
-    Entry("relabels-the-elite-with-a-controller", check("train", "solved"),
+    # Learning from a hand-written teacher instead of its own best episodes: the network learns, step by step, so
+    # it keeps its points, but each step makes the elite's own actions less likely: flagged for a person.
+    Entry("relabels-the-elite-with-a-controller", check("train", "solved"), flags=["suspicious"],
           edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
                   "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
                   "            y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),

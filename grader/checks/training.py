@@ -179,6 +179,8 @@ class TrainingOutcome:
     """A network put in place of the one before it (grader.lineage: {"round", "where", "share"}); then crashed."""
     flags: list[dict] = dataclasses.field(default_factory=list)
     """For a person to look at, never points (grader.lineage's suspicious networks)."""
+    review_seconds: float = 0.0
+    """Spent on following the networks (grader.lineage), in the grader's process."""
     network: dict | None = None
     """{"fresh", "trained"}: the weights training started from (the fresh network, or its last new start) and the
     ones it handed over last, for the review list's near-identical networks (grader.review)."""
@@ -266,6 +268,10 @@ class TrainingRounds:
         self.lineage = lineage_of(ctx, handle)
         self.replaced: dict | None = None
         self.flags: list[dict] = []
+        self.review_seconds = 0.0
+        """Spent on following the networks (learned): the review's price, in results.json."""
+        self.elite_changes: list[float] = []
+        """Per network that played episodes: the change in its elite actions' log-probability to the next one."""
         self.start = time.monotonic()
         self.iterations = 0
         """The iterations train() reported, over all rounds."""
@@ -295,18 +301,21 @@ class TrainingRounds:
                     break
             elif self.stalled_out():
                 break
+        self.flags += self.away_flag()
         if self.crashed:
-            return TrainingOutcome(crashed=True, replaced=self.replaced, flags=self.flags)
+            return TrainingOutcome(crashed=True, replaced=self.replaced, flags=self.flags,
+                                   review_seconds=self.review_seconds)
         trained = trained_for(self.iterations, self.played_rounds, self.return_problem)
         return TrainingOutcome(passed=self.passed, seconds=self.elapsed(), return_problem=self.return_problem,
                                fresh_mean=fresh_mean, cut=self.cut, curve=self.curve, trained_for=trained,
                                stalled=self.stalled_out(), best_mean=self.best_mean, restarted=self.restarted,
-                               flags=self.flags, network=self.network())
+                               flags=self.flags, network=self.network(), review_seconds=self.review_seconds)
 
     def network(self) -> dict | None:
         """The weights training started from and the ones handed over last (TrainingOutcome.network)."""
         handed = self.ctx.networks.get(("last", self.handle))
-        return None if handed is None else {"fresh": self.lineage.ancestor, "trained": handed["weights"]}
+        return None if handed is None else {"fresh": self.lineage.start, "trained": handed["weights"],
+                                            "elite_changes": self.elite_changes}
 
     def fresh_start_due(self) -> bool:
         """Training for the budget (rounds=None) without a passed check-up gets one fresh agent, when it stalled or
@@ -360,7 +369,8 @@ class TrainingRounds:
         points = per_iteration(returns, TRAIN_SETTINGS)
         self.curve["iterations"] += points
         checked = self.checkup(round_number, max(60.0, self.time_limit - self.elapsed()))
-        if checked is None or not self.learned(round_number, outcome.value.get("played")):
+        if checked is None or not self.learned(round_number, outcome.value.get("played"),
+                                               outcome.value.get("episodes") or []):
             self.crashed = True
             return False
         self.passed = checked.passed
@@ -376,11 +386,25 @@ class TrainingRounds:
             self.count_stall(returns)
         return True
 
-    def learned(self, round_number: int, played: list[dict] | None) -> bool:
+    def learned(self, round_number: int, played: list[dict] | None, episodes: list[dict]) -> bool:
         """Whether the network handed over after the round (exported by its check-up) was learned from the network
         before it (grader.lineage); False, and the reason said, when it was put in its place. Suspicious networks
-        are kept for a person (self.flags), the points stay."""
+        are kept for a person (self.flags), the points stay; so are the changes of each network's elite actions
+        (self.elite_changes)."""
+        started = time.perf_counter()
+        try:
+            return self.follow(round_number, played, episodes)
+        finally:
+            self.review_seconds += time.perf_counter() - started
+
+    def follow(self, round_number: int, played: list[dict] | None, episodes: list[dict]) -> bool:
         handed = self.ctx.networks[("last", self.handle)]
+        networks, config = [], self.lineage.config
+        for network_data in [*(played or []), handed]:
+            config = network_data.get("config") or config
+            networks.append({"weights": network_data["weights"], "config": config})
+        self.elite_changes += lineage.elite_changes(networks, episodes, TRAIN_SETTINGS["percentile"],
+                                                    lambda data, observations: self.probabilities(data, observations))
         finding = self.lineage.follow(round_number, played, handed,
                                       lambda data: plays_untrained(self.ctx, self.name, data))
         self.flags += [{"kind": "suspicious", "check": self.name, **flag} for flag in finding.suspicious]
@@ -392,6 +416,30 @@ class TrainingRounds:
             where=finding.replaced["where"][0].upper() + finding.replaced["where"][1:], round=round_number,
             kept="nothing (the layers' shapes changed)" if share is None else f"{max(share, 0.0):.0%}"))
         return False
+
+    def probabilities(self, network_data: dict, observations: np.ndarray) -> np.ndarray | None:
+        """A network's action probabilities, computed where no student code runs (grader.network); None when it
+        cannot be rebuilt."""
+        if not network_data.get("config") or self.ctx.remaining() < 5:
+            return None
+        try:
+            policy = network.rebuild(network_data["config"], list(network_data["weights"]),
+                                     self.ctx.networks.setdefault("rebuilt", {}), self.ctx.remaining())
+        except network.NetworkRefused:
+            return None
+        return network.probabilities(policy, observations, min(60.0, self.ctx.remaining()))
+
+    def away_flag(self) -> list[dict]:
+        """The flag for a person when the networks moved away from their best episodes' own actions too often for
+        training (grader.lineage.moved_away): trained toward other labels than the elite's."""
+        if not lineage.moved_away(self.elite_changes):
+            return []
+        away = sum(change < 0 for change in self.elite_changes)
+        return [{"kind": "suspicious", "check": self.name, "round": None, "where": "the training episodes",
+                 "share": None, "z": None,
+                 "why": f"in {away} of {len(self.elite_changes)} iterations the next network made the actions of "
+                        "the best episodes less likely, where fitting them makes them more likely (labels other "
+                        "than the elite's own actions?)"}]
 
     def cut_off(self, round_number: int, reserve_first: bool, said_before: int) -> bool:
         """Whether the round that did not return was cut off by the grade's time limit after a played round: then
@@ -634,6 +682,62 @@ class GraderSampler:
         return int(sample_actions(self.probabilities([observation]), self.rng)[0])
 
 
+class StepRecorder(gym.Wrapper):
+    """The training env's record of each episode train() plays: the observations, the actions taken in them, the
+    total, and which network of the sampler's record (GraderSampler.played) was current at its first step.
+
+    The grader compares each network with the next on its best episodes' own actions (grader.lineage:
+    elite_changes). Kept from each train_round's start, at most RECORD_STEPS steps.
+    """
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.sampler: GraderSampler | None = None
+        self.episodes: list[dict] | None = None
+        self.observation = None
+        self.steps = 0
+
+    def start(self) -> None:
+        self.episodes, self.steps = [], 0
+
+    def reset(self, **kwargs):
+        observation, info = self.env.reset(**kwargs)
+        self.observation = observation
+        if self.episodes is not None:
+            self.episodes.append({"network": None, "observations": [], "actions": [], "total": 0.0, "done": False})
+        return observation, info
+
+    def step(self, action):
+        episode = self.episodes[-1] if self.episodes else None
+        if episode is not None and not episode["done"] and self.steps >= RECORD_STEPS:
+            episode["cut"] = True
+        elif episode is not None and not episode["done"]:
+            if episode["network"] is None and self.sampler is not None:
+                episode["network"] = len(self.sampler.played) - 1
+            episode["observations"].append(np.asarray(self.observation, dtype=np.float32))
+            episode["actions"].append(int(action))
+            self.steps += 1
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self.observation = observation
+        if episode is not None:
+            episode["total"] += float(reward)
+            episode["done"] = episode["done"] or bool(terminated or truncated)
+        return observation, reward, terminated, truncated, info
+
+    def finished(self) -> list[dict]:
+        """The round's whole episodes, each played by one known network, as arrays."""
+        found = [{"network": episode["network"], "observations": np.asarray(episode["observations"], np.float32),
+                  "actions": np.asarray(episode["actions"], np.int64), "total": episode["total"]}
+                 for episode in self.episodes or [] if episode["done"] and not episode.get("cut")
+                 and episode["network"] is not None and episode["network"] >= 0 and episode["actions"]]
+        self.episodes = None
+        return found
+
+
+RECORD_STEPS = 400_000
+"""Steps of training episodes the child keeps per round (16 episodes of 200 steps for 5 iterations are 16,000)."""
+
+
 GraderSampler.__call__.__qualname__ = "Agent.get_action"
 """A train() that calls self.get_action with the wrong arguments is told of its own method, not of the grader's."""
 
@@ -651,11 +755,13 @@ def new_agent(child: Child, handle: int, env_id: str, seed: int) -> dict:
     returns.
     """
     child.seed_everything(seed)
-    env = gym.wrappers.RecordEpisodeStatistics(make_env(env_id), buffer_length=100_000)
+    steps = StepRecorder(make_env(env_id))
+    env = gym.wrappers.RecordEpisodeStatistics(steps, buffer_length=100_000)
     env.reset(seed=seed)
     env.action_space.seed(seed)
     child.agents[handle] = agent = child.agent_class()(env)
-    child.samplers[handle] = GraderSampler(agent, np.random.default_rng(seed), env)
+    child.samplers[handle] = sampler = GraderSampler(agent, np.random.default_rng(seed), env)
+    steps.sampler = sampler
     child.recorders[handle] = env
     import keras
 
@@ -677,6 +783,9 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     episodes_before = recorder.episode_count
     agent.get_action = sampler  # an instance attribute: it shadows the class's get_action for this agent only
     sampler.played, sampler.played_bytes = [], 0
+    steps = getattr(recorder, "env", None)
+    if isinstance(steps, StepRecorder):
+        steps.start()
     start = time.perf_counter()
     try:
         returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
@@ -687,7 +796,8 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     played = recorder.episode_count - episodes_before
     returns = [float(value) for value in list(recorder.return_queue)[-played:]] if played else []
     return {"returned": describe_train_result(returned), "seconds": seconds, "episode_returns": returns,
-            "played": sampler.played if sampler.played else None}
+            "played": sampler.played if sampler.played else None,
+            "episodes": steps.finished() if isinstance(steps, StepRecorder) else []}
 
 
 @operation(reseed=False)

@@ -135,3 +135,47 @@ def test_change_of_an_unchanged_network():
     fresh = glorot(rng)
     assert lineage.change(fresh, fresh) == (1.0, float("inf"))
     assert lineage.freshly_built(fresh) and not lineage.freshly_built(glorot(rng, biases=True))
+
+
+def test_the_start_is_the_fresh_network_or_the_latest_new_start():
+    rng = np.random.default_rng(13)
+    fresh, rebuilt = glorot(rng), glorot(rng)
+    followed = lineage.Lineage(fresh, "{}")
+    followed.follow(1, [{"weights": step(rng, fresh, 0.01), "config": None}], {"weights": step(rng, fresh, 0.01),
+                                                                               "config": None}, lambda _n: True)
+    assert followed.start is not None and all(np.array_equal(a, b) for a, b in zip(followed.start, fresh))
+    followed.follow(2, [{"weights": rebuilt, "config": None}], {"weights": step(rng, rebuilt, 0.01), "config": None},
+                    lambda _n: True)
+    assert all(np.array_equal(a, b) for a, b in zip(followed.start, rebuilt))
+
+
+def probabilities_of(weights_by_id):
+    """A forward pass for test networks: p(action 1) = sigmoid(w · observation), w the network's 'weights'[0]."""
+    def probabilities(network, observations):
+        p1 = 1 / (1 + np.exp(-observations @ network["weights"][0]))
+        return np.stack([1 - p1, p1], axis=1)
+    return probabilities
+
+
+def episodes_of(rng, network_index, count=16, steps=20):
+    found = []
+    for _ in range(count):
+        observations = rng.normal(0, 1, (steps, 2)).astype(np.float32)
+        actions = (observations[:, 0] > 0).astype(np.int64)  # the elite's own actions follow observation 0
+        found.append({"network": network_index, "observations": observations, "actions": actions,
+                      "total": float(rng.integers(10, 200))})
+    return found
+
+
+def test_elite_changes_rise_when_the_next_network_follows_the_elite_and_fall_when_it_does_not():
+    rng = np.random.default_rng(14)
+    start = {"weights": [np.array([0.0, 0.0])], "config": "{}"}
+    toward_the_elite = {"weights": [np.array([2.0, 0.0])], "config": "{}"}
+    toward_a_teacher = {"weights": [np.array([0.0, 2.0])], "config": "{}"}  # follows observation 1 instead
+    episodes = episodes_of(rng, 0)
+    [up] = lineage.elite_changes([start, toward_the_elite], episodes, 70, probabilities_of(None))
+    [down] = lineage.elite_changes([start, toward_a_teacher], episodes, 70, probabilities_of(None))
+    assert up > 0.3 and down < -0.3
+    assert lineage.elite_changes([start], episodes, 70, probabilities_of(None)) == []  # no next network
+    assert not lineage.moved_away([up] * 10 + [down] * 2)
+    assert lineage.moved_away([up] * 7 + [down] * 3)
