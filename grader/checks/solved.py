@@ -108,7 +108,8 @@ def check_solved(ctx: Context, result: Result) -> None:
     outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, functools.partial(checkup, ctx, result))
     if outcome.flags:
         result.facts["flags"] = outcome.flags
-    result.facts["review_seconds"] = outcome.review_seconds
+    if outcome.review_seconds:
+        result.facts["review_seconds"] = outcome.review_seconds
     if outcome.crashed:
         return
     evaluation = grader_test(ctx, result, 2, FINAL_TEST, "solved:final", evaluation_timeout(ctx), "the evaluation",

@@ -67,7 +67,8 @@ def check_train(ctx: Context, result: Result) -> None:
         result.facts["replaced"] = outcome.replaced
     if outcome.flags:
         result.facts["flags"] = outcome.flags
-    result.facts["review_seconds"] = outcome.review_seconds
+    if outcome.review_seconds:
+        result.facts["review_seconds"] = outcome.review_seconds
     if outcome.crashed:
         return
     result.details.append(training.fresh_detail(outcome.fresh_mean))
