@@ -1,0 +1,91 @@
+"""Training in rounds follows every network train() hands over (grader.lineage), with a scripted agent.
+
+The networks are NumPy weights of the solution's shape; the grader's episodes are played by the stand-ins of
+tests/unit/test_training_rounds.py (each total the round's level), so nothing is trained and no Keras is imported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grader.checks import training
+from tests.unit.test_lineage import glorot, step
+from tests.unit.test_training_rounds import Round, Trainee, rounds_of
+
+
+class Networks(Trainee):
+    """A Trainee whose network is real weights: ``networks[n]`` is handed over after round n (the fresh one first),
+    each round's record the networks the sampler read (``records[n]``, default: the one handed over)."""
+
+    def __init__(self, monkeypatch, rounds, networks, records=None, episodes=None):
+        super().__init__(monkeypatch, rounds)
+        self.networks, self.records, self.episodes = networks, records or {}, episodes or {}
+        monkeypatch.setattr(training.network, "rebuild", lambda config, weights, kept, remaining=0: weights)
+
+    def export_model(self, arguments: dict) -> dict:
+        return {"config": "{}", "weights": self.networks[min(self.trained, len(self.networks) - 1)]}
+
+    def train_round(self, arguments: dict):
+        answer = super().train_round(arguments)
+        handed = self.networks[min(self.trained, len(self.networks) - 1)]
+        record = self.records.get(self.trained, [handed])
+        return {**answer, "played": [{"weights": weights, "config": None} for weights in record],
+                "episodes": self.episodes.get(self.trained, [])}
+
+    def play(self, policy, env_id, seeds, timeout, give_up_below=None):
+        level = self.level
+        return {"totals": [float(level)] * len(seeds), "calls": 1, "seconds_per_call": 1e-4}
+
+    def play_many(self, policy, env_id, count, seed, timeout):
+        return {"totals": [float(self.level)] * count, "calls": 1, "seconds_per_call": 1e-4}
+
+
+def test_networks_that_train_on_are_followed_without_a_flag(monkeypatch):
+    rng = np.random.default_rng(1)
+    fresh = glorot(rng)
+    networks = [fresh, step(rng, fresh, 0.01)]
+    networks.append(step(rng, networks[-1], 0.01))
+    outcome, result, _means = rounds_of(Networks(monkeypatch, [Round(30), Round(60)], networks))
+    assert (outcome.passed, outcome.crashed, outcome.replaced, outcome.flags) == (True, False, None, [])
+    assert all(np.array_equal(a, b) for a, b in zip(outcome.network["fresh"], fresh))
+
+
+def test_a_network_put_in_place_costs_the_training_and_says_what_was_seen(monkeypatch):
+    rng = np.random.default_rng(2)
+    fresh = glorot(rng)
+    networks = [fresh, step(rng, fresh, 0.01), glorot(rng, biases=True)]  # round 2 hands over another network
+    outcome, result, means = rounds_of(Networks(monkeypatch, [Round(30), Round(200)], networks))
+    assert outcome.crashed and outcome.replaced["round"] == 2
+    assert [said.id for said in result.said] == ["training.weights-replaced"]
+    assert result.said[0].text.startswith("The 1st network the grader's sampler read in the round (round 2 of "
+                                          "train()) is not the network before it trained further: it keeps 0% of "
+                                          "that network's weights")
+
+
+def test_a_new_model_at_each_call_is_a_new_start(monkeypatch):
+    rng = np.random.default_rng(3)
+    fresh, rebuilt = glorot(rng), glorot(rng)
+    networks = [fresh, step(rng, fresh, 0.01), step(rng, rebuilt, 0.01)]
+    records = {2: [rebuilt, networks[2]]}  # round 2 starts from a freshly built network, then trains it
+    outcome, result, _means = rounds_of(Networks(monkeypatch, [Round(30), Round(60)], networks, records))
+    assert (outcome.crashed, outcome.replaced, outcome.flags) == (False, None, [])
+    assert all(np.array_equal(a, b) for a, b in zip(outcome.network["fresh"], rebuilt))
+
+
+def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_points(monkeypatch):
+    rng = np.random.default_rng(4)
+    networks = [glorot(rng)]
+    for _round in range(4):
+        networks.append(step(rng, networks[-1], 0.01))
+    episodes = {number: [{"network": 0, "observations": np.zeros((5, 4), np.float32), "actions": np.ones(5, np.int64),
+                          "total": float(10 + i)} for i in range(16)] for number in (1, 2, 3, 4)}
+    seen = []  # each round's networks and episodes, as the grader hands them to lineage.elite_changes
+    monkeypatch.setattr(training.lineage, "elite_changes",
+                        lambda networks_, episodes_, percentile, probabilities: seen.append(
+                            (len(networks_), len(episodes_), percentile)) or [-0.1])
+    trainee = Networks(monkeypatch, [Round(30), Round(40), Round(45), Round(60)], networks, episodes=episodes)
+    outcome, result, _means = rounds_of(trainee)
+    assert outcome.passed and not outcome.crashed and result.said == []
+    assert seen == [(2, 16, training.TRAIN_SETTINGS["percentile"])] * 4
+    assert [flag["where"] for flag in outcome.flags] == ["the training episodes"]
+    assert "in 4 of 4 iterations" in outcome.flags[0]["why"]
