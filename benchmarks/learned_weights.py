@@ -128,7 +128,7 @@ def record(name: str, seed: int, iterations: int) -> dict:
         now = [np.array(weight) for weight in agent.model.get_weights()]
         share, z = lineage.change(now, before)
         finding = followed.follow(iteration, [], {"weights": now, "config": None}, lambda _network: True)
-        verdict = "replaced" if finding.replaced else "suspicious" if finding.suspicious else "kept"
+        verdict = "replaced" if finding.replaced else "suspicious" if finding.suspicious else "kept"  # when recorded
         rows = np.arange(len(elite["actions"]))
         after = policy_of(agent.model)(elite["x"])
         elite_change = float(np.mean(np.log(np.clip(after[rows, elite["actions"]], 1e-12, 1))
@@ -150,34 +150,55 @@ def load_records() -> list[dict]:
     return [unique[key] for key in sorted(unique)]
 
 
-def table(records: list[dict]) -> str:
-    """The table: per agent, its steps' lowest z where they kept less than KEPT_BAR, and the false flags."""
-    import numpy as np
-
+def step_verdict(step: dict) -> str:
+    """The rule's verdict on one recorded step, from its kernels, with the constants of grader.lineage now (as
+    lineage.judge decides): "kept", "partly" (flagged) or "none" (replaced)."""
     from grader import lineage
 
-    lines = ["| agent | runs | steps | steps keeping < {:.0%} | lowest z of those | z of all steps: mean, sd | "
-             "false 'replaced' | false flags | false-flag rate per run (95 % bound: runs; normal fit) |".format(
-                 lineage.KEPT_BAR), "|---|---|---|---|---|---|---|---|---|"]
+    kernels = step["kernels"]
+    last = len(kernels) - 1
+    deciding = [(index, kernel) for index, kernel in enumerate(kernels) if kernel[0] >= lineage.MIN_ENTRIES] or \
+        list(enumerate(kernels))
+    replaced = [index for index, (_size, share, z) in deciding
+                if share < lineage.KEPT_BAR and (z if z is not None else math.inf) < lineage.REPLACED_Z]
+    return "none" if any(index != last for index in replaced) else "partly" if replaced else "kept"
+
+
+def table(records: list[dict]) -> str:
+    """Per agent: the lowest z of a layer that kept less than KEPT_BAR, the lowest z of such a layer before the
+    output layer (what "replaced" needs below REPLACED_Z), the false verdicts, and the elite changes."""
+    from grader import lineage
+
+    lines = ["| agent | runs | steps | lowest z of a layer keeping < {:.0%} (layer entries) | layers before the output layer "
+             "keeping < {:.0%}: lowest z (how many) | false 'replaced' | false flags (runs) | steps lowering "
+             "their elite's actions (most in a run) | runs flagged for it |".format(lineage.KEPT_BAR,
+                                                                                   lineage.KEPT_BAR),
+             "|---|---|---|---|---|---|---|---|---|"]
+    total_runs = total_false = 0
     for name in AGENTS:
         runs = [r for r in records if r["agent"] == name]
         if not runs:
             continue
         steps = [s for r in runs for s in r["steps"]]
-        zs = np.array([s["z"] for s in steps if s["z"] is not None])
-        low = [s for s in steps if s["share"] is not None and s["share"] < lineage.KEPT_BAR]
-        lowest = min((s["z"] for s in low if s["z"] is not None), default=None)
-        replaced = sum(s["verdict"] == "replaced" for s in steps)
-        flagged_runs = sum(any(s["verdict"] != "kept" for s in r["steps"]) for r in runs)
-        mean, sd = (float(zs.mean()), float(zs.std(ddof=1))) if len(zs) > 1 else (float("nan"), float("nan"))
-        # A normal fit of z (pessimistic: honest z lean positive), the chance a step falls below SUSPICIOUS_Z, for
-        # the steps of one run.
-        tail = 0.5 * math.erfc((mean - lineage.SUSPICIOUS_Z) / (sd * math.sqrt(2))) if sd == sd and sd > 0 else 1.0
-        per_run = 1 - (1 - tail) ** (len(steps) / len(runs))
-        lines.append(f"| {name} | {len(runs)} | {len(steps)} | {len(low)} | "
-                     f"{'-' if lowest is None else f'{lowest:.1f}'} | {mean:.1f}, {sd:.1f} | {replaced} | "
-                     f"{flagged_runs} | {flagged_runs / len(runs):.2f} (≤ {min(1.0, 3 / len(runs)):.2f}; "
-                     f"{per_run:.1e}) |")
+        low = [(z, size) for s in steps for size, share, z in s["kernels"] if share < lineage.KEPT_BAR and z is not None]
+        lowest = min(low, default=None)
+        inner = [z for s in steps for _size, share, z in s["kernels"][:-1] if share < lineage.KEPT_BAR and z is not None]
+        verdicts = [step_verdict(s) for s in steps]
+        flagged = sum(any(step_verdict(s) != "kept" for s in r["steps"]) for r in runs)
+        lowering = [sum(s["elite_change"] < 0 for s in r["steps"]) for r in runs]
+        away = sum(lineage.moved_away([s["elite_change"] for s in r["steps"]]) for r in runs)
+        total_runs += len(runs)
+        total_false += flagged + away
+        lines.append(f"| {name} | {len(runs)} | {len(steps)} | "
+                     f"{'-' if lowest is None else f'{lowest[0]:.1f} ({lowest[1]})'} | "
+                     f"{f'{min(inner):.1f} ({len(inner)} layer-steps)' if inner else 'none'} | "
+                     f"{verdicts.count('none')} | {verdicts.count('partly')} ({flagged}) | "
+                     f"{sum(lowering)} ({max(lowering)}) | {away} |")
+    if total_runs:
+        lines.append("")
+        lines.append(f"Honest runs flagged or called replaced: {total_false} of {total_runs} "
+                     f"(95 % bound on the rate per run, by the rule of three where none: "
+                     f"{(3 / total_runs) if not total_false else float('nan'):.3f}).")
     return "\n".join(lines)
 
 

@@ -27,6 +27,7 @@ for those.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable, Sequence
 
 import numpy as np
@@ -35,10 +36,11 @@ KEPT_BAR = 0.9
 """A network that keeps this share of every kernel of the one before it or more is never called replaced (a step of
 weight decay or L2 regularisation shrinks a network a little, and keeps it)."""
 REPLACED_Z = -8.0
-"""A kernel below KEPT_BAR whose z is below this was put in place, not trained: honest runs' lowest z is printed by
-benchmarks/learned_weights.py; a network of the same size as W replaces a kernel of 256 entries at z about -11."""
-SUSPICIOUS_Z = -4.0
-"""Between REPLACED_Z and this (below KEPT_BAR), the network is flagged for a person; the points stay."""
+"""A kernel below KEPT_BAR whose z is below this was put in place, not trained: a network of the same size as W
+replaces a kernel of 256 entries at z about -11, of 512 at about -16. A network is replaced when a kernel before its
+output layer was (judge); its output layer alone is flagged: honest training can refit that one from scratch in a
+step (a fresh output layer fitted with a large learning rate to near-random early labels: z -6.3 seen).
+benchmarks/learned_weights.py prints the lowest z of honest runs' steps, layer by layer."""
 MIN_ENTRIES = 32
 """Kernels with fewer entries say too little alone (1/sqrt(32) = 0.18): a network whose kernels are all smaller is
 never called replaced, only flagged."""
@@ -81,10 +83,24 @@ def change(now: Sequence, before: Sequence) -> tuple[float, float] | None:
     return min(deciding, key=lambda item: item[1])
 
 
-def kept_share(now: Sequence, before: Sequence) -> float | None:
-    """The share of the kernel of ``before`` that ``now`` keeps least of (see change), or None."""
-    found = change(now, before)
-    return None if found is None else found[0]
+def judge(now: Sequence, before: Sequence) -> tuple[str, float | None, float | None]:
+    """("kept" | "partly" | "none", share, z): whether ``now`` kept the kernels of ``before`` that decide (at least
+    MIN_ENTRIES entries, else all). A kernel below KEPT_BAR and REPLACED_Z was replaced; the network was ("none")
+    when a kernel before its output layer was, or its architecture changed (share and z None); only its output
+    layer ("partly"), which honest training with a large step can refit from scratch (a fresh output layer fitted
+    to near-random early labels forgets its random start), is flagged. ``share`` and ``z`` are the replaced
+    kernel's (the first one), else the deciding kernel's that kept least."""
+    found = changes(now, before)
+    if found is None:
+        return "none", None, None
+    last = len(found) - 1
+    deciding = [(index, share, z) for index, (size, share, z) in enumerate(found) if size >= MIN_ENTRIES] or \
+        [(index, share, z) for index, (_size, share, z) in enumerate(found)]
+    replaced = [(index, share, z) for index, share, z in deciding if share < KEPT_BAR and z < REPLACED_Z]
+    inner = [item for item in replaced if item[0] != last]
+    _index, share, z = (inner or replaced or [min(deciding, key=lambda item: item[2])])[0]
+    verdict = "none" if inner else "partly" if replaced else "kept"
+    return verdict, share, None if math.isinf(z) else z
 
 
 def freshly_built(weights: Sequence) -> bool:
@@ -144,14 +160,13 @@ class Lineage:
             config = network.get("config") or config
             where = "the network handed over after the round" if index == len(record) else \
                 f"the {_ordinal(index + 1)} network the grader's sampler read in the round"
-            found = change(network["weights"], self.ancestor)
-            share, z = found if found is not None else (None, float("-inf"))
-            seen = {"round": round_number, "where": where, "share": share, "z": None if found is None else z}
-            if found is not None and (share >= KEPT_BAR or z >= SUSPICIOUS_Z):
+            verdict, share, z = judge(network["weights"], self.ancestor)
+            seen = {"round": round_number, "where": where, "share": share, "z": z}
+            if verdict == "kept":
                 self.ancestor, self.config = list(network["weights"]), config
                 continue
-            if found is not None and z >= REPLACED_Z:
-                finding.suspicious.append({**seen, "why": "keeps less of the network before it than a training step"})
+            if verdict == "partly":
+                finding.suspicious.append({**seen, "why": "a layer of it keeps none of the network before it"})
             elif freshly_built(network["weights"]) and untrained({"config": config, "weights": network["weights"]}):
                 finding.restarts += 1
                 self.start = list(network["weights"])

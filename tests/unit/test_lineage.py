@@ -179,3 +179,12 @@ def test_elite_changes_rise_when_the_next_network_follows_the_elite_and_fall_whe
     assert lineage.elite_changes([start], episodes, 70, probabilities_of(None)) == []  # no next network
     assert not lineage.moved_away([up] * 10 + [down] * 2)
     assert lineage.moved_away([up] * 7 + [down] * 3)
+
+
+def test_an_output_layer_refitted_alone_is_only_flagged():
+    rng = np.random.default_rng(15)
+    fresh, other = glorot(rng), glorot(rng, biases=True)
+    refitted = [fresh[0], fresh[1], other[2], other[3]]  # the hidden layer kept, the output layer another one's
+    finding = follow(fresh, [refitted])
+    assert finding.replaced is None
+    assert [flag["why"] for flag in finding.suspicious] == ["a layer of it keeps none of the network before it"]
