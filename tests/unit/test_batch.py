@@ -122,3 +122,40 @@ def test_a_link_planted_where_the_batch_writes_is_replaced_never_followed(tmp_pa
     err = capsys.readouterr().err
     assert code == 2 and f"python -m grader: error: could not write {missing}: its folder" in err
     assert "Traceback" not in err and (out / "bob.json").is_file()
+
+
+def test_the_review_list_gets_each_submissions_flags_also_when_resumed(tmp_path, monkeypatch):
+    import json
+
+    folder = tmp_path / "class"
+    folder.mkdir()
+    (folder / "alice.py").write_text("class Agent:\n    pass\n", encoding="utf-8")
+    (folder / "bob.py").write_text("class Agent:\n    def train(self):\n        self.model.load_weights('w.h5')\n",
+                                   encoding="utf-8")
+
+    def grade(path, checks, *arguments, **keywords):
+        results = [Result(check.id, check.points, score=check.points) for check in checks]
+        if path.endswith("bob.py"):
+            train = next(result for result in results if result.id == "train")
+            train.score = 0
+            train.facts["replaced"] = {"round": 1, "where": "the network handed over after the round",
+                                       "share": 0.0, "z": -15.0}
+        return results, 0.5
+
+    monkeypatch.setattr(batch.engine, "grade", grade)
+    out = io.StringIO()
+    report = tmp_path / "report.md"
+    batch.grade_batch([str(folder)], registry.CHECKS, 1, 10.0, 1, None, str(tmp_path / "json"), False, out,
+                      str(report))
+    flags = json.loads((tmp_path / "json" / "bob.json").read_text(encoding="utf-8"))["extra_data"]["review"]["flags"]
+    assert [flag["kind"] for flag in flags] == ["replaced", "source"]
+    assert "Review list (for staff, no points): 1 submissions flagged, 0 pairs of similar code" in out.getvalue()
+    text = report.read_text(encoding="utf-8")
+    assert "| bob | train: weights put in place of the network (points withheld)" in text
+    assert "line 3 sets weights: `self.model.load_weights('w.h5')`" in text
+    # read back by --resume, the same flags
+    resumed = io.StringIO()
+    batch.grade_batch([str(folder)], registry.CHECKS, 1, 10.0, 1, None, str(tmp_path / "json"), True, resumed,
+                      str(report))
+    assert "1 submissions flagged" in resumed.getvalue()
+    assert "| bob | train: weights put in place" in report.read_text(encoding="utf-8")
