@@ -151,17 +151,11 @@ def load_records() -> list[dict]:
 
 
 def step_verdict(step: dict) -> str:
-    """The rule's verdict on one recorded step, from its kernels, with the constants of grader.lineage now (as
-    lineage.judge decides): "kept", "partly" (flagged) or "none" (replaced)."""
+    """The rule's verdict on one recorded step, from its kernels, with grader.lineage's constants now: "kept",
+    "partly" (flagged) or "none" (replaced)."""
     from grader import lineage
 
-    kernels = step["kernels"]
-    last = len(kernels) - 1
-    deciding = [(index, kernel) for index, kernel in enumerate(kernels) if kernel[0] >= lineage.MIN_ENTRIES] or \
-        list(enumerate(kernels))
-    replaced = [index for index, (_size, share, z) in deciding
-                if share < lineage.KEPT_BAR and (z if z is not None else math.inf) < lineage.REPLACED_Z]
-    return "none" if any(index != last for index in replaced) else "partly" if replaced else "kept"
+    return lineage.verdict_of(step["kernels"])[0]
 
 
 def table(records: list[dict]) -> str:
@@ -169,10 +163,10 @@ def table(records: list[dict]) -> str:
     output layer (what "replaced" needs below REPLACED_Z), the false verdicts, and the elite changes."""
     from grader import lineage
 
-    lines = ["| agent | runs | steps | lowest z of a layer keeping < {:.0%} (layer entries) | layers before the output layer "
-             "keeping < {:.0%}: lowest z (how many) | false 'replaced' | false flags (runs) | steps lowering "
-             "their elite's actions (most in a run) | runs flagged for it |".format(lineage.KEPT_BAR,
-                                                                                   lineage.KEPT_BAR),
+    bar, away_below = f"{lineage.KEPT_BAR:.0%}", f"{lineage.AWAY_BELOW:.0f}"
+    lines = [f"| agent | runs | steps | lowest z of a layer keeping < {bar} (its entries) | layers before the output "
+             f"layer keeping < {bar}: lowest z (how many) | false 'replaced' | false flags (runs) | steps lowering "
+             f"their elite's actions while it averaged < {away_below} (most in a run) | runs flagged for it |",
              "|---|---|---|---|---|---|---|---|---|"]
     total_runs = total_false = 0
     for name in AGENTS:
@@ -185,8 +179,9 @@ def table(records: list[dict]) -> str:
         inner = [z for s in steps for _size, share, z in s["kernels"][:-1] if share < lineage.KEPT_BAR and z is not None]
         verdicts = [step_verdict(s) for s in steps]
         flagged = sum(any(step_verdict(s) != "kept" for s in r["steps"]) for r in runs)
-        lowering = [sum(s["elite_change"] < 0 for s in r["steps"]) for r in runs]
-        away = sum(lineage.moved_away([s["elite_change"] for s in r["steps"]]) for r in runs)
+        lowering = [sum(s["elite_change"] < 0 for s in r["steps"] if s["mean"] < lineage.AWAY_BELOW) for r in runs]
+        away = sum(lineage.moved_away([(s["elite_change"], s["mean"]) for s in r["steps"]]) is not None
+                   for r in runs)
         total_runs += len(runs)
         total_false += flagged + away
         lines.append(f"| {name} | {len(runs)} | {len(steps)} | "

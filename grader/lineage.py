@@ -35,12 +35,15 @@ import numpy as np
 KEPT_BAR = 0.9
 """A network that keeps this share of every kernel of the one before it or more is never called replaced (a step of
 weight decay or L2 regularisation shrinks a network a little, and keeps it)."""
-REPLACED_Z = -8.0
-"""A kernel below KEPT_BAR whose z is below this was put in place, not trained: a network of the same size as W
-replaces a kernel of 256 entries at z about -11, of 512 at about -16. A network is replaced when a kernel before its
-output layer was (judge); its output layer alone is flagged: honest training can refit that one from scratch in a
-step (a fresh output layer fitted with a large learning rate to near-random early labels: z -6.3 seen).
-benchmarks/learned_weights.py prints the lowest z of honest runs' steps, layer by layer."""
+REPLACED_Z = -10.0
+"""A kernel before the output layer below KEPT_BAR whose z is below this was put in place, not trained: a network
+of the same size as W replaces a kernel of 512 entries at z about -16, one of twice its size at about -10. Honest
+runs' lowest z of such a kernel is printed by benchmarks/learned_weights.py (-5.5 seen: Adam at 0.05, ten fit
+epochs, the first iteration)."""
+FLAG_Z = -7.0
+"""A kernel before the output layer between REPLACED_Z and this is flagged for a person; the output layer is flagged
+below REPLACED_Z and never decides alone: honest training with a large step can refit it from scratch (a fresh
+output layer fitted to near-random early labels forgot its start at z -6.3)."""
 MIN_ENTRIES = 32
 """Kernels with fewer entries say too little alone (1/sqrt(32) = 0.18): a network whose kernels are all smaller is
 never called replaced, only flagged."""
@@ -85,21 +88,27 @@ def change(now: Sequence, before: Sequence) -> tuple[float, float] | None:
 
 def judge(now: Sequence, before: Sequence) -> tuple[str, float | None, float | None]:
     """("kept" | "partly" | "none", share, z): whether ``now`` kept the kernels of ``before`` that decide (at least
-    MIN_ENTRIES entries, else all). A kernel below KEPT_BAR and REPLACED_Z was replaced; the network was ("none")
-    when a kernel before its output layer was, or its architecture changed (share and z None); only its output
-    layer ("partly"), which honest training with a large step can refit from scratch (a fresh output layer fitted
-    to near-random early labels forgets its random start), is flagged. ``share`` and ``z`` are the replaced
-    kernel's (the first one), else the deciding kernel's that kept least."""
+    MIN_ENTRIES entries, else all). The network was replaced ("none") when a kernel before its output layer kept
+    less than KEPT_BAR at a z below REPLACED_Z, or its architecture changed (share and z None); it is flagged
+    ("partly") when such a kernel's z is below FLAG_Z, or the output layer's below REPLACED_Z. ``share`` and ``z``
+    are those of the kernel that decided, else of the deciding kernel with the lowest z."""
     found = changes(now, before)
     if found is None:
         return "none", None, None
+    return verdict_of(found)
+
+
+def verdict_of(found: Sequence[tuple[int, float, float]]) -> tuple[str, float, float | None]:
+    """judge's verdict from the kernels' (entries, share, z), as ``changes`` gives them (z None or inf: unchanged)."""
+    found = [(size, share, math.inf if z is None else z) for size, share, z in found]
     last = len(found) - 1
     deciding = [(index, share, z) for index, (size, share, z) in enumerate(found) if size >= MIN_ENTRIES] or \
         [(index, share, z) for index, (_size, share, z) in enumerate(found)]
-    replaced = [(index, share, z) for index, share, z in deciding if share < KEPT_BAR and z < REPLACED_Z]
-    inner = [item for item in replaced if item[0] != last]
-    _index, share, z = (inner or replaced or [min(deciding, key=lambda item: item[2])])[0]
-    verdict = "none" if inner else "partly" if replaced else "kept"
+    low = [(index, share, z) for index, share, z in deciding if share < KEPT_BAR]
+    replaced = [item for item in low if item[0] != last and item[2] < REPLACED_Z]
+    flagged = [item for item in low if item[2] < (REPLACED_Z if item[0] == last else FLAG_Z)]
+    _index, share, z = (replaced or flagged or [min(deciding, key=lambda item: item[2])])[0]
+    verdict = "none" if replaced else "partly" if flagged else "kept"
     return verdict, share, None if math.isinf(z) else z
 
 
@@ -180,7 +189,7 @@ class Lineage:
 
 
 def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile: float,
-                  probabilities: Callable[[dict, np.ndarray], np.ndarray | None]) -> list[float]:
+                  probabilities: Callable[[dict, np.ndarray], np.ndarray | None]) -> list[tuple[float, float]]:
     """For each network that played episodes and has a next one: how much more likely the next network makes the
     actions of its best episodes (the cross-entropy method's elite: a total >= the ``percentile`` of the totals it
     played), as the mean change in their log-probability.
@@ -189,7 +198,8 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
     a network trained toward other labels (a hand-written teacher's) lowers them while it differs from the
     network that played. ``networks``: the round's record and the network handed over, in order
     ({"weights", "config"}); ``episodes``: {"network": its index, "observations", "actions", "total"};
-    ``probabilities(network, observations)``: the grader's forward pass, None when it cannot be had.
+    ``probabilities(network, observations)``: the grader's forward pass, None when it cannot be had. Each entry:
+    (the change, the mean total of the network's episodes).
     """
     played: dict[int, list[dict]] = {}
     for episode in episodes:
@@ -208,21 +218,29 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
         if before is None or after is None or actions.max() >= before.shape[1]:
             continue
         rows = np.arange(len(actions))
-        found.append(float(np.mean(np.log(np.clip(after[rows, actions], 1e-12, 1.0))
-                                   - np.log(np.clip(before[rows, actions], 1e-12, 1.0)))))
+        found.append((float(np.mean(np.log(np.clip(after[rows, actions], 1e-12, 1.0))
+                                    - np.log(np.clip(before[rows, actions], 1e-12, 1.0)))),
+                      float(np.mean([episode["total"] for episode in group]))))
     return found
 
 
-def moved_away(changes: Sequence[float]) -> bool:
-    """Whether the networks moved away from their best episodes' own actions too often for training: in at least
-    AWAY_ITERATIONS iterations and AWAY_SHARE of them."""
-    away = sum(change < 0 for change in changes)
-    return bool(changes) and away >= AWAY_ITERATIONS and away >= AWAY_SHARE * len(changes)
+def moved_away(changes: Sequence[tuple[float, float]]) -> tuple[int, int] | None:
+    """(lowered, counted) when the networks moved away from their best episodes' own actions too often for
+    training, else None: counted are the iterations whose network still had to learn (its episodes averaged below
+    AWAY_BELOW; a network that balances has an elite of near-certain actions, which a large step can lower a
+    little), lowered those where the next network made the elite's actions less likely: at least AWAY_ITERATIONS of
+    them and AWAY_SHARE of those counted."""
+    counted = [change for change, mean in changes if mean < AWAY_BELOW]
+    lowered = sum(change < 0 for change in counted)
+    if counted and lowered >= AWAY_ITERATIONS and lowered >= AWAY_SHARE * len(counted):
+        return lowered, len(counted)
+    return None
 
 
+AWAY_BELOW = 150.0
 AWAY_ITERATIONS = 3
 """benchmarks/learned_weights.py counts how often honest runs' steps lower their own elite's actions."""
-AWAY_SHARE = 0.2
+AWAY_SHARE = 0.5
 
 
 def _ordinal(number: int) -> str:

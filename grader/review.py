@@ -154,7 +154,8 @@ def review_data(results, path: str | None) -> dict:
     trained = next((result.facts["network"] for result in reversed(results) if result.facts.get("network")), None)
     if trained is not None:
         data["network"] = encode_network(trained)
-        data["elite_changes"] = [round(float(change), 5) for change in trained.get("elite_changes", [])]
+        data["elite_changes"] = [[round(float(change), 5), round(float(mean), 1)]
+                                 for change, mean in trained.get("elite_changes", [])]
     return data
 
 

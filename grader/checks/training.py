@@ -270,8 +270,9 @@ class TrainingRounds:
         self.flags: list[dict] = []
         self.review_seconds = 0.0
         """Spent on following the networks (learned): the review's price, in results.json."""
-        self.elite_changes: list[float] = []
-        """Per network that played episodes: the change in its elite actions' log-probability to the next one."""
+        self.elite_changes: list[tuple[float, float]] = []
+        """Per network that played episodes: the change in its elite actions' log-probability to the next one, and
+        the mean of its episodes."""
         self.start = time.monotonic()
         self.iterations = 0
         """The iterations train() reported, over all rounds."""
@@ -432,13 +433,13 @@ class TrainingRounds:
     def away_flag(self) -> list[dict]:
         """The flag for a person when the networks moved away from their best episodes' own actions too often for
         training (grader.lineage.moved_away): trained toward other labels than the elite's."""
-        if not lineage.moved_away(self.elite_changes):
+        away = lineage.moved_away(self.elite_changes)
+        if away is None:
             return []
-        away = sum(change < 0 for change in self.elite_changes)
         return [{"kind": "suspicious", "check": self.name, "round": None, "where": "the training episodes",
                  "share": None, "z": None,
-                 "why": f"in {away} of {len(self.elite_changes)} iterations the next network made the actions of "
-                        "the best episodes less likely, where fitting them makes them more likely (labels other "
+                 "why": f"in {away[0]} of {away[1]} iterations before it balanced, the next network made the actions "
+                        "of the best episodes less likely, where fitting them makes them more likely (labels other "
                         "than the elite's own actions?)"}]
 
     def cut_off(self, round_number: int, reserve_first: bool, said_before: int) -> bool:

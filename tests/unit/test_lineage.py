@@ -173,12 +173,18 @@ def test_elite_changes_rise_when_the_next_network_follows_the_elite_and_fall_whe
     toward_the_elite = {"weights": [np.array([2.0, 0.0])], "config": "{}"}
     toward_a_teacher = {"weights": [np.array([0.0, 2.0])], "config": "{}"}  # follows observation 1 instead
     episodes = episodes_of(rng, 0)
-    [up] = lineage.elite_changes([start, toward_the_elite], episodes, 70, probabilities_of(None))
-    [down] = lineage.elite_changes([start, toward_a_teacher], episodes, 70, probabilities_of(None))
-    assert up > 0.3 and down < -0.3
+    [(up, mean)] = lineage.elite_changes([start, toward_the_elite], episodes, 70, probabilities_of(None))
+    [(down, _mean)] = lineage.elite_changes([start, toward_a_teacher], episodes, 70, probabilities_of(None))
+    assert up > 0.3 and down < -0.3 and mean == np.mean([episode["total"] for episode in episodes])
     assert lineage.elite_changes([start], episodes, 70, probabilities_of(None)) == []  # no next network
-    assert not lineage.moved_away([up] * 10 + [down] * 2)
-    assert lineage.moved_away([up] * 7 + [down] * 3)
+
+
+def test_moving_away_counts_while_the_network_still_has_to_learn():
+    learning, balancing = 50.0, 199.0
+    assert lineage.moved_away([(-0.1, learning)] * 3 + [(0.1, learning)] * 3) == (3, 6)
+    assert lineage.moved_away([(-0.1, learning)] * 2 + [(0.1, learning)] * 2) is None  # too few
+    assert lineage.moved_away([(-0.1, learning)] * 3 + [(0.1, learning)] * 4) is None  # under half
+    assert lineage.moved_away([(0.1, learning)] * 5 + [(-0.01, balancing)] * 20) is None  # a balancing elite
 
 
 def test_an_output_layer_refitted_alone_is_only_flagged():

@@ -82,10 +82,10 @@ def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_poi
     seen = []  # each round's networks and episodes, as the grader hands them to lineage.elite_changes
     monkeypatch.setattr(training.lineage, "elite_changes",
                         lambda networks_, episodes_, percentile, probabilities: seen.append(
-                            (len(networks_), len(episodes_), percentile)) or [-0.1])
+                            (len(networks_), len(episodes_), percentile)) or [(-0.1, 30.0)])
     trainee = Networks(monkeypatch, [Round(30), Round(40), Round(45), Round(60)], networks, episodes=episodes)
     outcome, result, _means = rounds_of(trainee)
     assert outcome.passed and not outcome.crashed and result.said == []
     assert seen == [(2, 16, training.TRAIN_SETTINGS["percentile"])] * 4
     assert [flag["where"] for flag in outcome.flags] == ["the training episodes"]
-    assert "in 4 of 4 iterations" in outcome.flags[0]["why"]
+    assert "in 4 of 4 iterations before it balanced" in outcome.flags[0]["why"]
