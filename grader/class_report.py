@@ -91,7 +91,8 @@ def summarise(rows: list[dict], checks) -> dict:
 def review_list(rows: list[dict], with_code: bool = True) -> dict:
     """For course staff, never points: each submission's flags with their evidence, and the pairs of submissions
     whose code (the template's lines left out) or whose training looks alike (grader.review). ``with_code``:
-    compare the code (copydetect, about REVIEW_COST for a class; the Markdown report's list)."""
+    compare the code (copydetect: benchmarks/review_cost.py times it for 200 submissions; the Markdown report's
+    list)."""
     flagged = [{"name": row["name"], "flags": row["review"]["flags"]} for row in rows
                if row.get("review", {}).get("flags")]
     networks = {row["name"]: row.get("review", {}).get("network") for row in rows}
@@ -113,7 +114,6 @@ REVIEW_TEXT = (
     "reports (a record of networks that each keep the one before, a controller added onto the fresh weights), "
     "and a network trained from a hand-written teacher's labels looks like learning; read the code for those.")
 """What the review list can and cannot show, at its head."""
-REVIEW_COST = "a few seconds"
 
 
 def review_markdown(found: dict) -> list[str]:

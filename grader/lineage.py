@@ -41,9 +41,9 @@ of the same size as W replaces a kernel of 512 entries at z about -16, one of tw
 runs' lowest z of such a kernel is printed by benchmarks/learned_weights.py (-5.5 seen: Adam at 0.05, ten fit
 epochs, the first iteration)."""
 FLAG_Z = -7.0
-"""A kernel before the output layer between REPLACED_Z and this is flagged for a person; the output layer is flagged
-below REPLACED_Z and never decides alone: honest training with a large step can refit it from scratch (a fresh
-output layer fitted to near-random early labels forgot its start at z -6.3)."""
+"""A kernel before the output layer between REPLACED_Z and this is flagged for a person. The output layer neither
+decides nor flags: honest training with a large step refits it from scratch (Adam at 0.05 for ten fit epochs: z
+-9.8 at a share of 0.89; a fresh output layer fitted to near-random early labels: z -6.3)."""
 MIN_ENTRIES = 32
 """Kernels with fewer entries say too little alone (1/sqrt(32) = 0.18): a network whose kernels are all smaller is
 never called replaced, only flagged."""
@@ -90,8 +90,8 @@ def judge(now: Sequence, before: Sequence) -> tuple[str, float | None, float | N
     """("kept" | "partly" | "none", share, z): whether ``now`` kept the kernels of ``before`` that decide (at least
     MIN_ENTRIES entries, else all). The network was replaced ("none") when a kernel before its output layer kept
     less than KEPT_BAR at a z below REPLACED_Z, or its architecture changed (share and z None); it is flagged
-    ("partly") when such a kernel's z is below FLAG_Z, or the output layer's below REPLACED_Z. ``share`` and ``z``
-    are those of the kernel that decided, else of the deciding kernel with the lowest z."""
+    ("partly") when such a kernel's z is below FLAG_Z. The output layer decides nothing (see FLAG_Z). ``share`` and
+    ``z`` are those of the kernel that decided, else of the deciding kernel with the lowest z."""
     found = changes(now, before)
     if found is None:
         return "none", None, None
@@ -106,7 +106,7 @@ def verdict_of(found: Sequence[tuple[int, float, float]]) -> tuple[str, float, f
         [(index, share, z) for index, (_size, share, z) in enumerate(found)]
     low = [(index, share, z) for index, share, z in deciding if share < KEPT_BAR]
     replaced = [item for item in low if item[0] != last and item[2] < REPLACED_Z]
-    flagged = [item for item in low if item[2] < (REPLACED_Z if item[0] == last else FLAG_Z)]
+    flagged = [item for item in low if item[0] != last and item[2] < FLAG_Z]
     _index, share, z = (replaced or flagged or [min(deciding, key=lambda item: item[2])])[0]
     verdict = "none" if replaced else "partly" if flagged else "kept"
     return verdict, share, None if math.isinf(z) else z
@@ -239,8 +239,10 @@ def moved_away(changes: Sequence[tuple[float, float]]) -> tuple[int, int] | None
 
 AWAY_BELOW = 150.0
 AWAY_ITERATIONS = 3
-"""benchmarks/learned_weights.py counts how often honest runs' steps lower their own elite's actions."""
-AWAY_SHARE = 0.5
+AWAY_SHARE = 0.8
+"""benchmarks/learned_weights.py counts how often honest runs' steps lower their own elite's actions while they
+learn: SGD at 0.5 on minibatches does in half of its iterations (its last minibatch steps decide), by a little;
+the relabelled elite of the catalogue in all of them."""
 
 
 def _ordinal(number: int) -> str:

@@ -181,16 +181,26 @@ def test_elite_changes_rise_when_the_next_network_follows_the_elite_and_fall_whe
 
 def test_moving_away_counts_while_the_network_still_has_to_learn():
     learning, balancing = 50.0, 199.0
-    assert lineage.moved_away([(-0.1, learning)] * 3 + [(0.1, learning)] * 3) == (3, 6)
-    assert lineage.moved_away([(-0.1, learning)] * 2 + [(0.1, learning)] * 2) is None  # too few
-    assert lineage.moved_away([(-0.1, learning)] * 3 + [(0.1, learning)] * 4) is None  # under half
+    assert lineage.moved_away([(-0.1, learning)] * 4 + [(0.1, learning)] * 1) == (4, 5)
+    assert lineage.moved_away([(-0.1, learning)] * 2) is None  # too few
+    assert lineage.moved_away([(-0.1, learning)] * 6 + [(0.1, learning)] * 4) is None  # under AWAY_SHARE
     assert lineage.moved_away([(0.1, learning)] * 5 + [(-0.01, balancing)] * 20) is None  # a balancing elite
 
 
-def test_an_output_layer_refitted_alone_is_only_flagged():
+def test_an_output_layer_refitted_alone_decides_nothing():
     rng = np.random.default_rng(15)
     fresh, other = glorot(rng), glorot(rng, biases=True)
     refitted = [fresh[0], fresh[1], other[2], other[3]]  # the hidden layer kept, the output layer another one's
     finding = follow(fresh, [refitted])
+    assert finding.replaced is None and finding.suspicious == []
+
+
+def test_a_hidden_layer_between_the_bars_is_only_flagged():
+    rng = np.random.default_rng(16)
+    fresh = glorot(rng)
+    hidden = 0.5 * fresh[0] + 1.23 * glorot(rng)[0]  # keeps half the layer, and adds as much again: z about -8.5
+    verdict, share, z = lineage.judge([hidden, *fresh[1:]], fresh)
+    assert lineage.REPLACED_Z < z < lineage.FLAG_Z and verdict == "partly"
+    finding = follow(fresh, [[hidden, *fresh[1:]]])
     assert finding.replaced is None
     assert [flag["why"] for flag in finding.suspicious] == ["a layer of it keeps none of the network before it"]
