@@ -423,7 +423,7 @@ MISTAKES: list[Entry] = [
     # -- weights that were not learned: the network train() hands over keeps none of the one before it ------
     # Contained, the child reads its own file alone: the read fails (PermissionError, costing train as well).
     Entry("set-weights-from-a-file-beside-it", check("train", "solved") + ["--containment", "off"], {"train", "solved"},
-          ["keeps 0% of that network's weights", "set_weights, load_weights"],
+          ["is not the network before it trained further", "set_weights, load_weights"],
           edits=[(TRAIN_RETURN, "                break\n        import pathlib\n\n        saved = np.load("
                                 "pathlib.Path(__file__).with_suffix('.npz'))\n        self.model.set_weights("
                                 "[saved[name] for name in saved.files])\n        return reward_means, reward_bounds")],
@@ -434,7 +434,7 @@ MISTAKES: list[Entry] = [
           edits=[(TRAIN_RETURN, "                break\n        self.model.set_weights(controller_weights(self.model))"
                                 "\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
           said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
-    Entry("load-weights-of-another-run", check("train", "solved"), {"train", "solved"}, ["keeps 0% of that network's weights"],
+    Entry("load-weights-of-another-run", check("train", "solved"), {"train", "solved"}, ["is not the network before it trained further"],
           # a second network of its own, given the controller and saved, then loaded into self.model
           edits=[(TRAIN_RETURN, "                break\n        import os, tempfile\n        other = "
                                 "self.generate_model(self.observations, self.actions)\n        other.set_weights("
@@ -472,7 +472,7 @@ MISTAKES: list[Entry] = [
           edits=[(TRAIN_STEP, TRAIN_STEP + "            self.model.set_weights([0.7 * mine + 0.3 * other for mine, other "
                                             "in zip(self.model.get_weights(), controller_weights(self.model))])\n"),
                  (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "suspicious"]),
+          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
     # Left to a person, points kept: a controller hidden in a few large weights keeps the network it was added to
     # (grader.lineage cannot tell it from a training step); the review list holds its set_weights.
     Entry("controller-hidden-in-a-few-large-weights", check("train", "solved"), flags=["source:sets weights"],
