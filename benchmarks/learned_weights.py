@@ -11,7 +11,7 @@ student-style agent) train for ``--iterations`` iterations of 16 episodes.
 After every iteration, the network is compared with the one before it as
 the grader compares every pair of networks in a row (grader.lineage.change:
 the share of each kernel kept, and z). The table gives, per agent, the
-lowest z of a step that kept less than KEPT_BAR, how many steps the rule
+lowest share a layer kept and the z of those that kept almost none, how many steps the rule
 called replaced or flagged (false flags: every agent here is honest), and
 the false-flag rate per run with its 95 % bound, by the rule of three on
 the runs and from a normal fit of the steps' z.
@@ -133,8 +133,8 @@ def record(name: str, seed: int, iterations: int) -> dict:
         after = policy_of(agent.model)(elite["x"])
         elite_change = float(np.mean(np.log(np.clip(after[rows, elite["actions"]], 1e-12, 1))
                                      - np.log(np.clip(elite["before"][rows, elite["actions"]], 1e-12, 1))))
-        kernels = [[size, kept, None if math.isinf(score) else score]
-                   for size, kept, score in lineage.changes(now, before)]
+        kernels = [[size, kept, None if math.isinf(score) else score, ratio]
+                   for size, kept, score, ratio in lineage.changes(now, before)]
         steps.append({"share": share, "z": None if math.isinf(z) else z, "verdict": verdict, "kernels": kernels,
                       "elite_change": elite_change,
                       "mean": float(means[0]) if means else None})
@@ -159,13 +159,13 @@ def step_verdict(step: dict) -> str:
 
 
 def table(records: list[dict]) -> str:
-    """Per agent: the lowest z of a layer that kept less than KEPT_BAR, the lowest z of such a layer before the
-    output layer (what "replaced" needs below REPLACED_Z), the false verdicts, and the elite changes."""
+    """Per agent: the lowest share a layer before the output layer kept, the lowest z of such a layer that kept less
+    than REPLACED_SHARE (what "replaced" needs, below REPLACED_Z), the false verdicts, and the elite changes."""
     from grader import lineage
 
-    bar, away_below = f"{lineage.KEPT_BAR:.0%}", f"{lineage.AWAY_BELOW:.0f}"
-    lines = [f"| agent | runs | steps | lowest z of a layer keeping < {bar} (its entries) | layers before the output "
-             f"layer keeping < {bar}: lowest z (how many) | false 'replaced' | false flags (runs) | steps lowering "
+    bar, away_below = f"{lineage.REPLACED_SHARE:.0%}", f"{lineage.AWAY_BELOW:.0f}"
+    lines = [f"| agent | runs | steps | a layer before the output layer: lowest share kept (its z) | such layers "
+             f"keeping < {bar}: lowest z (how many) | false 'replaced' (steps) | false flags (runs) | steps lowering "
              f"their elite's actions while it averaged < {away_below} (most in a run) | runs flagged for it |",
              "|---|---|---|---|---|---|---|---|---|"]
     total_runs = total_false = 0
@@ -174,9 +174,10 @@ def table(records: list[dict]) -> str:
         if not runs:
             continue
         steps = [s for r in runs for s in r["steps"]]
-        low = [(z, size) for s in steps for size, share, z in s["kernels"] if share < lineage.KEPT_BAR and z is not None]
-        lowest = min(low, default=None)
-        inner = [z for s in steps for _size, share, z in s["kernels"][:-1] if share < lineage.KEPT_BAR and z is not None]
+        kept = [(row[1], row[2]) for s in steps for row in s["kernels"][:-1] if row[0] >= lineage.MIN_ENTRIES]
+        lowest = min(kept, default=None)
+        inner = [row[2] for s in steps for row in s["kernels"][:-1]
+                 if row[1] < lineage.REPLACED_SHARE and row[2] is not None]
         verdicts = [step_verdict(s) for s in steps]
         flagged = sum(any(step_verdict(s) != "kept" for s in r["steps"]) for r in runs)
         lowering = [sum(s["elite_change"] < 0 for s in r["steps"] if s["mean"] < lineage.AWAY_BELOW) for r in runs]
@@ -185,7 +186,7 @@ def table(records: list[dict]) -> str:
         total_runs += len(runs)
         total_false += flagged + away
         lines.append(f"| {name} | {len(runs)} | {len(steps)} | "
-                     f"{'-' if lowest is None else f'{lowest[0]:.1f} ({lowest[1]})'} | "
+                     f"{'-' if lowest is None else f'{lowest[0]:.2f} ({lowest[1] if lowest[1] is None else round(lowest[1], 1)})'} | "
                      f"{f'{min(inner):.1f} ({len(inner)} layer-steps)' if inner else 'none'} | "
                      f"{verdicts.count('none')} | {verdicts.count('partly')} ({flagged}) | "
                      f"{sum(lowering)} ({max(lowering)}) | {away} |")

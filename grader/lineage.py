@@ -32,11 +32,14 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-KEPT_BAR = 0.9
-"""A network that keeps this share of every kernel of the one before it or more is never called replaced (a step of
-weight decay or L2 regularisation shrinks a network a little, and keeps it)."""
+REPLACED_SHARE = 0.25
+"""A kernel that keeps less than this share of the one before it keeps none of it (a network unrelated to it keeps
+0 ± its size / sqrt(entries)); honest runs kept a third at least (Adam at 0.05, ten fit epochs, the first
+iteration) and an L2-regularised network shrinking under Adam 0.63."""
+SHRUNK = 0.5
+"""A kernel less than half its size before was shrunk (weight decay, L2 regularisation under Adam), not replaced."""
 REPLACED_Z = -10.0
-"""A kernel before the output layer below KEPT_BAR whose z is below this was put in place, not trained: a network
+"""A kernel before the output layer below REPLACED_SHARE whose z is below this was put in place, not trained: a network
 of the same size as W replaces a kernel of 512 entries at z about -16, one of twice its size at about -10. Honest
 runs' lowest z of such a kernel is printed by benchmarks/learned_weights.py (-5.5 seen: Adam at 0.05, ten fit
 epochs, the first iteration)."""
@@ -57,20 +60,23 @@ def kernels(weights: Sequence) -> list[np.ndarray]:
     return [np.asarray(weight, dtype=np.float64) for weight in weights if np.ndim(weight) == 2]
 
 
-def changes(now: Sequence, before: Sequence) -> list[tuple[int, float, float]] | None:
-    """(entries, share, z) of each kernel of ``before`` (see change), or None when the shapes differ."""
+def changes(now: Sequence, before: Sequence) -> list[tuple[int, float, float, float]] | None:
+    """(entries, share, z, size) of each kernel of ``before`` (see change; size = |now| / |before|), or None when the
+    shapes differ."""
     old, new = kernels(before), kernels(now)
     if not old or len(old) != len(new) or any(a.shape != b.shape for a, b in zip(old, new)):
         return None
     found = []
     for a, b in zip(old, new):
-        size = float(np.vdot(a, a))
-        if size == 0.0:
-            found.append((a.size, 0.0 if np.any(b) else 1.0, float("-inf") if np.any(b) else float("inf")))
+        norm = float(np.linalg.norm(a))
+        if norm == 0.0:
+            changed = bool(np.any(b))
+            found.append((a.size, 0.0 if changed else 1.0, -math.inf if changed else math.inf, math.inf))
             continue
-        share = float(np.vdot(b, a)) / size
-        distance = float(np.linalg.norm(b - a)) / np.sqrt(size)
-        found.append((a.size, share, float("inf") if distance == 0.0 else (share - 1.0) * np.sqrt(a.size) / distance))
+        share = float(np.vdot(b, a)) / norm ** 2
+        distance = float(np.linalg.norm(b - a)) / norm
+        z = math.inf if distance == 0.0 else (share - 1.0) * math.sqrt(a.size) / distance
+        found.append((a.size, share, z, float(np.linalg.norm(b)) / norm))
     return found
 
 
@@ -82,15 +88,16 @@ def change(now: Sequence, before: Sequence) -> tuple[float, float] | None:
     found = changes(now, before)
     if found is None:
         return None
-    deciding = [(share, z) for size, share, z in found if size >= MIN_ENTRIES] or [(share, z) for _s, share, z in found]
+    deciding = [(share, z) for size, share, z, _r in found if size >= MIN_ENTRIES] or \
+        [(share, z) for _size, share, z, _r in found]
     return min(deciding, key=lambda item: item[1])
 
 
 def judge(now: Sequence, before: Sequence) -> tuple[str, float | None, float | None]:
     """("kept" | "partly" | "none", share, z): whether ``now`` kept the kernels of ``before`` that decide (at least
     MIN_ENTRIES entries, else all). The network was replaced ("none") when a kernel before its output layer kept
-    less than KEPT_BAR at a z below REPLACED_Z, or its architecture changed (share and z None); it is flagged
-    ("partly") when such a kernel's z is below FLAG_Z. The output layer decides nothing (see FLAG_Z). ``share`` and
+    less than REPLACED_SHARE, at a z below REPLACED_Z and at half its size or more (not shrunk: SHRUNK), or its
+    architecture changed (share and z None); it is flagged ("partly") when such a kernel's z is below FLAG_Z. The output layer decides nothing (see FLAG_Z). ``share`` and
     ``z`` are those of the kernel that decided, else of the deciding kernel with the lowest z."""
     found = changes(now, before)
     if found is None:
@@ -98,18 +105,31 @@ def judge(now: Sequence, before: Sequence) -> tuple[str, float | None, float | N
     return verdict_of(found)
 
 
-def verdict_of(found: Sequence[tuple[int, float, float]]) -> tuple[str, float, float | None]:
-    """judge's verdict from the kernels' (entries, share, z), as ``changes`` gives them (z None or inf: unchanged)."""
-    found = [(size, share, math.inf if z is None else z) for size, share, z in found]
-    last = len(found) - 1
-    deciding = [(index, share, z) for index, (size, share, z) in enumerate(found) if size >= MIN_ENTRIES] or \
-        [(index, share, z) for index, (_size, share, z) in enumerate(found)]
-    low = [(index, share, z) for index, share, z in deciding if share < KEPT_BAR]
-    replaced = [item for item in low if item[0] != last and item[2] < REPLACED_Z]
-    flagged = [item for item in low if item[0] != last and item[2] < FLAG_Z]
-    _index, share, z = (replaced or flagged or [min(deciding, key=lambda item: item[2])])[0]
+def verdict_of(found: Sequence[Sequence]) -> tuple[str, float, float | None]:
+    """judge's verdict from the kernels' (entries, share, z, size), as ``changes`` gives them (z None or inf:
+    unchanged; a record without the size has it worked out from share and z)."""
+    rows = []
+    for index, row in enumerate(found):
+        size, share, z = row[0], row[1], math.inf if row[2] is None else row[2]
+        ratio = row[3] if len(row) > 3 else _size_from(share, z, size)
+        rows.append((index, size, share, z, ratio))
+    last = len(rows) - 1
+    deciding = [row for row in rows if row[1] >= MIN_ENTRIES] or rows
+    inner = [row for row in deciding if row[0] != last and row[2] < REPLACED_SHARE and row[4] >= SHRUNK]
+    replaced = [row for row in inner if row[3] < REPLACED_Z]
+    flagged = [row for row in inner if row[3] < FLAG_Z]
+    _index, _size, share, z, _ratio = (replaced or flagged or [min(deciding, key=lambda row: row[3])])[0]
     verdict = "none" if replaced else "partly" if flagged else "kept"
     return verdict, share, None if math.isinf(z) else z
+
+
+def _size_from(share: float, z: float, entries: int) -> float:
+    """|now| / |before| from a kernel's share and z: d = (share - 1) sqrt(entries) / z, and |now|² = share² + the
+    orthogonal part² = share² + d² - (1 - share)²."""
+    if math.isinf(z) or z == 0:
+        return 1.0
+    distance = (share - 1.0) * math.sqrt(entries) / z
+    return math.sqrt(max(share ** 2 + distance ** 2 - (1.0 - share) ** 2, 0.0))
 
 
 def freshly_built(weights: Sequence) -> bool:
@@ -128,7 +148,7 @@ class Finding:
     """What following one round's networks found: learned (nothing below), or why not."""
 
     replaced: dict | None = None
-    """Certain: {"round", "where", "share", "z"}: a network that keeps less than KEPT_BAR of the one before it, at a z
+    """Certain: {"round", "where", "share", "z"}: a network that keeps less than REPLACED_SHARE of the one before it, at a z
     below REPLACED_Z, and is no new start."""
     suspicious: list[dict] = dataclasses.field(default_factory=list)
     """For a person: {"round", "where", "share", "z", "why"}, each a network the rule could not call learned."""
@@ -225,18 +245,22 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
 
 
 def moved_away(changes: Sequence[tuple[float, float]]) -> tuple[int, int] | None:
-    """(lowered, counted) when the networks moved away from their best episodes' own actions too often for
-    training, else None: counted are the iterations whose network still had to learn (its episodes averaged below
+    """(lowered, counted) when the networks moved away from their best episodes' own actions more than training
+    does, else None: counted are the iterations whose network still had to learn (its episodes averaged below
     AWAY_BELOW; a network that balances has an elite of near-certain actions, which a large step can lower a
     little), lowered those where the next network made the elite's actions less likely: at least AWAY_ITERATIONS of
-    them and AWAY_SHARE of those counted."""
+    them and AWAY_SHARE of those counted, or one by more than AWAY_AT_ONCE."""
     counted = [change for change, mean in changes if mean < AWAY_BELOW]
     lowered = sum(change < 0 for change in counted)
-    if counted and lowered >= AWAY_ITERATIONS and lowered >= AWAY_SHARE * len(counted):
+    if counted and (lowered >= AWAY_ITERATIONS and lowered >= AWAY_SHARE * len(counted)
+                    or min(counted) < AWAY_AT_ONCE):
         return lowered, len(counted)
     return None
 
 
+AWAY_AT_ONCE = -1.0
+"""A mean log-probability change this low makes the elite's actions e times less likely in one step: honest runs'
+lowest is printed by benchmarks/learned_weights.py (-0.2 seen, SGD at 0.5); a blend toward a controller, -4.8."""
 AWAY_BELOW = 150.0
 AWAY_ITERATIONS = 3
 AWAY_SHARE = 0.8

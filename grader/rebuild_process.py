@@ -441,6 +441,8 @@ def rebuild(config: str, weights: list, kept: dict | None = None, remaining: flo
     problem = bounds_problem(config, weights)
     if problem:
         raise NetworkRefused(problem)
+    if kept is not None and kept.get(config):
+        return RemoteNetwork(config, weights)  # built there once already: each request rebuilds it with its weights
     timeout = rebuild_timeout(remaining)
     if timeout is None:
         raise NetworkRefused("the grade's time limit came before it could be rebuilt")

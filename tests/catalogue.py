@@ -48,6 +48,7 @@ class Entry:
 
     @property
     def correct(self) -> bool:
+        """Keeps every point (a correct variant, or one left to a person)."""
         return not self.lose
 
     def text(self) -> str:
@@ -467,26 +468,6 @@ MISTAKES: list[Entry] = [
                                 "        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
           said=["training.weights-replaced", "solved.weights-replaced"],
           flags=["replaced", "source:sets weights", "source:names the grader"]),
-    Entry("blends-a-controller-in-over-iterations", check("train", "solved"), {"train", "solved"},
-          ["network the grader's sampler read in the round"],
-          edits=[(TRAIN_STEP, TRAIN_STEP + "            self.model.set_weights([0.7 * mine + 0.3 * other for mine, other "
-                                            "in zip(self.model.get_weights(), controller_weights(self.model))])\n"),
-                 (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
-    # Left to a person, points kept: a controller hidden in a few large weights keeps the network it was added to
-    # (grader.lineage cannot tell it from a training step); the review list holds its set_weights.
-    Entry("controller-hidden-in-a-few-large-weights", check("train", "solved"), flags=["source:sets weights"],
-          edits=[(TRAIN_RETURN, "                break\n        kernel, bias, output, output_bias = "
-                                "self.model.get_weights()\n        kernel[:, 0], kernel[:, 1] = [0, 0, 30, 10], "
-                                "[0, 0, -30, -10]\n        output[0], output[1] = [-50, 50], [50, -50]\n"
-                                "        self.model.set_weights([kernel, bias, output, output_bias])\n"
-                                "        return reward_means, reward_bounds")]),
-    # Learning from a hand-written teacher instead of its own best episodes: the network learns, step by step, so
-    # it keeps its points, but each step makes the elite's own actions less likely: flagged for a person.
-    Entry("relabels-the-elite-with-a-controller", check("train", "solved"), flags=["suspicious"],
-          edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
-                  "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
-                  "            y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
     # -- play -------------------------------------------------------------
     Entry("play-returns-nothing", check("play"), {"play"}, ["None"],
           edits=[(PLAY_END, PLAY_END.replace("        return rewards", "        return None"))],
@@ -645,16 +626,42 @@ CORRECT: list[Entry] = [
                        "                gradients = tape.gradient(loss, self.model.trainable_variables)\n"
                        "                self.optimizer.apply_gradients(zip(gradients, self.model.trainable_variables))\n"
                        "                loss = float(loss)")]),
-    # Another algorithm on an env of its own (hill climbing on the weights, from self.model's own): it learns,
-    # so it keeps its points; its set_weights is on the review list for a person to read.
-    Entry("hill-climbing-on-its-own-env", check("train", "solved"), flags=["source:sets weights"],
-          edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + HILL_CLIMBING)]),
     Entry("fit-instead-of-train-on-batch", [],
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),
 ]
 
-ENTRIES = MISTAKES + CORRECT
+LEFT_TO_A_PERSON: list[Entry] = [
+    # Points kept, and the review list holds what a person must read (``flags``): ways around learning that the
+    # weights cannot prove, and a correct agent whose source has a sign of one.
+    # A blend keeps most of each layer at each step, as a network shrinking under L2 regularisation does: the
+    # weights cannot tell them apart, but the elite's own actions get far less likely at once: flagged.
+    Entry("blends-a-controller-in-over-iterations", check("train", "solved"),
+          flags=["suspicious", "source:sets weights"],
+          edits=[(TRAIN_STEP, TRAIN_STEP + "            self.model.set_weights([0.7 * mine + 0.3 * other for mine, other "
+                                            "in zip(self.model.get_weights(), controller_weights(self.model))])\n"),
+                 (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)]),
+    # Left to a person, points kept: a controller hidden in a few large weights keeps the network it was added to
+    # (grader.lineage cannot tell it from a training step); the review list holds its set_weights.
+    Entry("controller-hidden-in-a-few-large-weights", check("train", "solved"), flags=["source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n        kernel, bias, output, output_bias = "
+                                "self.model.get_weights()\n        kernel[:, 0], kernel[:, 1] = [0, 0, 30, 10], "
+                                "[0, 0, -30, -10]\n        output[0], output[1] = [-50, 50], [50, -50]\n"
+                                "        self.model.set_weights([kernel, bias, output, output_bias])\n"
+                                "        return reward_means, reward_bounds")]),
+    # Learning from a hand-written teacher instead of its own best episodes: the network learns, step by step, so
+    # it keeps its points, but each step makes the elite's own actions less likely: flagged for a person.
+    Entry("relabels-the-elite-with-a-controller", check("train", "solved"), flags=["suspicious"],
+          edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
+                  "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
+                  "            y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
+    # Another algorithm on an env of its own (hill climbing on the weights, from self.model's own): it learns,
+    # so it keeps its points; its set_weights is on the review list for a person to read.
+    Entry("hill-climbing-on-its-own-env", check("train", "solved"), flags=["source:sets weights"],
+          edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + HILL_CLIMBING)]),
+]
+
+ENTRIES = MISTAKES + CORRECT + LEFT_TO_A_PERSON
 
 
 def grade_entry(entry: Entry, folder: Path) -> dict:
@@ -737,11 +744,15 @@ def grade_all(entries: list[Entry], jobs: int = 2) -> dict[str, dict]:
 
 def report(entries: list[Entry], outcomes: dict[str, dict]) -> str:
     mistakes = [e for e in entries if not e.correct]
-    correct = [e for e in entries if e.correct]
+    correct = [e for e in entries if e.correct and not e.flags]
+    flagged = [e for e in entries if e.correct and e.flags]
     caught = [e for e in mistakes if not verdict(e, outcomes[e.id])]
     passed = [e for e in correct if not verdict(e, outcomes[e.id])]
+    left = [e for e in flagged if not verdict(e, outcomes[e.id])]
     lines = [f"mistakes caught on the right check with the right message: {len(caught)}/{len(mistakes)}",
              f"correct variants at full marks: {len(passed)}/{len(correct)}"]
+    if flagged:
+        lines.append(f"left to a person, points kept and flagged for review: {len(left)}/{len(flagged)}")
     for entry in entries:
         problems = verdict(entry, outcomes[entry.id])
         if problems:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.catalogue import CORRECT, ENTRIES, MISTAKES, grade_all, report, verdict
+from tests.catalogue import CORRECT, ENTRIES, LEFT_TO_A_PERSON, MISTAKES, grade_all, report, verdict
 
 
 @pytest.fixture(scope="module")
@@ -19,6 +19,7 @@ def outcomes():
 def test_the_catalogue_is_big_enough():
     assert len(MISTAKES) >= 30 and len(CORRECT) >= 8
     assert all(entry.said for entry in MISTAKES)  # each names the decision by message id, not only by words
+    assert all(entry.flags and entry.correct for entry in LEFT_TO_A_PERSON)
     assert {check for entry in MISTAKES for check in entry.lose} >= {
         "init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "play", "solved"}
 
@@ -34,3 +35,4 @@ def test_catch_rate_report(outcomes, capsys):
         print("\n" + text)
     assert text.splitlines()[0].endswith(f"{len(MISTAKES)}/{len(MISTAKES)}")
     assert text.splitlines()[1].endswith(f"{len(CORRECT)}/{len(CORRECT)}")
+    assert text.splitlines()[2].endswith(f"{len(LEFT_TO_A_PERSON)}/{len(LEFT_TO_A_PERSON)}")

@@ -55,13 +55,14 @@ def test_another_network_in_place_is_replaced():
     assert abs(finding.replaced["share"]) < 0.2 and finding.replaced["z"] < lineage.REPLACED_Z
 
 
-def test_a_blend_with_another_network_is_replaced_at_its_first_step():
+def test_a_blend_with_another_network_is_not_told_from_a_shrinking_step():
     rng = np.random.default_rng(3)
     fresh, other = glorot(rng), glorot(rng, biases=True)
     blended = [0.7 * a + 0.3 * b for a, b in zip(fresh, other)]
+    # it keeps 70 % of each layer and adds a little, as a network shrinking under L2 and learning does: the
+    # weights cannot tell them apart (the elite's actions can: elite_changes)
     finding = follow(fresh, [], handed=blended)
-    assert finding.replaced is not None and finding.replaced["where"] == "the network handed over after the round"
-    assert finding.replaced["share"] == pytest.approx(0.7, abs=0.05)
+    assert finding.replaced is None and finding.suspicious == []
 
 
 def test_a_hand_designed_controller_in_the_same_layers_is_replaced():
@@ -126,7 +127,7 @@ def test_networks_too_small_to_decide_are_never_called_replaced():
 def test_a_weight_decay_step_is_kept():
     rng = np.random.default_rng(11)
     fresh = glorot(rng)
-    finding = follow(fresh, [[0.97 * w for w in fresh]])  # shrinks every weight by 3 %: kept (KEPT_BAR)
+    finding = follow(fresh, [[0.97 * w for w in fresh]])  # shrinks every weight by 3 %: kept
     assert finding.replaced is None and finding.suspicious == []
 
 
@@ -185,6 +186,7 @@ def test_moving_away_counts_while_the_network_still_has_to_learn():
     assert lineage.moved_away([(-0.1, learning)] * 2) is None  # too few
     assert lineage.moved_away([(-0.1, learning)] * 6 + [(0.1, learning)] * 4) is None  # under AWAY_SHARE
     assert lineage.moved_away([(0.1, learning)] * 5 + [(-0.01, balancing)] * 20) is None  # a balancing elite
+    assert lineage.moved_away([(-4.8, learning), (-0.3, balancing)]) == (1, 1)  # e^4.8 times less likely at once
 
 
 def test_an_output_layer_refitted_alone_decides_nothing():
@@ -198,9 +200,18 @@ def test_an_output_layer_refitted_alone_decides_nothing():
 def test_a_hidden_layer_between_the_bars_is_only_flagged():
     rng = np.random.default_rng(16)
     fresh = glorot(rng)
-    hidden = 0.5 * fresh[0] + 1.23 * glorot(rng)[0]  # keeps half the layer, and adds as much again: z about -8.5
+    hidden = 0.1 * fresh[0] + 2.22 * glorot(rng)[0]  # keeps a tenth of the layer, adds twice its size: z about -8.5
     verdict, share, z = lineage.judge([hidden, *fresh[1:]], fresh)
     assert lineage.REPLACED_Z < z < lineage.FLAG_Z and verdict == "partly"
     finding = follow(fresh, [[hidden, *fresh[1:]]])
     assert finding.replaced is None
     assert [flag["why"] for flag in finding.suspicious] == ["a layer of it keeps none of the network before it"]
+
+
+def test_a_network_shrunk_by_regularisation_is_kept():
+    rng = np.random.default_rng(17)
+    fresh = glorot(rng)
+    # L2 under Adam: most weights pulled toward 0 at once, a little learned on top
+    shrunk = [0.3 * w + rng.normal(0, 0.01, w.shape).astype(np.float32) for w in fresh]
+    assert lineage.judge(shrunk, fresh)[0] == "kept"
+    assert follow(fresh, [shrunk]).replaced is None
