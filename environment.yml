@@ -12,6 +12,7 @@ dependencies:
   - pytest>=8
   - pyyaml>=6
   - jsonschema>=4
+  - copydetect>=0.5
   - pip:
       - gymnasium[classic-control]>=1.0,<2
       - tensorflow-cpu>=2.16,<3; sys_platform != "darwin"
