@@ -606,8 +606,10 @@ def autograde(here: Path, environ=None, cwd: Path | None = None, out=None) -> in
                   f"Python {settings.get('python', PYTHON)}", file=out, flush=True)
         print(f"autograder: {install(here, environ, out)}", file=out, flush=True)
         document, body = grade_checkout(cwd, settings, environ, out)
-        (cwd / BODY_FILE).write_text(body, encoding="utf-8")
-        (cwd / RESULT_FILE).write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
+        from grader.report import write_text  # installed now: no symbolic link planted there is followed
+
+        write_text(str(cwd / BODY_FILE), body)
+        write_text(str(cwd / RESULT_FILE), json.dumps(document, indent=2) + "\n")
         print(f"autograder: wrote {RESULT_FILE} ({document['score']}/{document['max-score']}) and {BODY_FILE}",
               file=out, flush=True)
         return 0

@@ -253,3 +253,16 @@ def test_what_autograder_py_imports_first_needs_only_the_standard_library():
                                capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
     assert completed.stdout.split() == [str(0xABCDEF1), "True"]
+
+
+def test_result_json_replaces_a_link_planted_there_and_leaves_its_target_alone(tmp_path, monkeypatch):
+    (tmp_path / "settings.json").write_text(json.dumps({**SETTINGS, "python": classroom50.PYTHON}))
+    monkeypatch.setattr(classroom50, "install", lambda *arguments, **keywords: "nothing to install")
+    monkeypatch.setattr(classroom50, "grade_checkout",
+                        lambda *arguments: ({"score": 1, "max-score": 2}, "the body"))
+    target = tmp_path / "outside.txt"
+    target.write_text("untouched")
+    (tmp_path / "result.json").symlink_to(target)
+    assert classroom50.autograde(tmp_path, {}, tmp_path, FakeOut()) == 0
+    assert target.read_text() == "untouched" and not (tmp_path / "result.json").is_symlink()
+    assert json.loads((tmp_path / "result.json").read_text()) == {"score": 1, "max-score": 2}
