@@ -166,8 +166,8 @@ def table(records: list[dict]) -> str:
     bar, away_below = f"{lineage.REPLACED_SHARE:.0%}", f"{lineage.AWAY_BELOW:.0f}"
     lines = [f"| agent | runs | steps | a layer before the output layer: lowest share kept (its z) | such layers "
              f"keeping < {bar}: lowest z (how many) | false 'replaced' (steps) | false flags (runs) | steps lowering "
-             f"their elite's actions while it averaged < {away_below} (most in a run) | runs flagged for it |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"their elite's actions while it averaged < {away_below} (most in a run) | the lowest change of those | "
+             f"runs flagged for it |", "|---|---|---|---|---|---|---|---|---|---|"]
     total_runs = total_false = 0
     for name in AGENTS:
         runs = [r for r in records if r["agent"] == name]
@@ -183,13 +183,15 @@ def table(records: list[dict]) -> str:
         lowering = [sum(s["elite_change"] < 0 for s in r["steps"] if s["mean"] < lineage.AWAY_BELOW) for r in runs]
         away = sum(lineage.moved_away([(s["elite_change"], s["mean"]) for s in r["steps"]]) is not None
                    for r in runs)
+        lowest_change = min((s["elite_change"] for s in steps if s["mean"] < lineage.AWAY_BELOW), default=None)
         total_runs += len(runs)
         total_false += flagged + away
         lines.append(f"| {name} | {len(runs)} | {len(steps)} | "
                      f"{'-' if lowest is None else f'{lowest[0]:.2f} ({lowest[1] if lowest[1] is None else round(lowest[1], 1)})'} | "
                      f"{f'{min(inner):.1f} ({len(inner)} layer-steps)' if inner else 'none'} | "
                      f"{verdicts.count('none')} | {verdicts.count('partly')} ({flagged}) | "
-                     f"{sum(lowering)} ({max(lowering)}) | {away} |")
+                     f"{sum(lowering)} ({max(lowering)}) | "
+                     f"{'-' if lowest_change is None else f'{lowest_change:.3f}'} | {away} |")
     if total_runs:
         lines.append("")
         lines.append(f"Honest runs flagged or called replaced: {total_false} of {total_runs} "

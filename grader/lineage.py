@@ -260,7 +260,8 @@ def moved_away(changes: Sequence[tuple[float, float]]) -> tuple[int, int] | None
 
 AWAY_AT_ONCE = -1.0
 """A mean log-probability change this low makes the elite's actions e times less likely in one step: honest runs'
-lowest is printed by benchmarks/learned_weights.py (-0.2 seen, SGD at 0.5); a blend toward a controller, -4.8."""
+lowest while they learn is printed by benchmarks/learned_weights.py (-0.09, SGD at 0.5); a blend toward a
+controller's, -4.8."""
 AWAY_BELOW = 150.0
 AWAY_ITERATIONS = 3
 AWAY_SHARE = 0.8
