@@ -17,7 +17,8 @@ is. Each rule is then replayed on the recorded runs: the steps it costs
 (training, check-ups, the final) and, at the iteration where it stops, the
 chance that 100 final episodes average below 195 (resampled from the 200).
 Two agents: the kit's solution, and a textbook one (Adam 0.01, one
-``model.fit`` epoch of batch 32 per iteration) that learns more slowly.
+``model.fit`` epoch of batch 32 per iteration: benchmarks/textbook_agent.py,
+which the grader can grade too) that learns more slowly.
 Runs are cached in ``--cache`` so the table can be recomputed at once.
 """
 
@@ -72,17 +73,7 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
     from teaching.lockstep import live_agent_class
 
     Solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
-
-    class Textbook(live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=0.01)):
-        def train(self, percentile, num_iterations, num_episodes):
-            reward_means, reward_bounds = [], []
-            for _ in range(num_iterations):
-                rewards, episodes = self.get_samples(num_episodes)
-                x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
-                self.model.fit(x_train, y_train, epochs=1, batch_size=32, verbose=0)
-                reward_means.append(float(np.mean(rewards)))
-                reward_bounds.append(reward_bound)
-            return reward_means, reward_bounds
+    Textbook = live_agent_class(benchmark_agent("textbook_agent"))
 
     keras.utils.set_random_seed(seed)
     env = gym.make_vec(ENV_ID, num_envs=EPISODES)
@@ -122,38 +113,28 @@ DATA = ROOT / "benchmarks" / "data" / "checkup_runs.json.gz"
 """The recorded runs, packed: per agent, per run, each iteration's training mean and its pool of returns."""
 
 
+def benchmark_agent(module: str) -> type:
+    """The Agent class of a gradeable file of this folder (textbook_agent.py, student_style_agent.py)."""
+    import importlib
+
+    if str(ROOT / "benchmarks") not in sys.path:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+    return importlib.import_module(module).Agent
+
+
 def agent_class(agent_name: str):
     """The agent to record, sampling in lockstep on a vector env (teaching.lockstep)."""
-    import keras
-
     from agent_solution import Agent
     from teaching.lockstep import live_agent_class
 
     if agent_name == "student":
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        from student_style_agent import Agent as StudentAgent
-
-        class Student(StudentAgent):
+        class Student(benchmark_agent("student_style_agent")):
             hidden_units = 100
 
         return live_agent_class(Student)
-    solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
-    if agent_name == "solution":
-        return solution
-
-    class Textbook(live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=0.01)):
-        def train(self, percentile, num_iterations, num_episodes):
-            reward_means, reward_bounds = [], []
-            for _ in range(num_iterations):
-                rewards, episodes = self.get_samples(num_episodes)
-                x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
-                self.model.fit(x_train, y_train, epochs=1, batch_size=32, verbose=0)
-                reward_means.append(float(np.mean(rewards)))
-                reward_bounds.append(reward_bound)
-            return reward_means, reward_bounds
-
-    del keras
-    return Textbook
+    if agent_name == "textbook":
+        return live_agent_class(benchmark_agent("textbook_agent"))
+    return live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
 
 
 def record_pools(agent_name: str, seed: int) -> dict:
