@@ -182,24 +182,50 @@ def unpack_pool(text: str) -> np.ndarray:
 
 
 def record_all(runs: int, jobs: int, cache: Path) -> None:
-    """Record every missing run (``runs`` per agent) into ``cache``, ``jobs`` processes at a time, each process a
-    chunk of runs; then pack them into DATA."""
-    import gzip
-
+    """Record every missing run (``runs`` per agent) into ``cache``, ``jobs`` processes at a time, one run each,
+    packing the cache into DATA after every batch: an interrupted recording keeps what it recorded. The runs
+    of DATA are unpacked into the cache first (a new machine's cache is empty), so only what neither holds is
+    recorded."""
     cache.mkdir(parents=True, exist_ok=True)
+    restore_cache(cache)
     # Seed by seed, each agent in turn: however long the recording runs, every agent has as many runs.
     wanted = [(agent_name, seed) for seed in range(1, runs + 1) for agent_name in AGENTS]
     missing = [(a, s) for a, s in wanted if not (cache / f"pools-{a}-{s}.json").exists()]
-    chunks = [missing[i::jobs] for i in range(jobs)] if missing else []
-    processes = [subprocess.Popen([sys.executable, __file__, "--record-pools", str(cache),
-                                   *(f"{a}:{s}" for a, s in chunk)]) for chunk in chunks if chunk]
-    for process in processes:
-        process.wait()
+    print(f"{len(missing)} runs to record", flush=True)
+    for start in range(0, len(missing), jobs):
+        processes = [subprocess.Popen([sys.executable, __file__, "--record-pools", str(cache), f"{a}:{s}"])
+                     for a, s in missing[start:start + jobs]]
+        for process in processes:
+            process.wait()
+        pack_cache(cache)
+    pack_cache(cache)
+
+
+def restore_cache(cache: Path) -> None:
+    """Write each run of DATA into the cache where the cache has no file for it."""
+    import gzip
+
+    if not DATA.exists():
+        return
+    with gzip.open(DATA, "rt", encoding="utf-8") as handle:
+        packed = json.load(handle)
+    for agent_runs in packed.values():
+        for run in agent_runs:
+            path = cache / f"pools-{run['agent']}-{run['seed']}.json"
+            if not path.exists():
+                path.write_text(json.dumps(run))
+
+
+def pack_cache(cache: Path) -> None:
+    """Every recorded run of the cache into DATA, per agent by seed."""
+    import gzip
+
     packed = {agent_name: [] for agent_name in AGENTS}
-    for agent_name, seed in wanted:
-        path = cache / f"pools-{agent_name}-{seed}.json"
-        if path.exists():
-            packed[agent_name].append(json.loads(path.read_text()))
+    for path in cache.glob("pools-*-*.json"):
+        run = json.loads(path.read_text())
+        packed[run["agent"]].append(run)
+    for agent_runs in packed.values():
+        agent_runs.sort(key=lambda run: run["seed"])
     DATA.parent.mkdir(parents=True, exist_ok=True)
     with gzip.open(DATA, "wt", encoding="utf-8") as handle:
         json.dump(packed, handle)
