@@ -210,11 +210,16 @@ def summary(records: list[dict]) -> dict:
             "load": values("load"), "per_call": values("per_call_ms")}
 
 
+def spread(values: list[float], unit: str = "") -> str:
+    return f"{statistics.median(values):.2f}{unit} ({min(values):.2f}-{max(values):.2f})" if values else "-"
+
+
 def tables(records: list[dict], agents: list[str]) -> str:
     lines = ["| agent | grades | lost any of solved's points | 95 % upper bound on that rate | scores | wall time, "
              "median | wall time, max | training iterations, median | evaluation episodes, median | lowest "
-             "evaluation mean | fresh starts |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "evaluation mean | fresh starts | load average (1 min), median (range) | one predict_on_batch call, "
+             "median (range) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     loads, calls = [], []
     for agent in agents:
         mine = [record for record in records if record["agent"] == agent]
@@ -226,7 +231,8 @@ def tables(records: list[dict], agents: list[str]) -> str:
         lines.append(f"| {agent} | {row['grades']} | {row['losses']} | {bound} | "
                      f"{', '.join(format(score, 'g') for score in row['scores'])} | {row['wall_median']:.1f} s | "
                      f"{row['wall_max']:.1f} s | {row['iterations_median']:.0f} | {row['episodes_median']:.0f} | "
-                     f"{row['eval_lowest']:.1f} | {row['fresh_starts']} |")
+                     f"{row['eval_lowest']:.1f} | {row['fresh_starts']} | {spread([load[0] for load in row['load']])} | "
+                     f"{spread(row['per_call'], ' ms')} |")
         loads += [load[0] for load in row["load"]]
         calls += row["per_call"]
     if loads:
