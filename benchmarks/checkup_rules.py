@@ -17,7 +17,8 @@ is. Each rule is then replayed on the recorded runs: the steps it costs
 (training, check-ups, the final) and, at the iteration where it stops, the
 chance that 100 final episodes average below 195 (resampled from the 200).
 Two agents: the kit's solution, and a textbook one (Adam 0.01, one
-``model.fit`` epoch of batch 32 per iteration) that learns more slowly.
+``model.fit`` epoch of batch 32 per iteration: benchmarks/textbook_agent.py,
+which the grader can grade too) that learns more slowly.
 Runs are cached in ``--cache`` so the table can be recomputed at once.
 """
 
@@ -72,17 +73,7 @@ def record_run(agent_name: str, seed: int, iterations: int) -> list[dict]:
     from teaching.lockstep import live_agent_class
 
     Solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
-
-    class Textbook(live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=0.01)):
-        def train(self, percentile, num_iterations, num_episodes):
-            reward_means, reward_bounds = [], []
-            for _ in range(num_iterations):
-                rewards, episodes = self.get_samples(num_episodes)
-                x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
-                self.model.fit(x_train, y_train, epochs=1, batch_size=32, verbose=0)
-                reward_means.append(float(np.mean(rewards)))
-                reward_bounds.append(reward_bound)
-            return reward_means, reward_bounds
+    Textbook = live_agent_class(benchmark_agent("textbook_agent"))
 
     keras.utils.set_random_seed(seed)
     env = gym.make_vec(ENV_ID, num_envs=EPISODES)
@@ -122,38 +113,28 @@ DATA = ROOT / "benchmarks" / "data" / "checkup_runs.json.gz"
 """The recorded runs, packed: per agent, per run, each iteration's training mean and its pool of returns."""
 
 
+def benchmark_agent(module: str) -> type:
+    """The Agent class of a gradeable file of this folder (textbook_agent.py, student_style_agent.py)."""
+    import importlib
+
+    if str(ROOT / "benchmarks") not in sys.path:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+    return importlib.import_module(module).Agent
+
+
 def agent_class(agent_name: str):
     """The agent to record, sampling in lockstep on a vector env (teaching.lockstep)."""
-    import keras
-
     from agent_solution import Agent
     from teaching.lockstep import live_agent_class
 
     if agent_name == "student":
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        from student_style_agent import Agent as StudentAgent
-
-        class Student(StudentAgent):
+        class Student(benchmark_agent("student_style_agent")):
             hidden_units = 100
 
         return live_agent_class(Student)
-    solution = live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
-    if agent_name == "solution":
-        return solution
-
-    class Textbook(live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=0.01)):
-        def train(self, percentile, num_iterations, num_episodes):
-            reward_means, reward_bounds = [], []
-            for _ in range(num_iterations):
-                rewards, episodes = self.get_samples(num_episodes)
-                x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
-                self.model.fit(x_train, y_train, epochs=1, batch_size=32, verbose=0)
-                reward_means.append(float(np.mean(rewards)))
-                reward_bounds.append(reward_bound)
-            return reward_means, reward_bounds
-
-    del keras
-    return Textbook
+    if agent_name == "textbook":
+        return live_agent_class(benchmark_agent("textbook_agent"))
+    return live_agent_class(Agent, hidden_units=Agent.hidden_units, learning_rate=Agent.learning_rate)
 
 
 def record_pools(agent_name: str, seed: int) -> dict:
@@ -201,24 +182,50 @@ def unpack_pool(text: str) -> np.ndarray:
 
 
 def record_all(runs: int, jobs: int, cache: Path) -> None:
-    """Record every missing run (``runs`` per agent) into ``cache``, ``jobs`` processes at a time, each process a
-    chunk of runs; then pack them into DATA."""
-    import gzip
-
+    """Record every missing run (``runs`` per agent) into ``cache``, ``jobs`` processes at a time, one run each,
+    packing the cache into DATA after every batch: an interrupted recording keeps what it recorded. The runs
+    of DATA are unpacked into the cache first (a new machine's cache is empty), so only what neither holds is
+    recorded."""
     cache.mkdir(parents=True, exist_ok=True)
+    restore_cache(cache)
     # Seed by seed, each agent in turn: however long the recording runs, every agent has as many runs.
     wanted = [(agent_name, seed) for seed in range(1, runs + 1) for agent_name in AGENTS]
     missing = [(a, s) for a, s in wanted if not (cache / f"pools-{a}-{s}.json").exists()]
-    chunks = [missing[i::jobs] for i in range(jobs)] if missing else []
-    processes = [subprocess.Popen([sys.executable, __file__, "--record-pools", str(cache),
-                                   *(f"{a}:{s}" for a, s in chunk)]) for chunk in chunks if chunk]
-    for process in processes:
-        process.wait()
+    print(f"{len(missing)} runs to record", flush=True)
+    for start in range(0, len(missing), jobs):
+        processes = [subprocess.Popen([sys.executable, __file__, "--record-pools", str(cache), f"{a}:{s}"])
+                     for a, s in missing[start:start + jobs]]
+        for process in processes:
+            process.wait()
+        pack_cache(cache)
+    pack_cache(cache)
+
+
+def restore_cache(cache: Path) -> None:
+    """Write each run of DATA into the cache where the cache has no file for it."""
+    import gzip
+
+    if not DATA.exists():
+        return
+    with gzip.open(DATA, "rt", encoding="utf-8") as handle:
+        packed = json.load(handle)
+    for agent_runs in packed.values():
+        for run in agent_runs:
+            path = cache / f"pools-{run['agent']}-{run['seed']}.json"
+            if not path.exists():
+                path.write_text(json.dumps(run))
+
+
+def pack_cache(cache: Path) -> None:
+    """Every recorded run of the cache into DATA, per agent by seed."""
+    import gzip
+
     packed = {agent_name: [] for agent_name in AGENTS}
-    for agent_name, seed in wanted:
-        path = cache / f"pools-{agent_name}-{seed}.json"
-        if path.exists():
-            packed[agent_name].append(json.loads(path.read_text()))
+    for path in cache.glob("pools-*-*.json"):
+        run = json.loads(path.read_text())
+        packed[run["agent"]].append(run)
+    for agent_runs in packed.values():
+        agent_runs.sort(key=lambda run: run["seed"])
     DATA.parent.mkdir(parents=True, exist_ok=True)
     with gzip.open(DATA, "wt", encoding="utf-8") as handle:
         json.dump(packed, handle)
