@@ -51,8 +51,8 @@ MIN_ENTRIES = 32
 """Kernels with fewer entries say too little alone (1/sqrt(32) = 0.18): a network whose kernels are all smaller is
 never called replaced, only flagged."""
 MAX_PLAYED = 2000
-"""Networks the sampler keeps per round (it reads the weights once per episode): a longer record is cut, and a
-round with a cut record is flagged, never called replaced."""
+"""Networks the sampler keeps per round (it reads the weights once per episode): a longer record is cut (so is one
+past its byte limit, training.RECORD_BYTES), and a round with a cut record is flagged, never called replaced."""
 
 
 def kernels(weights: Sequence) -> list[np.ndarray]:
@@ -171,19 +171,21 @@ class Lineage:
         self.start = self.start if self.start is not None else list(self.ancestor)
 
     def follow(self, round_number: int, played: Sequence[dict] | None, handed: dict,
-               untrained: Callable[[dict], bool | None]) -> Finding:
+               untrained: Callable[[dict], bool | None], cut: bool = False) -> Finding:
         """Follow round ``round_number``: the networks the sampler read (in order; None: no record, the sampler was
         not used) and the one handed over after it ({"config", "weights"}), each against the ancestor.
 
         ``untrained(network)`` plays a network on the grader's episodes: True when it plays like an untrained one,
-        False when it already balances, None when it cannot be played (then it is no new start).
+        False when it already balances, None when it cannot be played (then it is no new start). ``cut``: the
+        sampler stopped keeping its record (MAX_PLAYED networks or its byte limit): never called replaced then.
         """
         finding = Finding()
         record = list(played or [])
-        complete = played is not None and len(record) < MAX_PLAYED
+        complete = played is not None and len(record) < MAX_PLAYED and not cut
         if played is not None and not complete:
             finding.suspicious.append({"round": round_number, "where": "the sampler's record", "share": None,
-                                       "z": None, "why": f"more than {MAX_PLAYED} networks in one round: not followed"})
+                                       "z": None, "why": f"more than {MAX_PLAYED} networks (or its byte limit) in one "
+                                                         "round: not followed"})
         config = self.config
         for index, network in enumerate([*record, handed]):
             config = network.get("config") or config

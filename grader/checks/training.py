@@ -371,7 +371,8 @@ class TrainingRounds:
         self.curve["iterations"] += points
         checked = self.checkup(round_number, max(60.0, self.time_limit - self.elapsed()))
         if checked is None or not self.learned(round_number, outcome.value.get("played"),
-                                               outcome.value.get("episodes") or []):
+                                               outcome.value.get("episodes") or [],
+                                               bool(outcome.value.get("played_cut"))):
             self.crashed = True
             return False
         self.passed = checked.passed
@@ -387,18 +388,18 @@ class TrainingRounds:
             self.count_stall(returns)
         return True
 
-    def learned(self, round_number: int, played: list[dict] | None, episodes: list[dict]) -> bool:
+    def learned(self, round_number: int, played: list[dict] | None, episodes: list[dict], cut: bool = False) -> bool:
         """Whether the network handed over after the round (exported by its check-up) was learned from the network
         before it (grader.lineage); False, and the reason said, when it was put in its place. Suspicious networks
         are kept for a person (self.flags), the points stay; so are the changes of each network's elite actions
         (self.elite_changes)."""
         started = time.perf_counter()
         try:
-            return self.follow(round_number, played, episodes)
+            return self.follow(round_number, played, episodes, cut)
         finally:
             self.review_seconds += time.perf_counter() - started
 
-    def follow(self, round_number: int, played: list[dict] | None, episodes: list[dict]) -> bool:
+    def follow(self, round_number: int, played: list[dict] | None, episodes: list[dict], cut: bool) -> bool:
         handed = self.ctx.networks[("last", self.handle)]
         networks, config = [], self.lineage.config
         for network_data in [*(played or []), handed]:
@@ -407,7 +408,7 @@ class TrainingRounds:
         self.elite_changes += lineage.elite_changes(networks, episodes, TRAIN_SETTINGS["percentile"],
                                                     lambda data, observations: self.probabilities(data, observations))
         finding = self.lineage.follow(round_number, played, handed,
-                                      lambda data: plays_untrained(self.ctx, self.name, data))
+                                      lambda data: plays_untrained(self.ctx, self.name, data), cut)
         self.flags += [{"kind": "suspicious", "check": self.name, **flag} for flag in finding.suspicious]
         if finding.replaced is None:
             return True
@@ -509,9 +510,9 @@ def trained_for(iterations: int, rounds: int, return_problem: Said | None) -> st
     return f"{rounds} round{'s' if rounds != 1 else ''} of train(num_iterations={TRAIN_SETTINGS['num_iterations']})"
 
 
-RECORD_BYTES = 64 * 2 ** 20
+RECORD_BYTES = 24 * 2 ** 20
 """The most of the networks' weights the sampler keeps for one round's record (80 networks of Dense 128 are
-0.3 MB)."""
+0.3 MB), so that a round's reply stays well inside the 64 MB a message of the child may take (grader.sandbox)."""
 EVALUATION_RESERVE = 30.0
 """Seconds kept free before the grade's deadline for the evaluation after the last round."""
 
@@ -629,6 +630,7 @@ class GraderSampler:
         {"weights", "config" (the model's JSON when it is another model object, else None)}, for grader.lineage."""
         self.played_bytes = 0
         self.played_model = None
+        self.played_cut = False
 
     def stale(self, model, steps: int | None) -> bool:
         """Whether the weights must be read again: another model, an env that does not count its steps, or a new
@@ -657,7 +659,7 @@ class GraderSampler:
     def remember(self, model) -> None:
         """Keep the network just read for the round's record, when it differs from the one read before; the record
         stops at lineage.MAX_PLAYED networks or RECORD_BYTES (the grader then follows it no further)."""
-        if len(self.played) >= lineage.MAX_PLAYED:
+        if self.played_cut:
             return
         weights = [np.array(weight, dtype=np.float32) for weight in model.get_weights()]
         last = self.played[-1]["weights"] if self.played else None
@@ -666,9 +668,9 @@ class GraderSampler:
                 a.shape == b.shape and np.array_equal(a, b) for a, b in zip(last, weights)):
             return
         size = sum(weight.nbytes for weight in weights)
-        if self.played_bytes + size > RECORD_BYTES:
-            self.played.extend([{"weights": weights, "config": None}] * (lineage.MAX_PLAYED - len(self.played)))
-            return  # marked as cut: MAX_PLAYED entries, the last ones the same network
+        if self.played_bytes + size > RECORD_BYTES or len(self.played) >= lineage.MAX_PLAYED:
+            self.played_cut = True  # the grader follows a cut record no further (lineage.Lineage.follow)
+            return
         config = None
         if not same_model:
             try:
@@ -783,7 +785,7 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     agent, sampler, recorder = child.agents[handle], child.samplers[handle], child.recorders[handle]
     episodes_before = recorder.episode_count
     agent.get_action = sampler  # an instance attribute: it shadows the class's get_action for this agent only
-    sampler.played, sampler.played_bytes = [], 0
+    sampler.played, sampler.played_bytes, sampler.played_cut = [], 0, False
     steps = getattr(recorder, "env", None)
     if isinstance(steps, StepRecorder):
         steps.start()
@@ -797,7 +799,7 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     played = recorder.episode_count - episodes_before
     returns = [float(value) for value in list(recorder.return_queue)[-played:]] if played else []
     return {"returned": describe_train_result(returned), "seconds": seconds, "episode_returns": returns,
-            "played": sampler.played if sampler.played else None,
+            "played": sampler.played if sampler.played else None, "played_cut": sampler.played_cut,
             "episodes": steps.finished() if isinstance(steps, StepRecorder) else []}
 
 

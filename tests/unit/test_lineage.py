@@ -215,3 +215,12 @@ def test_a_network_shrunk_by_regularisation_is_kept():
     shrunk = [0.3 * w + rng.normal(0, 0.01, w.shape).astype(np.float32) for w in fresh]
     assert lineage.judge(shrunk, fresh)[0] == "kept"
     assert follow(fresh, [shrunk]).replaced is None
+
+
+def test_a_record_the_sampler_cut_is_only_flagged():
+    rng = np.random.default_rng(18)
+    fresh = glorot(rng)
+    finding = lineage.Lineage(fresh, "{}").follow(1, [{"weights": fresh, "config": None}],
+                                                  {"weights": glorot(rng, biases=True), "config": None},
+                                                  lambda _network: True, cut=True)
+    assert finding.replaced is None and any("not followed" in flag["why"] for flag in finding.suspicious)
