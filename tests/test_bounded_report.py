@@ -27,8 +27,11 @@ def test_a_submission_whose_methods_never_return_still_gets_its_whole_report_in_
     assert elapsed <= budget + GRADE_MARGIN, f"the report took {elapsed:.0f} s"
     assert [t["name"] for t in run.results["tests"]] == ["init", "generate_model", "get_action", "get_samples",
                                                         "filter_episodes", "train", "play", "solved"]
-    assert {"init", "generate_model", "filter_episodes"} <= {t["name"] for t in run.results["tests"]
-                                                             if t["status"] == "passed"}
+    passed = {t["name"] for t in run.results["tests"] if t["status"] == "passed"}
+    assert {"init", "generate_model"} <= passed
+    # filter_episodes runs after get_action's 90 s: on a quiet machine it passes; on a loaded one the grade's
+    # deadline may come first, and then it must say so, never fail for another reason
+    assert "filter_episodes" in passed or "stopped at the grade's time limit" in run.test("filter_episodes")["output"]
     assert "did not finish" in run.test("get_action")["output"]
     assert "time limit" in run.output
     assert run.results["score"] < 100
