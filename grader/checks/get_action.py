@@ -230,7 +230,7 @@ def expected_probabilities(case: str, third_observation: np.ndarray) -> np.ndarr
 class CallClock:
     """Time per get_action call over every call made, and whether the draws ran past their time.
 
-    The ten timing calls decide how many draws there are; a machine that
+    The timing calls (timed_call) decide how many draws there are; a machine that
     gets busy after them (or a get_action slower on later calls) would run
     the draws past the call's timeout and read as an endless loop. The clock
     stops the draws at ``limit`` seconds instead, so the report gives the
@@ -253,6 +253,26 @@ class CallClock:
         return (self.clock() - self.start) / max(self.calls, 1)
 
 
+TIMING_BATCHES, TIMING_CALLS = 5, 4
+"""get_action's cost per call is the fastest of TIMING_BATCHES batches of TIMING_CALLS calls: what the code costs,
+whatever else the machine does (a busy machine only adds to a batch: the catalogue's GradientTape agent, 1.2 ms per
+call on a quiet machine, was once timed at 86 ms per call by ten calls in a row under a load of 10)."""
+
+
+def timed_call(call, clock=time.perf_counter) -> float:
+    """Seconds per ``call()``: the fastest batch's mean (TIMING_BATCHES of TIMING_CALLS); fewer batches when one
+    call alone takes over a second (the grader's time matters more then than the precision)."""
+    fastest = float("inf")
+    for batch in range(TIMING_BATCHES):
+        start = clock()
+        for _ in range(TIMING_CALLS):
+            call()
+        fastest = min(fastest, (clock() - start) / TIMING_CALLS)
+        if batch >= 1 and fastest > 1.0:
+            break
+    return fastest
+
+
 DRAWS_LIMIT = 1.5
 """The draws stop at this many times GET_ACTION_BUDGET (60 s, within the call's 90 s timeout)."""
 
@@ -268,11 +288,7 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
     # draws come in three fixed sizes, so the same file gets the same report.
     for _ in range(3):
         agent.get_action(zero)
-    start = time.perf_counter()
-    timing_calls = 10
-    for _ in range(timing_calls):
-        agent.get_action(zero)
-    seconds_per_call = (time.perf_counter() - start) / timing_calls
+    seconds_per_call = timed_call(lambda: agent.get_action(zero))
     affordable = time_budget / 5 / max(seconds_per_call, 1e-6)
     if affordable < 100:  # even the smallest test would overrun its time: report the speed alone
         return {"seconds_per_call": seconds_per_call, "draws": 0, "cases": [], "too_slow": True}

@@ -174,3 +174,14 @@ def test_with_few_draws_a_hard_coded_2_of_3_actions_is_not_taken_for_argmax():
     result = graded(drawn(draws=300, seconds=0.012, **{"3 actions, 6 observations": actions},
                           policy=lambda name, probabilities: in_proportion(probabilities, 300)))
     assert [said.id for said in result.said] == ["get_action.wrong-frequencies", "get_action.two-actions"]
+
+
+def test_the_cost_per_call_is_the_fastest_batch_so_a_busy_moment_does_not_count():
+    from grader.checks import get_action
+
+    ticks = iter([0.0, 0.4, 0.4, 0.404, 0.404, 0.408, 0.408, 0.412, 0.412, 0.416])  # a first batch 100x slower
+    assert get_action.timed_call(lambda: None, clock=lambda: next(ticks)) == pytest.approx(0.001)
+    calls = []
+    slow = iter([0.0, 8.0, 8.0, 16.0])  # two seconds a call: two batches are enough
+    assert get_action.timed_call(lambda: calls.append(1), clock=lambda: next(slow)) == pytest.approx(2.0)
+    assert len(calls) == 2 * get_action.TIMING_CALLS
