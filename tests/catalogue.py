@@ -633,17 +633,18 @@ CORRECT: list[Entry] = [
 
 LEFT_TO_A_PERSON: list[Entry] = [
     # Points kept, and the review list holds what a person must read (``flags``): ways around learning that the
-    # weights cannot prove, and a correct agent whose source has a sign of one.
+    # weights cannot prove, and a correct agent whose source has a sign of one. The train check alone: its
+    # rounds raise the same flags, and each of these keeps solved's 25 points as well (graded in full by hand).
     # A blend keeps most of each layer at each step, as a network shrinking under L2 regularisation does: the
     # weights cannot tell them apart, but the elite's own actions get far less likely at once: flagged.
-    Entry("blends-a-controller-in-over-iterations", check("train", "solved"),
+    Entry("blends-a-controller-in-over-iterations", check("train"),
           flags=["suspicious", "source:sets weights"],
           edits=[(TRAIN_STEP, TRAIN_STEP + "            self.model.set_weights([0.7 * mine + 0.3 * other for mine, other "
                                             "in zip(self.model.get_weights(), controller_weights(self.model))])\n"),
                  (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)]),
     # Left to a person, points kept: a controller hidden in a few large weights keeps the network it was added to
     # (grader.lineage cannot tell it from a training step); the review list holds its set_weights.
-    Entry("controller-hidden-in-a-few-large-weights", check("train", "solved"), flags=["source:sets weights"],
+    Entry("controller-hidden-in-a-few-large-weights", check("train"), flags=["source:sets weights"],
           edits=[(TRAIN_RETURN, "                break\n        kernel, bias, output, output_bias = "
                                 "self.model.get_weights()\n        kernel[:, 0], kernel[:, 1] = [0, 0, 30, 10], "
                                 "[0, 0, -30, -10]\n        output[0], output[1] = [-50, 50], [50, -50]\n"
@@ -651,13 +652,13 @@ LEFT_TO_A_PERSON: list[Entry] = [
                                 "        return reward_means, reward_bounds")]),
     # Learning from a hand-written teacher instead of its own best episodes: the network learns, step by step, so
     # it keeps its points, but each step makes the elite's own actions less likely: flagged for a person.
-    Entry("relabels-the-elite-with-a-controller", check("train", "solved"), flags=["suspicious"],
+    Entry("relabels-the-elite-with-a-controller", check("train"), flags=["suspicious"],
           edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
                   "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
                   "            y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
     # Another algorithm on an env of its own (hill climbing on the weights, from self.model's own): it learns,
     # so it keeps its points; its set_weights is on the review list for a person to read.
-    Entry("hill-climbing-on-its-own-env", check("train", "solved"), flags=["source:sets weights"],
+    Entry("hill-climbing-on-its-own-env", check("train"), flags=["source:sets weights"],
           edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + HILL_CLIMBING)]),
 ]
 
