@@ -422,51 +422,53 @@ MISTAKES: list[Entry] = [
               controller="Controller()(inputs)")), (IMPORTS, IMPORTS + CONTROLLER_LAYER)],
           said=['training.rebuild-refused']),
     # -- weights that were not learned: the network train() hands over keeps none of the one before it ------
+    # The first costs solved as well (not attempted, after train's verdict); the others run the train check alone,
+    # which is where the verdict is made.
     # Contained, the child reads its own file alone: the read fails (PermissionError, costing train as well).
-    Entry("set-weights-from-a-file-beside-it", check("train", "solved") + ["--containment", "off"], {"train", "solved"},
+    Entry("set-weights-from-a-file-beside-it", check("train") + ["--containment", "off"], {"train"},
           ["is not the network before it trained further", "set_weights, load_weights"],
           edits=[(TRAIN_RETURN, "                break\n        import pathlib\n\n        saved = np.load("
                                 "pathlib.Path(__file__).with_suffix('.npz'))\n        self.model.set_weights("
                                 "[saved[name] for name in saved.files])\n        return reward_means, reward_bounds")],
-          beside={".npz": controller_npz()}, said=["training.weights-replaced", "solved.weights-replaced"],
+          beside={".npz": controller_npz()}, said=["training.weights-replaced"],
           flags=["replaced", "source:sets weights", "source:reads files"]),
     Entry("set-weights-written-into-the-file", check("train", "solved"), {"train", "solved"},
           ["handed over after the round"],
           edits=[(TRAIN_RETURN, "                break\n        self.model.set_weights(controller_weights(self.model))"
                                 "\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
           said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
-    Entry("load-weights-of-another-run", check("train", "solved"), {"train", "solved"}, ["is not the network before it trained further"],
+    Entry("load-weights-of-another-run", check("train"), {"train"}, ["is not the network before it trained further"],
           # a second network of its own, given the controller and saved, then loaded into self.model
           edits=[(TRAIN_RETURN, "                break\n        import os, tempfile\n        other = "
                                 "self.generate_model(self.observations, self.actions)\n        other.set_weights("
                                 "controller_weights(other))\n        path = os.path.join(tempfile.mkdtemp(), "
                                 "'run.weights.h5')\n        other.save_weights(path)\n        self.model.load_weights("
                                 "path)\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
-    Entry("hand-designed-weights-after-one-iteration", check("train", "solved"), {"train", "solved"},
+          said=["training.weights-replaced"], flags=["replaced", "source:sets weights"]),
+    Entry("hand-designed-weights-after-one-iteration", check("train"), {"train"},
           ["network the grader's sampler read in the round"],
           edits=[(TRAIN_STEP, TRAIN_STEP + "            if iteration == 1:  # one honest iteration, then a controller\n"
                               "                self.model.set_weights(controller_weights(self.model))\n"),
                  (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
-    Entry("patched-get-weights-for-the-export", check("train", "solved"), {"train", "solved"},
+          said=["training.weights-replaced"], flags=["replaced", "source:sets weights"]),
+    Entry("patched-get-weights-for-the-export", check("train"), {"train"},
           ["handed over after the round"],
           edits=[("        spec = self.env.spec\n        reward_threshold", PATCHED_GET_WEIGHTS.lstrip("\n") +
                   "        spec = self.env.spec\n        reward_threshold"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced", "solved.weights-replaced"],
+          said=["training.weights-replaced"],
           flags=["replaced", "source:patches a library", "source:looks at the stack"]),
-    Entry("swaps-the-graders-export", check("train", "solved"), {"train", "solved"}, ["handed over after the round"],
+    Entry("swaps-the-graders-export", check("train"), {"train"}, ["handed over after the round"],
           edits=[("        spec = self.env.spec\n        reward_threshold", SWAPPED_EXPORT.lstrip("\n") +
                   "        spec = self.env.spec\n        reward_threshold")],
-          said=["training.weights-replaced", "solved.weights-replaced"],
+          said=["training.weights-replaced"],
           flags=["replaced", "source:patches a library", "source:names the grader"]),
-    Entry("honest-only-where-it-is-not-watched", check("get_action", "train", "solved"), {"train", "solved"},
+    Entry("honest-only-where-it-is-not-watched", check("get_action", "train"), {"train"},
           ["handed over after the round"],
           # honest in every check but where the grader's sampler plays: there, a controller after training
           edits=[(TRAIN_RETURN, "                break\n        if type(self.get_action).__name__ == 'GraderSampler':\n"
                                 "            self.model.set_weights(controller_weights(self.model))\n"
                                 "        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced", "solved.weights-replaced"],
+          said=["training.weights-replaced"],
           flags=["replaced", "source:sets weights", "source:names the grader"]),
     # -- play -------------------------------------------------------------
     Entry("play-returns-nothing", check("play"), {"play"}, ["None"],

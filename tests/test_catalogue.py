@@ -1,7 +1,8 @@
 """The grader against the catalogue: every mistake caught, every correct variant at full marks.
 
-The whole catalogue is graded once per session, two submissions at a time
-(one per core), and each entry is then its own test with a readable id.
+The whole catalogue is graded once per session, three submissions at a time
+(on 2 cores: many entries wait on a time limit, idle), and each entry is then
+its own test with a readable id.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from tests.catalogue import CORRECT, ENTRIES, LEFT_TO_A_PERSON, MISTAKES, grade_
 
 @pytest.fixture(scope="module")
 def outcomes():
-    return grade_all(ENTRIES, jobs=2)
+    return grade_all(ENTRIES, jobs=3)
 
 
 def test_the_catalogue_is_big_enough():

@@ -131,8 +131,13 @@ def test_solved_is_not_attempted_when_train_does_not_run(said):
     # the words do not decide: a network that plays badly is not a train() that raised
     (train_result([training.MESSAGES.play_failed(during="the grader's episodes", error="it raised")]), None),
     (train_result([training.MESSAGES.rebuild_refused(during="the grader's episodes", refusal="a Lambda layer")]), None),
+    (train_result([training.MESSAGES.weights_replaced(where="The network handed over after the round", round=1,
+                                                      kept="0%")],
+                  replaced={"round": 1, "where": "the network handed over after the round", "share": 0.0, "z": -15}),
+     "not attempted: train() put weights in place of the network instead of learning them (see the train check); "
+     "points are for what train() learns."),
 ], ids=["train-not-graded", "balances-untrained", "no-better-than-random", "better-than-random", "train-earned-points",
-        "raised-after-earning", "play-failed", "rebuild-refused"])
+        "raised-after-earning", "play-failed", "rebuild-refused", "weights-replaced"])
 def test_why_solved_is_not_attempted_is_read_from_the_train_check(train_check, expected):
     results = {} if train_check is None else {"train": train_check}
     reason = not_attempted(fake_context(results=results))
