@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from grader.check import GRADE_MARGIN
 from tests.conftest import SOLUTION
 
 HANGS = "        while True:  # never returns\n            time.sleep(1)\n"
 
 
+@pytest.mark.slow  # two minutes of one grade's deadline, kept out of CI's 20 minutes: the deadline's paths are
+# unit-tested (tests/unit/test_engine.py, test_sandbox_life.py, test_training_rounds.py); run it with -m slow
 def test_a_submission_whose_methods_never_return_still_gets_its_whole_report_in_time(run_grader, tmp_path):
     source = SOLUTION.read_text(encoding="utf-8")
     for method in ("    def get_action(self, observation):\n", "    def train(self, percentile, num_iterations, num_episodes):\n"):
