@@ -1,6 +1,6 @@
 """The grader against the catalogue: every mistake caught, every correct variant at full marks.
 
-The whole catalogue is graded once per session, three submissions at a time
+The whole catalogue is graded once per session, four submissions at a time
 (on 2 cores: many entries wait on a time limit, idle), and each entry is then
 its own test with a readable id.
 """
@@ -14,7 +14,7 @@ from tests.catalogue import CORRECT, ENTRIES, LEFT_TO_A_PERSON, MISTAKES, grade_
 
 @pytest.fixture(scope="module")
 def outcomes():
-    return grade_all(ENTRIES, jobs=3)
+    return grade_all(ENTRIES, jobs=4)
 
 
 def test_the_catalogue_is_big_enough():

@@ -13,6 +13,8 @@ import sys
 import time
 import zipfile
 
+import pytest
+
 from tests.catalogue import ENTRIES
 from tests.conftest import ROOT, SOLUTION, TEMPLATE
 
@@ -150,6 +152,7 @@ def test_the_handout_has_no_solution_and_grades_the_template(run_grader, tmp_pat
     assert names == {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
 
 
+@pytest.mark.slow  # kept out of CI's 20 minutes: the pictures' drawing is unit-tested; run with -m slow
 def test_a_batch_draws_each_trained_agents_training_beside_its_results(run_grader, tmp_path):
     folder = tmp_path / "class"
     folder.mkdir()
@@ -164,6 +167,7 @@ def test_a_batch_draws_each_trained_agents_training_beside_its_results(run_grade
     assert "the mean reward of each iteration by round" in solved["output"]
 
 
+@pytest.mark.slow  # kept out of CI's 20 minutes: the grouping is unit-tested (tests/unit/test_batch.py); run with -m slow
 def test_the_class_report_counts_the_catalogues_mistakes(run_grader, tmp_path):
     """Seven students made of the catalogue: three with the old gym step(), two keeping only the episodes
     strictly above the bound, one syntax error, one correct; two checks each."""

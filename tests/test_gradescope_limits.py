@@ -14,6 +14,7 @@ from tests.conftest import SOLUTION
 WHY_NOT = gradescope_limits.available()
 
 
+@pytest.mark.slow  # a whole grade at half a CPU, kept out of CI's 20 minutes: benchmarks/gradescope_limits.py's table
 @pytest.mark.skipif(WHY_NOT is not None, reason=f"no memory and cpu cgroup here: {WHY_NOT}")
 def test_the_bundle_grades_the_solution_completely_within_768_mb_and_half_a_cpu(tmp_path):
     root = tmp_path / "autograder"
