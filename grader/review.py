@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from grader import lineage
+
 SIGNS = {
     "sets weights": ("set_weights", "load_weights", "load_model", "load_state_dict"),
     "reads files": ("open", "load", "loadtxt", "genfromtxt", "fromfile", "loads", "read_text", "read_bytes",
@@ -161,17 +163,13 @@ def review_data(results, path: str | None) -> dict:
 
 def encode_network(network: dict) -> dict | None:
     """{"shapes", "fresh", "trained"}: the kernels' shapes and both networks' kernels as float16 base64."""
-    fresh, trained = (kernels_of(network[key]) for key in ("fresh", "trained"))
+    fresh, trained = (lineage.kernels(network[key]) for key in ("fresh", "trained"))
     if not fresh or [k.shape for k in fresh] != [k.shape for k in trained] or sum(k.size for k in fresh) > \
             NETWORK_ENTRIES:
         return None
     pack = lambda arrays: base64.b64encode(np.concatenate([a.ravel() for a in arrays]).astype(np.float16).tobytes())
     return {"shapes": [list(k.shape) for k in fresh], "fresh": pack(fresh).decode("ascii"),
             "trained": pack(trained).decode("ascii")}
-
-
-def kernels_of(weights) -> list[np.ndarray]:
-    return [np.asarray(weight, dtype=np.float32) for weight in weights if np.ndim(weight) == 2]
 
 
 def change_of(encoded: dict) -> np.ndarray:

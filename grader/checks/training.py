@@ -225,15 +225,23 @@ def lineage_of(ctx: Context, handle: int) -> lineage.Lineage:
     return lineage.Lineage([np.asarray(weight) for weight in fresh["weights"]], fresh["config"])
 
 
+def rebuilt_quietly(ctx: Context, network_data: dict):
+    """A network of the sampler's record rebuilt where no student code runs (grader.network), or None when it is
+    refused: what grader.lineage only looks at says nothing to the student."""
+    try:
+        return network.rebuild(network_data["config"], list(network_data["weights"]),
+                               ctx.networks.setdefault("rebuilt", {}), ctx.remaining())
+    except network.NetworkRefused:
+        return None
+
+
 def plays_untrained(ctx: Context, name: str, network_data: dict) -> bool | None:
     """Whether a network plays like an untrained one on FRESH_EPISODES of the grader's episodes (a new start of
     train(), for grader.lineage); None when it cannot be rebuilt or played."""
     if not network_data.get("config"):
         return None
-    try:
-        policy = network.rebuild(network_data["config"], list(network_data["weights"]),
-                                 ctx.networks.setdefault("rebuilt", {}), ctx.remaining())
-    except network.NetworkRefused:
+    policy = rebuilt_quietly(ctx, network_data)
+    if policy is None:
         return None
     seeds = [ctx.derived_seed(f"{name}:new start:{i}") for i in range(FRESH_EPISODES)]
     played = network.play(policy, ENV_ID, seeds, min(60.0, ctx.remaining()))
@@ -424,12 +432,9 @@ class TrainingRounds:
         cannot be rebuilt."""
         if not network_data.get("config") or self.ctx.remaining() < 5:
             return None
-        try:
-            policy = network.rebuild(network_data["config"], list(network_data["weights"]),
-                                     self.ctx.networks.setdefault("rebuilt", {}), self.ctx.remaining())
-        except network.NetworkRefused:
-            return None
-        return network.probabilities(policy, observations, min(60.0, self.ctx.remaining()))
+        policy = rebuilt_quietly(self.ctx, network_data)
+        return None if policy is None else network.probabilities(policy, observations,
+                                                                 min(60.0, self.ctx.remaining()))
 
     def away_flag(self) -> list[dict]:
         """The flag for a person when the networks moved away from their best episodes' own actions too often for
