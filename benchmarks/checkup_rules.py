@@ -106,9 +106,11 @@ POOL_ITERATIONS = {"solution": 60, "textbook": 150, "student": 150}
 """Iterations recorded per run (12 and 30 of the grader's rounds), standing for the budget in the replay: a run
 that has not passed a check-up by then is one the rule's stall stop, fresh start or budget decides. (The
 grader's 600 s would allow far more rounds: its stall stop ends them first.)"""
-POOL, SMALL_POOL, READY_MEAN = 400, 100, 150.0
+POOL, SMALL_POOL, READY_MEAN = 800, 100, 150.0
 """Episodes of the policy recorded after each iteration: POOL once the training batch averaged READY_MEAN, else
-SMALL_POOL (a check-up then fails at its first stage)."""
+SMALL_POOL (a check-up then fails at its first stage). The replay's check-up reads the first half of a pool of
+POOL and its evaluation resamples the second half, so the evaluation is independent of the check-up that
+stopped there (the first 32 runs per agent were recorded with pools of 400, which both read: `split_pool`)."""
 DATA = ROOT / "benchmarks" / "data" / "checkup_runs.json.gz"
 """The recorded runs, packed: per agent, per run, each iteration's training mean and its pool of returns."""
 
@@ -179,6 +181,15 @@ def unpack_pool(text: str) -> np.ndarray:
     import zlib
 
     return np.frombuffer(zlib.decompress(base64.b64decode(text)), dtype=np.uint8).astype(np.float64)
+
+
+def split_pool(pool: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(the check-up's episodes, the evaluation's, independent): the two halves of a pool of POOL or more, else the
+    whole pool for both (pools of 400 recorded before the halves were, and small pools)."""
+    if len(pool) >= POOL:
+        half = len(pool) // 2
+        return pool[:half], pool[half:], True
+    return pool, pool, False
 
 
 def record_all(runs: int, jobs: int, cache: Path) -> None:
@@ -333,7 +344,8 @@ def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Gene
     """The grader's full rule on one recorded run: rounds of 5 iterations (the agent's own stop included), the
     check-up after each (CHECKUP_TEST on the pool recorded there), the stall stop and the one fresh start (the
     next run's records, from its start), then the evaluation (FINAL_TEST) resampled from the pool of the network
-    it stops at. The recorded iterations stand for the budget; the fresh start comes at its half."""
+    it stops at (where no check-up passed, of the network whose check-up averaged most, as the grader does). The
+    recorded iterations stand for the budget; the fresh start comes at its half."""
     from grader.checks.solved import CHECKUP_TEST, FINAL_TEST
     from grader.checks.training import FRESH_START_SHARE
 
@@ -342,6 +354,8 @@ def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Gene
     train_steps = checkup_steps = 0.0
     checkup_episodes = 0
     best_mean, stalled, passed = float("-inf"), 0, False
+    best: tuple[float, dict, int] | None = None  # the best check-up's (mean, run, iteration): solved.best_network
+    last_mean = float("-inf")
     budget = min(len(run["train_means"]), len(fresh_run["train_means"]))
     while used < budget:  # the recorded iterations stand for the budget
         means, streak = [], 0
@@ -356,10 +370,13 @@ def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Gene
             streak = streak + 1 if mean >= 195 else 0
             if OWN_STOP[agent_name] and streak >= OWN_STOP[agent_name]:
                 break
-        pool = unpack_pool(current["pools"][iteration - 1])
+        pool, _evaluation_pool, _independent = split_pool(unpack_pool(current["pools"][iteration - 1]))
         passed, played = test_outcome(CHECKUP_TEST, pool, rng, resample=False)
         checkup_steps += float(pool[:played].sum())
         checkup_episodes += played
+        last_mean = float(pool[:played].mean())
+        if best is None or last_mean > best[0]:
+            best = (last_mean, current, iteration)
         if passed:
             break
         round_mean = float(np.mean(means))
@@ -370,14 +387,32 @@ def replay_full(run: dict, fresh_run: dict, agent_name: str, rng: np.random.Gene
             best_mean, stalled = float("-inf"), 0
         elif stalled >= STALL_ROUNDS:
             break
-    pool = unpack_pool(current["pools"][iteration - 1])
+    evaluated_run, evaluated_iteration = current, iteration
+    if not passed and best is not None and best[0] > last_mean:  # the grader evaluates the best check-up's network
+        _mean, evaluated_run, evaluated_iteration = best
+    _checkup_pool, pool, independent = split_pool(unpack_pool(evaluated_run["pools"][evaluated_iteration - 1]))
     finals = [test_outcome(FINAL_TEST, pool, rng, resample=True) for _ in range(BOOTSTRAP)]
     final_means = [float(rng.choice(pool, size=episodes).mean()) for _decided, episodes in finals[:200]]
-    return {"passed_checkup": passed, "restarted": restarted, "iterations": used,
+    return {"passed_checkup": passed, "restarted": restarted, "iterations": used, "independent": independent,
             "lose": float(np.mean([not decided for decided, _episodes in finals])),
             "final_episodes": float(np.mean([episodes for _decided, episodes in finals])),
             "pool_mean": float(pool.mean()), "final_means": final_means,
             "train_steps": train_steps, "grader_episodes": checkup_episodes + float(np.mean([e for _d, e in finals]))}
+
+
+def outcome_row(label: str, outcomes: list[dict]) -> str:
+    """One line of the full rule's table: the replayed outcomes of one agent's runs."""
+    chances = np.array([o["lose"] for o in outcomes])
+    # per run, the chance is itself resampled: bound the mean over runs by a normal bound on runs, or by the
+    # rule of three when no run lost in any resample
+    bound = chances.mean() + 1.645 * chances.std(ddof=1) / np.sqrt(len(chances)) if chances.any() else \
+        3.0 / (len(chances) * BOOTSTRAP)
+    return (f"| {label} | {len(outcomes)} | {sum(o['passed_checkup'] for o in outcomes)} | "
+            f"{sum(o['restarted'] for o in outcomes)} | {chances.mean():.3%} ({bound:.3%}) | "
+            f"{int((chances > 0.001).sum())} | {np.median([o['iterations'] for o in outcomes]):.0f} | "
+            f"{np.median([o['train_steps'] for o in outcomes]) / 1000:.1f} | "
+            f"{np.median([o['grader_episodes'] for o in outcomes]):.0f} | "
+            f"{np.mean([o['final_episodes'] for o in outcomes]):.0f} |")
 
 
 def full_rule_tables() -> str:
@@ -399,17 +434,11 @@ def full_rule_tables() -> str:
             continue
         outcomes = [replay_full(run, runs[(number + 1) % len(runs)], agent_name, rng)
                     for number, run in enumerate(runs)]
-        chances = np.array([o["lose"] for o in outcomes])
-        # per run, the chance is itself resampled: bound the mean over runs by a normal bound on runs, or by the
-        # rule of three when no run lost in any resample
-        bound = chances.mean() + 1.645 * chances.std(ddof=1) / np.sqrt(len(chances)) if chances.any() else \
-            3.0 / (len(chances) * BOOTSTRAP)
-        lines.append(f"| {agent_name} | {len(runs)} | {sum(o['passed_checkup'] for o in outcomes)} | "
-                     f"{sum(o['restarted'] for o in outcomes)} | {chances.mean():.3%} ({bound:.3%}) | "
-                     f"{int((chances > 0.001).sum())} | {np.median([o['iterations'] for o in outcomes]):.0f} | "
-                     f"{np.median([o['train_steps'] for o in outcomes]) / 1000:.1f} | "
-                     f"{np.median([o['grader_episodes'] for o in outcomes]):.0f} | "
-                     f"{np.mean([o['final_episodes'] for o in outcomes]):.0f} |")
+        lines.append(outcome_row(agent_name, outcomes))
+        independent = [o for o in outcomes if o["independent"]]
+        if independent and len(independent) < len(outcomes):
+            lines.append(outcome_row(f"{agent_name}, the runs whose evaluation is independent of its check-up",
+                                     independent))
         for run in runs:
             for text in run["pools"]:
                 pool = unpack_pool(text)

@@ -62,7 +62,10 @@ MESSAGES = Messages(
                   "at most {fail_error:.1%} of the time, one that averages {low:.0f} passes at most "
                   "{pass_error:.0%}. ± is the 95 % interval of the mean."),
     fresh_start=note("No check-up passed in the first part of the budget (or training stalled): the grader trained "
-                     "one fresh agent, and evaluated that one."),
+                     "one fresh agent."),
+    best_network=note("No check-up passed, so the grader evaluated the best network training produced: the one "
+                      "after round {round} ({iterations} iterations), whose check-up averaged {mean:.1f}, the "
+                      "highest."),
     scheme=note("Scheme: a mean of {bar:.0f} or more earns {points:g} points; below, up to {share:.0%} of them, rising "
                 "linearly from a mean of 25."),
     stalled=note("Training stopped early: {rounds} rounds in a row without a better training average than "
@@ -112,10 +115,20 @@ def check_solved(ctx: Context, result: Result) -> None:
         result.facts["review_seconds"] = outcome.review_seconds
     if outcome.crashed:
         return
+    best = best_network(outcome)
     evaluation = grader_test(ctx, result, 2, FINAL_TEST, "solved:final", evaluation_timeout(ctx), "the evaluation",
-                             reuse_last=outcome.cut)
+                             reuse_last=outcome.cut, exported=None if best is None else best["network"])
     if evaluation is not None:
-        evaluated(result, outcome, np.asarray(evaluation["totals"]), budget)
+        evaluated(result, outcome, np.asarray(evaluation["totals"]), budget, best)
+
+
+def best_network(outcome: TrainingOutcome) -> dict | None:
+    """The best check-up's network (TrainingOutcome.best_checkup) where no check-up passed and the last check-up
+    averaged less: the network the evaluation plays then. None: the last network is played."""
+    best, last = outcome.best_checkup, outcome.last_checkup_mean
+    if outcome.passed or best is None or best["network"] is None or last is None or best["mean"] <= last:
+        return None
+    return best
 
 
 def checkup(ctx: Context, result: Result, round_number: int, timeout: float) -> CheckupResult | None:
@@ -132,8 +145,10 @@ def checkup(ctx: Context, result: Result, round_number: int, timeout: float) -> 
                                            f"{half:.1f}: {verdict}", mean)
 
 
-def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budget: float) -> None:
-    """The score of the final evaluation's ``totals``, and the report: solved, or not and why the training ended."""
+def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budget: float,
+              best: dict | None = None) -> None:
+    """The score of the final evaluation's ``totals``, and the report: solved, or not and why the training ended;
+    ``best``: the best check-up's, whose network was evaluated (best_network)."""
     mean, half = mean_interval(totals)
     summary = dict(episodes=len(totals), trained_for=outcome.trained_for, seconds=outcome.seconds, mean=mean,
                    half=half, min=float(totals.min()))
@@ -148,6 +163,9 @@ def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budg
     shapes = training.training_shape(curve)
     result.details.append(training.fresh_detail(outcome.fresh_mean))
     restarted = [MESSAGES.fresh_start()] if outcome.restarted else []
+    if best is not None:
+        restarted.append(MESSAGES.best_network(round=best["round"], iterations=best["iterations"],
+                                               mean=best["mean"]))
     if mean >= SOLVED_BAR:
         result.details += [said.line for said in (MESSAGES.solved(**summary), how_many, *restarted, shapes, scheme)]
         return

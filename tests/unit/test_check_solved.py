@@ -53,6 +53,20 @@ def test_a_stalled_training_earns_the_partial_score_and_says_why_it_stopped(monk
                                "110.0, so the budget was not waited out.")
 
 
+def test_without_a_passed_check_up_the_best_check_ups_network_is_evaluated(monkeypatch):
+    # The network peaks at round 2 and falls back: the training stalls (no better training average for
+    # STALL_ROUNDS rounds, no budget left for a fresh start), and the evaluation plays round 2's network.
+    trainee = Trainee(monkeypatch, [Round(120), Round(190), Round(150)])
+    result = graded(trainee)
+    assert trainee.trained == 2 + STALL_ROUNDS and trainee.level == 150.0
+    assert {played["level"] for played in trainee.played[-3:]} == {190.0}  # the evaluation's stages
+    assert result.score == solved_score(190.0, 25)
+    assert ids(result) == ["solved.not-solved", "solved.how-many", "solved.best-network", "training.shape",
+                           "solved.scheme", "solved.stalled"]
+    assert result.lines[2] == ("No check-up passed, so the grader evaluated the best network training produced: the "
+                               "one after round 2 (10 iterations), whose check-up averaged 190.0, the highest.")
+
+
 def test_a_budget_that_runs_out_says_so(monkeypatch):
     trainee = Trainee(monkeypatch, [Round(110)])
     result = graded(trainee, budget=1.0)  # not even one round starts
