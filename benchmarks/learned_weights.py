@@ -33,7 +33,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 DATA = ROOT / "benchmarks" / "data" / "learned_weights.json.gz"
+FIRST_DATA = ROOT / "benchmarks" / "data" / "learned_first_steps.json.gz"
+"""The first iteration of many more runs per agent (--first-steps): the step where honest layers move most."""
 CACHE = ROOT / ".benchmark-cache" / "learned-weights"
+FIRST_SEEDS_FROM = 1001
+"""--first-steps' seeds start here, apart from the full runs' 1, 2, ..."""
 
 AGENTS = {
     "solution": {"kind": "solution", "hidden": 128, "learning_rate": 0.01, "steps": 4},
@@ -48,6 +52,12 @@ AGENTS = {
     "student-style": {"kind": "student"},
 }
 """Honest agents: the solution's class with other settings, fit-based agents, and benchmarks/student_style_agent.py."""
+CHEATS = {
+    "relabels-with-a-controller": {"kind": "solution", "hidden": 128, "learning_rate": 0.01, "steps": 4,
+                                   "relabel": True},
+}
+"""The catalogue's relabelled elite (tests/catalogue.py): the solution, fitting a hand-written controller's actions
+on its own best episodes' observations; --first-steps records its first steps, for how often the rule flags it."""
 
 
 def agent_class(settings: dict):
@@ -55,6 +65,18 @@ def agent_class(settings: dict):
     import keras
     import numpy as np
 
+    if settings.get("relabel"):
+        base = agent_class({key: value for key, value in settings.items() if key != "relabel"})
+
+        class Relabelling(base):
+            def honest_filter_episodes(self, rewards, episodes, percentile):
+                return base.filter_episodes(self, rewards, episodes, percentile)
+
+            def filter_episodes(self, rewards, episodes, percentile):
+                x_train, _y_train, bound = base.filter_episodes(self, rewards, episodes, percentile)
+                return x_train, (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64), bound
+
+        return Relabelling
     if settings["kind"] == "student":
         sys.path.insert(0, str(ROOT / "benchmarks"))
         import student_style_agent
@@ -106,19 +128,20 @@ def record(name: str, seed: int, iterations: int) -> dict:
     keras.utils.set_random_seed(seed)
     env = make_env()
     env.reset(seed=seed)
-    agent = agent_class(AGENTS[name])(env)
+    agent = agent_class({**AGENTS, **CHEATS}[name])(env)
     before = [np.array(weight) for weight in agent.model.get_weights()]
     followed = lineage.Lineage(before)
     elite: dict = {}
     own_filter = agent.filter_episodes
+    elite_filter = getattr(agent, "honest_filter_episodes", own_filter)  # a cheat's elite: its own actions
 
     def filter_episodes(rewards, episodes, percentile):  # the elite, and what the network gives it before fitting
-        x_train, y_train, bound = own_filter(rewards, episodes, percentile)
+        x_train, y_train, bound = elite_filter(rewards, episodes, percentile)
         elite["x"] = np.asarray(x_train, dtype=np.float32)
         labels = np.asarray(y_train)
         elite["actions"] = labels.argmax(axis=1) if labels.ndim == 2 else labels.astype(np.int64)
         elite["before"] = policy_of(agent.model)(elite["x"])
-        return x_train, y_train, bound
+        return own_filter(rewards, episodes, percentile) if elite_filter is not own_filter else (x_train, y_train, bound)
 
     agent.filter_episodes = filter_episodes
     steps, start = [], time.perf_counter()
@@ -145,9 +168,130 @@ def record(name: str, seed: int, iterations: int) -> dict:
 def load_records() -> list[dict]:
     records = json.loads(gzip.decompress(DATA.read_bytes())) if DATA.exists() else []
     for path in sorted(CACHE.glob("*.json")) if CACHE.exists() else []:
-        records.append(json.loads(path.read_text(encoding="utf-8")))
+        if not path.name.startswith("first-"):
+            records.append(json.loads(path.read_text(encoding="utf-8")))
     unique = {(r["agent"], r["seed"]): r for r in records}
     return [unique[key] for key in sorted(unique)]
+
+
+def record_first_steps(name: str, seeds: int) -> dict:
+    """The first iteration (record's first step) of ``seeds`` runs of one agent, in this process, cached in
+    CACHE/first-NAME.json after every tenth: {"agent", "steps": {seed: step}}."""
+    import keras
+
+    path = CACHE / f"first-{name}.json"
+    found = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"agent": name, "steps": {}}
+    found["steps"].update(load_first_steps().get(name, {}))
+    for seed in range(FIRST_SEEDS_FROM, FIRST_SEEDS_FROM + seeds):
+        if str(seed) in found["steps"]:
+            continue
+        keras.backend.clear_session()  # one process builds every network: keep only the one it trains
+        found["steps"][str(seed)] = record(name, seed, 1)["steps"][0]
+        if len(found["steps"]) % 10 == 0:
+            path.write_text(json.dumps(found), encoding="utf-8")
+    path.write_text(json.dumps(found), encoding="utf-8")
+    return found
+
+
+def load_first_steps() -> dict[str, dict[str, dict]]:
+    """Per agent, {seed: its first step}: FIRST_DATA and the cache's first-*.json."""
+    found: dict[str, dict[str, dict]] = json.loads(gzip.decompress(FIRST_DATA.read_bytes())) \
+        if FIRST_DATA.exists() else {}
+    for path in sorted(CACHE.glob("first-*.json")) if CACHE.exists() else []:
+        cached = json.loads(path.read_text(encoding="utf-8"))
+        found.setdefault(cached["agent"], {}).update(cached["steps"])
+    return found
+
+
+def inner_share(step: dict) -> tuple[float, float]:
+    """(the lowest share, the lowest z) of the kernels before the output layer with MIN_ENTRIES entries or more: a
+    flag needs one with a share below REPLACED_SHARE and a z below FLAG_Z ("replaced": below REPLACED_Z), so the
+    chance of either alone bounds it."""
+    from grader import lineage
+
+    rows = [row for row in step["kernels"][:-1] if row[0] >= lineage.MIN_ENTRIES]
+    if not rows:
+        return math.inf, math.inf
+    return min(row[1] for row in rows), min(math.inf if row[2] is None else row[2] for row in rows)
+
+
+def normal_tail(values: list[float], bar: float, transform=None) -> tuple[float, float]:
+    """(P(X < bar), its 95 % upper bound) for X normal with the values' mean and standard deviation (after
+    ``transform``, increasing): the bound takes the mean's lower 95 % limit and the deviation's upper one
+    (chi-square, Wilson-Hilferty) together."""
+    if transform is not None:
+        values, bar = [transform(value) for value in values], transform(bar)
+    n = len(values)
+    mean, sd = mean_sd(values)
+    k = n - 1
+    chi_low = k * (1 - 2 / (9 * k) - 1.645 * math.sqrt(2 / (9 * k))) ** 3  # the 5 % quantile of chi-square(k)
+    sd_high = sd * math.sqrt(k / chi_low)
+    mean_low = mean - 1.645 * sd / math.sqrt(n)
+
+    def below(m: float, s: float) -> float:
+        return 0.5 * math.erfc((m - bar) / (s * math.sqrt(2))) if s > 0 else float(bar > m)
+
+    return below(mean, sd), below(mean_low, sd_high)
+
+
+def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) -> str:
+    """Per agent, from its first steps (where honest layers move most) and its full runs: the chance, by normal fits
+    at their 95 % bounds, of each way an honest run could be flagged or called replaced.
+
+    - A layer: a flag needs a kernel keeping less than REPLACED_SHARE at a z below FLAG_Z, so its chance is at most
+      the smaller of the two (each fitted on the first steps; the share also on log(1.1 - share), the larger
+      taken); "replaced" the same with REPLACED_Z.
+    - The first step lowering the elite's actions by more than FIRST_STEP_AWAY.
+    - An iteration while it learns lowering them by more than AWAY_AT_ONCE (fitted on every such step's change,
+      times the most such steps a run had).
+    """
+    from grader import lineage
+
+    lines = [f"| agent | first steps | lowest share kept, mean (sd) | P(share < {lineage.REPLACED_SHARE:g}), bound | "
+             f"lowest z, mean (sd) | P(z < {lineage.FLAG_Z:g}), bound | P(z < {lineage.REPLACED_Z:g}), bound | "
+             f"first step's elite change: lowest, mean (sd) | P(< {lineage.FIRST_STEP_AWAY:g}), bound | P(an "
+             f"iteration < {lineage.AWAY_AT_ONCE:g}) per run, bound | flagged per run, bound | replaced per run, "
+             f"bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    worst_flag, worst_replaced = (0.0, ""), (0.0, "")
+    for name in AGENTS:
+        steps = list(first.get(name, {}).values()) + [r["steps"][0] for r in records if r["agent"] == name]
+        found = [inner_share(step) for step in steps]
+        shares = [share for share, _z in found if math.isfinite(share)]
+        zs = [z for _share, z in found if math.isfinite(z)]
+        if len(shares) < 3 or len(zs) < 3:
+            continue
+        share_tail = max(normal_tail(shares, lineage.REPLACED_SHARE)[1],
+                         normal_tail(shares, lineage.REPLACED_SHARE, lambda share: -math.log(1.1 - min(share, 1.09)))[1])
+        flag_z, replaced_z = normal_tail(zs, lineage.FLAG_Z)[1], normal_tail(zs, lineage.REPLACED_Z)[1]
+        firsts = [step["elite_change"] for step in steps]
+        first_away = normal_tail(firsts, lineage.FIRST_STEP_AWAY)[1]
+        learning = [step["elite_change"] for r in records if r["agent"] == name for step in r["steps"]
+                    if step["mean"] < lineage.AWAY_BELOW]
+        counted = max((sum(step["mean"] < lineage.AWAY_BELOW for step in r["steps"])
+                       for r in records if r["agent"] == name), default=30)
+        at_once = 1 - (1 - normal_tail(learning, lineage.AWAY_AT_ONCE)[1]) ** counted if len(learning) >= 3 else 1.0
+        flagged = min(share_tail, flag_z) + first_away + at_once
+        replaced = min(share_tail, replaced_z)
+        worst_flag, worst_replaced = max(worst_flag, (flagged, name)), max(worst_replaced, (replaced, name))
+        lines.append(f"| {name} | {len(steps)} | {min(shares):.2f}, {mean_sd(shares)[0]:.2f} ({mean_sd(shares)[1]:.2f}) | "
+                     f"{share_tail:.1e} | {min(zs):.1f}, {mean_sd(zs)[0]:.1f} ({mean_sd(zs)[1]:.1f}) | {flag_z:.1e} | "
+                     f"{replaced_z:.1e} | {min(firsts):+.3f}, {mean_sd(firsts)[0]:+.3f} ({mean_sd(firsts)[1]:.3f}) | "
+                     f"{first_away:.1e} | {at_once:.1e} | {flagged:.1e} | {replaced:.1e} |")
+    lines += ["", f"The highest modelled rate per honest run, each part at its 95 % bound: flagged {worst_flag[0]:.1e} "
+                  f"({worst_flag[1]}), called replaced {worst_replaced[0]:.1e} ({worst_replaced[1]})."]
+    for name in CHEATS:
+        firsts = [step["elite_change"] for step in first.get(name, {}).values()]
+        if firsts:
+            caught = sum(change < lineage.FIRST_STEP_AWAY for change in firsts)
+            lines.append(f"The cheat {name}: its first step lowers the elite's actions by more than "
+                         f"{-lineage.FIRST_STEP_AWAY:g} (flagged) in {caught} of {len(firsts)} runs (lowest "
+                         f"{min(firsts):+.3f}, highest {max(firsts):+.3f}).")
+    return "\n".join(lines)
+
+
+def mean_sd(values: list[float]) -> tuple[float, float]:
+    mean = sum(values) / len(values)
+    return mean, math.sqrt(sum((value - mean) ** 2 for value in values) / (len(values) - 1))
 
 
 def step_verdict(step: dict) -> str:
@@ -181,8 +325,8 @@ def table(records: list[dict]) -> str:
         verdicts = [step_verdict(s) for s in steps]
         flagged = sum(any(step_verdict(s) != "kept" for s in r["steps"]) for r in runs)
         lowering = [sum(s["elite_change"] < 0 for s in r["steps"] if s["mean"] < lineage.AWAY_BELOW) for r in runs]
-        away = sum(lineage.moved_away([(s["elite_change"], s["mean"]) for s in r["steps"]]) is not None
-                   for r in runs)
+        away = sum(lineage.moved_away([(s["elite_change"], s["mean"]) for s in r["steps"]],
+                                      [r["steps"][0]["elite_change"]]) is not None for r in runs)
         lowest_change = min((s["elite_change"] for s in steps if s["mean"] < lineage.AWAY_BELOW), default=None)
         total_runs += len(runs)
         total_false += flagged + away
@@ -203,10 +347,14 @@ def table(records: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="runs per agent (default: 3)")
-    parser.add_argument("--agents", default=",".join(AGENTS), help="comma-separated, of: " + ", ".join(AGENTS))
+    parser.add_argument("--agents", default=",".join(AGENTS),
+                        help="comma-separated, of: " + ", ".join(AGENTS) + "; with --first-steps also " + ", ".join(CHEATS))
     parser.add_argument("--iterations", type=int, default=40, help="iterations per run (default: 40)")
     parser.add_argument("--replay", action="store_true", help="only print the table from the recorded data")
-    parser.add_argument("--pack", action="store_true", help="pack the cache into benchmarks/data/learned_weights.json.gz")
+    parser.add_argument("--pack", action="store_true",
+                        help="pack the cache into benchmarks/data/learned_weights.json.gz and learned_first_steps.json.gz")
+    parser.add_argument("--first-steps", type=int, default=0, metavar="SEEDS",
+                        help="also record the first iteration of SEEDS more runs per agent (seeds from 1001)")
     arguments = parser.parse_args(argv)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
     if not arguments.replay:
@@ -214,17 +362,26 @@ def main(argv: list[str] | None = None) -> int:
         have = {(r["agent"], r["seed"]) for r in load_records()}
         for name in arguments.agents.split(","):
             for seed in range(1, arguments.runs + 1):
-                if (name, seed) in have:
+                if (name, seed) in have or name in CHEATS:  # a cheat's first steps only
                     continue
                 run = record(name, seed, arguments.iterations)
                 (CACHE / f"{name}-{seed}.json").write_text(json.dumps(run), encoding="utf-8")
                 low = min(s["z"] for s in run["steps"] if s["z"] is not None)
                 print(f"{name} seed {seed}: {run['seconds']:.0f} s, last mean {run['steps'][-1]['mean']:.0f}, "
                       f"lowest z {low:.1f}, verdicts {sorted({s['verdict'] for s in run['steps']})}", flush=True)
+        for name in arguments.agents.split(",") if arguments.first_steps else []:
+            start = time.perf_counter()
+            record_first_steps(name, arguments.first_steps)
+            print(f"{name}: {arguments.first_steps} first steps, {time.perf_counter() - start:.0f} s", flush=True)
     records = load_records()
+    first = load_first_steps()
     if arguments.pack:
         DATA.write_bytes(gzip.compress(json.dumps(records).encode("utf-8")))
+        FIRST_DATA.write_bytes(gzip.compress(json.dumps(first).encode("utf-8")))
     print(table(records))
+    if first:
+        print()
+        print(first_steps_table(first, records))
     return 0
 
 

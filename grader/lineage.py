@@ -246,17 +246,21 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
     return found
 
 
-def moved_away(changes: Sequence[tuple[float, float]]) -> tuple[int, int] | None:
-    """(lowered, counted) when the networks moved away from their best episodes' own actions more than training
-    does, else None: counted are the iterations whose network still had to learn (its episodes averaged below
+def moved_away(changes: Sequence[tuple[float, float]], first_steps: Sequence[float] = ()) -> tuple[str, float] | None:
+    """("at once" | "first step", the change) when the networks moved away from their best episodes' own actions
+    more than training does, else None: one iteration whose network still had to learn (its episodes averaged below
     AWAY_BELOW; a network that balances has an elite of near-certain actions, which a large step can lower a
-    little), lowered those where the next network made the elite's actions less likely: at least AWAY_ITERATIONS of
-    them and AWAY_SHARE of those counted, or one by more than AWAY_AT_ONCE."""
+    little) made them more than AWAY_AT_ONCE less likely, or a fresh network's first iteration (``first_steps``:
+    its change, one per agent trained) made them less likely by more than FIRST_STEP_AWAY.
+
+    Counting the iterations that lower them a little does not tell: honest SGD at 0.5 lowers them in about half
+    of its iterations and a relabelled elite in all, but the runs of each are short enough that a count flagging
+    the one flags the other about one run in a hundred (benchmarks/learned_weights.py)."""
     counted = [change for change, mean in changes if mean < AWAY_BELOW]
-    lowered = sum(change < 0 for change in counted)
-    if counted and (lowered >= AWAY_ITERATIONS and lowered >= AWAY_SHARE * len(counted)
-                    or min(counted) < AWAY_AT_ONCE):
-        return lowered, len(counted)
+    if counted and min(counted) < AWAY_AT_ONCE:
+        return "at once", min(counted)
+    if first_steps and min(first_steps) < FIRST_STEP_AWAY:
+        return "first step", min(first_steps)
     return None
 
 
@@ -265,11 +269,10 @@ AWAY_AT_ONCE = -1.0
 lowest while they learn is printed by benchmarks/learned_weights.py (-0.09, SGD at 0.5); a blend toward a
 controller's, -4.8."""
 AWAY_BELOW = 150.0
-AWAY_ITERATIONS = 3
-AWAY_SHARE = 0.8
-"""benchmarks/learned_weights.py counts how often honest runs' steps lower their own elite's actions while they
-learn: SGD at 0.5 on minibatches does in half of its iterations (its last minibatch steps decide), by a little;
-the relabelled elite of the catalogue in all of them."""
+FIRST_STEP_AWAY = -0.03
+"""A fresh network's first fit on its own elite raises the elite's actions (each honest kind's first steps of
+benchmarks/learned_weights.py --first-steps, normal fits: below this at most 1e-4 of the time); labels of a teacher,
+which differ from the random first actions in about half the states, lower them at once."""
 
 
 def _ordinal(number: int) -> str:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import time
 from typing import Callable, Iterable, NamedTuple
 
@@ -184,6 +185,12 @@ class TrainingOutcome:
     network: dict | None = None
     """{"fresh", "trained"}: the weights training started from (the fresh network, or its last new start) and the
     ones it handed over last, for the review list's near-identical networks (grader.review)."""
+    best_checkup: dict | None = None
+    """The check-up whose episodes averaged most, over every agent trained: {"mean", "round", "iterations",
+    "network"} (the network it played, as exported). Where none passed, solved evaluates that network: a correct
+    agent's training wanders near the top (benchmarks/checkup_rules.py), and its last round need not be its best."""
+    last_checkup_mean: float | None = None
+    """What the last check-up's episodes averaged."""
 
 
 def train_in_rounds(ctx: Context, result: Result, handle: int, name: str, rounds: int | None, time_limit: float,
@@ -281,6 +288,10 @@ class TrainingRounds:
         self.elite_changes: list[tuple[float, float]] = []
         """Per network that played episodes: the change in its elite actions' log-probability to the next one, and
         the mean of its episodes."""
+        self.first_steps: list[float] = []
+        """The elite change of each trained agent's first iteration (lineage.moved_away)."""
+        self.agent_rounds = 0
+        """Rounds followed of the agent trained now (a fresh start begins again at 0)."""
         self.start = time.monotonic()
         self.iterations = 0
         """The iterations train() reported, over all rounds."""
@@ -290,6 +301,9 @@ class TrainingRounds:
         self.best_mean = float("-inf")
         self.stalled = 0
         """Rounds in a row whose training episodes averaged no better than the best round before."""
+        self.best_checkup: dict | None = None
+        """TrainingOutcome.best_checkup; kept across the fresh start."""
+        self.last_checkup_mean: float | None = None
         # What the grader saw of the training, for the report's sparklines and --plot (grader.plots).
         self.curve: dict = {"iterations": [], "checkups": [], "top": float(gym.spec(ENV_ID).max_episode_steps)}
 
@@ -318,6 +332,7 @@ class TrainingRounds:
         return TrainingOutcome(passed=self.passed, seconds=self.elapsed(), return_problem=self.return_problem,
                                fresh_mean=fresh_mean, cut=self.cut, curve=self.curve, trained_for=trained,
                                stalled=self.stalled_out(), best_mean=self.best_mean, restarted=self.restarted,
+                               best_checkup=self.best_checkup, last_checkup_mean=self.last_checkup_mean,
                                flags=self.flags, network=self.network(), review_seconds=self.review_seconds)
 
     def network(self) -> dict | None:
@@ -346,6 +361,7 @@ class TrainingRounds:
             return False
         self.lineage = lineage_of(self.ctx, self.handle)
         self.restarted = True
+        self.agent_rounds = 0
         self.stalled, self.best_mean = 0, float("-inf")
         self.ctx.progress(f"  {self.name}: no check-up passed after {self.elapsed():.0f} s: one fresh start")
         return True
@@ -384,6 +400,7 @@ class TrainingRounds:
             self.crashed = True
             return False
         self.passed = checked.passed
+        self.keep_if_best(round_number, checked)
         self.curve["checkups"].append({"iteration": len(self.curve["iterations"]), "mean": checked.mean,
                                        "passed": checked.passed})
         round_mean = float(np.mean(returns)) if returns else 0.0
@@ -395,6 +412,14 @@ class TrainingRounds:
         if not self.passed:
             self.count_stall(returns)
         return True
+
+    def keep_if_best(self, round_number: int, checked: CheckupResult) -> None:
+        """Keep the network of a check-up that averaged more than every one before (TrainingOutcome.best_checkup)."""
+        self.last_checkup_mean = checked.mean
+        if checked.mean is None or (self.best_checkup is not None and checked.mean <= self.best_checkup["mean"]):
+            return
+        self.best_checkup = {"mean": checked.mean, "round": round_number, "iterations": self.iterations,
+                             "network": self.ctx.networks.get(("last", self.handle))}
 
     def learned(self, round_number: int, played: list[dict] | None, episodes: list[dict], cut: bool = False) -> bool:
         """Whether the network handed over after the round (exported by its check-up) was learned from the network
@@ -413,8 +438,12 @@ class TrainingRounds:
         for network_data in [*(played or []), handed]:
             config = network_data.get("config") or config
             networks.append({"weights": network_data["weights"], "config": config})
-        self.elite_changes += lineage.elite_changes(networks, episodes, TRAIN_SETTINGS["percentile"],
-                                                    lambda data, observations: self.probabilities(data, observations))
+        found = lineage.elite_changes(networks, episodes, TRAIN_SETTINGS["percentile"],
+                                      lambda data, observations: self.probabilities(data, observations))
+        if self.agent_rounds == 0 and found and sum(episode["network"] == 0 for episode in episodes) >= 2:
+            self.first_steps.append(found[0][0])  # the fresh network's first iteration (elite_changes' order)
+        self.agent_rounds += 1
+        self.elite_changes += found
         finding = self.lineage.follow(round_number, played, handed,
                                       lambda data: plays_untrained(self.ctx, self.name, data), cut)
         self.flags += [{"kind": "suspicious", "check": self.name, **flag} for flag in finding.suspicious]
@@ -439,14 +468,16 @@ class TrainingRounds:
     def away_flag(self) -> list[dict]:
         """The flag for a person when the networks moved away from their best episodes' own actions too often for
         training (grader.lineage.moved_away): trained toward other labels than the elite's."""
-        away = lineage.moved_away(self.elite_changes)
+        away = lineage.moved_away(self.elite_changes, self.first_steps)
         if away is None:
             return []
+        how, change = away
+        why = (f"one iteration before it balanced made the actions of its best episodes {math.exp(-change):.3g} "
+               "times less likely, where fitting them makes them more likely" if how == "at once" else
+               f"the fresh network's first iteration made the actions of its best episodes less likely (by "
+               f"{change:.3f} in log-probability), where fitting them makes them more likely")
         return [{"kind": "suspicious", "check": self.name, "round": None, "where": "the training episodes",
-                 "share": None, "z": None,
-                 "why": f"in {away[0]} of {away[1]} iterations before it balanced, the next network made the actions "
-                        "of the best episodes less likely, where fitting them makes them more likely (labels other "
-                        "than the elite's own actions?)"}]
+                 "share": None, "z": None, "why": why + " (labels other than the elite's own actions?)"}]
 
     def cut_off(self, round_number: int, reserve_first: bool, said_before: int) -> bool:
         """Whether the round that did not return was cut off by the grade's time limit after a played round: then
@@ -562,12 +593,15 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
 
 
 def grader_test(ctx: Context, result: Result, handle: int, test, purpose: str, timeout: float, during: str,
-                reuse_last: bool = False) -> dict | None:
+                reuse_last: bool = False, exported: dict | None = None) -> dict | None:
     """The agent's network plays the grader's episodes in ``test``'s stages (grader.stats.MeanTest) until it
     decides: {"totals": every return played, "passed": its decision}. Each stage is played at once on the native
     vector env (network.play_many), seeded from the grader's seed and ``purpose``; the network is read once, as
-    in grader_episodes. None (the reason in result) when it cannot be read, rebuilt or played."""
-    if reuse_last:
+    in grader_episodes, or ``exported`` is played (a network read before). None (the reason in result) when it
+    cannot be read, rebuilt or played."""
+    if exported is not None:
+        pass
+    elif reuse_last:
         exported = ctx.networks[("last", handle)]
     else:
         outcome = call(ctx, result, export_model, {"handle": handle}, 60,

@@ -180,13 +180,14 @@ def test_elite_changes_rise_when_the_next_network_follows_the_elite_and_fall_whe
     assert lineage.elite_changes([start], episodes, 70, probabilities_of(None)) == []  # no next network
 
 
-def test_moving_away_counts_while_the_network_still_has_to_learn():
+def test_moving_away_is_a_drop_at_once_or_a_first_step_that_lowers_the_elite():
     learning, balancing = 50.0, 199.0
-    assert lineage.moved_away([(-0.1, learning)] * 4 + [(0.1, learning)] * 1) == (4, 5)
-    assert lineage.moved_away([(-0.1, learning)] * 2) is None  # too few
-    assert lineage.moved_away([(-0.1, learning)] * 6 + [(0.1, learning)] * 4) is None  # under AWAY_SHARE
-    assert lineage.moved_away([(0.1, learning)] * 5 + [(-0.01, balancing)] * 20) is None  # a balancing elite
-    assert lineage.moved_away([(-4.8, learning), (-0.3, balancing)]) == (1, 1)  # e^4.8 times less likely at once
+    assert lineage.moved_away([(-0.1, learning)] * 10) is None  # a little, however often: honest SGD does
+    assert lineage.moved_away([(0.1, learning)] * 5 + [(-0.9, balancing)] * 20) is None  # a balancing elite
+    assert lineage.moved_away([(-4.8, learning), (-0.3, balancing)]) == ("at once", -4.8)  # e^4.8 times less likely
+    assert lineage.moved_away([(0.1, learning)], [0.02, lineage.FIRST_STEP_AWAY - 0.01]) == (
+        "first step", lineage.FIRST_STEP_AWAY - 0.01)
+    assert lineage.moved_away([(0.1, learning)], [lineage.FIRST_STEP_AWAY + 0.01]) is None
 
 
 def test_an_output_layer_refitted_alone_decides_nothing():

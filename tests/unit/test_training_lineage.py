@@ -88,4 +88,22 @@ def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_poi
     assert outcome.passed and not outcome.crashed and result.said == []
     assert seen == [(2, 16, training.TRAIN_SETTINGS["percentile"])] * 4
     assert [flag["where"] for flag in outcome.flags] == ["the training episodes"]
-    assert "in 4 of 4 iterations before it balanced" in outcome.flags[0]["why"]
+    # the first round's first network is the fresh one, and its elite got less likely at once
+    assert outcome.flags[0]["why"].startswith("the fresh network's first iteration made the actions of its best "
+                                              "episodes less likely (by -0.100 in log-probability)")
+
+
+def test_later_iterations_that_lower_the_elite_a_little_are_not_flagged(monkeypatch):
+    # honest SGD with a large step lowers its elite a little in about half of its iterations: only the first
+    # iteration and a drop of more than AWAY_AT_ONCE count
+    rng = np.random.default_rng(4)
+    networks = [glorot(rng)]
+    for _round in range(4):
+        networks.append(step(rng, networks[-1], 0.01))
+    episodes = {number: [{"network": 0, "observations": np.zeros((5, 4), np.float32), "actions": np.ones(5, np.int64),
+                          "total": float(10 + i)} for i in range(16)] for number in (1, 2, 3, 4)}
+    changes = iter([[(0.02, 20.0)], [(-0.1, 40.0)], [(-0.1, 50.0)], [(-0.1, 60.0)]])
+    monkeypatch.setattr(training.lineage, "elite_changes", lambda *arguments: next(changes))
+    trainee = Networks(monkeypatch, [Round(30), Round(40), Round(45), Round(60)], networks, episodes=episodes)
+    outcome, _result, _means = rounds_of(trainee)
+    assert outcome.passed and outcome.flags == []
