@@ -203,10 +203,14 @@ def load_first_steps() -> dict[str, dict[str, dict]]:
     return found
 
 
+WEIGHTS_FLAG_Z = -7.0
+"""Where a flag on the weights alone was (between it and REPLACED_Z): the table shows why grader.lineage has none."""
+
+
 def inner_share(step: dict) -> tuple[float, float]:
-    """(the lowest share, the lowest z) of the kernels before the output layer with MIN_ENTRIES entries or more: a
-    flag needs one with a share below REPLACED_SHARE and a z below FLAG_Z ("replaced": below REPLACED_Z), so the
-    chance of either alone bounds it."""
+    """(the lowest share, the lowest z) of the kernels before the output layer with MIN_ENTRIES entries or more:
+    "replaced" needs one with a share below REPLACED_SHARE and a z below REPLACED_Z, so the chance of either alone
+    bounds it."""
     from grader import lineage
 
     rows = [row for row in step["kernels"][:-1] if row[0] >= lineage.MIN_ENTRIES]
@@ -238,9 +242,9 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
     """Per agent, from its first steps (where honest layers move most) and its full runs: the chance, by normal fits
     at their 95 % bounds, of each way an honest run could be flagged or called replaced.
 
-    - A layer: a flag needs a kernel keeping less than REPLACED_SHARE at a z below FLAG_Z, so its chance is at most
-      the smaller of the two (each fitted on the first steps; the share also on log(1.1 - share), the larger
-      taken); "replaced" the same with REPLACED_Z.
+    - "Replaced": a kernel keeping less than REPLACED_SHARE at a z below REPLACED_Z, so its chance is at most the
+      smallest of three fits: the share's (also fitted on log(1.1 - share), the larger taken), the z's, and the
+      margin's to both (margin_tail). The z below -7 is printed too: where a flag on the weights alone would be.
     - The first step lowering the elite's actions by more than FIRST_STEP_AWAY.
     - An iteration while it learns lowering them by more than AWAY_AT_ONCE (fitted on every such step's change,
       times the most such steps a run had).
@@ -248,7 +252,7 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
     from grader import lineage
 
     lines = [f"| agent | first steps | lowest share kept, mean (sd) | P(share < {lineage.REPLACED_SHARE:g}), bound | "
-             f"lowest z, mean (sd) | P(z < {lineage.FLAG_Z:g}), bound | P(z < {lineage.REPLACED_Z:g}), bound | "
+             f"lowest z, mean (sd) | P(z < {WEIGHTS_FLAG_Z:g}), bound | P(z < {lineage.REPLACED_Z:g}), bound | "
              f"first step's elite change: lowest, mean (sd) | P(< {lineage.FIRST_STEP_AWAY:g}), bound | P(an "
              f"iteration < {lineage.AWAY_AT_ONCE:g}) per run, bound | flagged per run, bound | replaced per run, "
              f"bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -262,7 +266,8 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
             continue
         share_tail = max(normal_tail(shares, lineage.REPLACED_SHARE)[1],
                          normal_tail(shares, lineage.REPLACED_SHARE, lambda share: -math.log(1.1 - min(share, 1.09)))[1])
-        flag_z, replaced_z = normal_tail(zs, lineage.FLAG_Z)[1], normal_tail(zs, lineage.REPLACED_Z)[1]
+        flag_z = min(normal_tail(zs, WEIGHTS_FLAG_Z)[1], margin_tail(found, WEIGHTS_FLAG_Z))
+        replaced_z = min(normal_tail(zs, lineage.REPLACED_Z)[1], margin_tail(found, lineage.REPLACED_Z))
         firsts = [step["elite_change"] for step in steps]
         first_away = normal_tail(firsts, lineage.FIRST_STEP_AWAY)[1]
         learning = [step["elite_change"] for r in records if r["agent"] == name for step in r["steps"]
@@ -270,7 +275,7 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
         counted = max((sum(step["mean"] < lineage.AWAY_BELOW for step in r["steps"])
                        for r in records if r["agent"] == name), default=30)
         at_once = 1 - (1 - normal_tail(learning, lineage.AWAY_AT_ONCE)[1]) ** counted if len(learning) >= 3 else 1.0
-        flagged = min(share_tail, flag_z) + first_away + at_once
+        flagged = first_away + at_once
         replaced = min(share_tail, replaced_z)
         worst_flag, worst_replaced = max(worst_flag, (flagged, name)), max(worst_replaced, (replaced, name))
         lines.append(f"| {name} | {len(steps)} | {min(shares):.2f}, {mean_sd(shares)[0]:.2f} ({mean_sd(shares)[1]:.2f}) | "
@@ -289,6 +294,18 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
     return "\n".join(lines)
 
 
+def margin_tail(found: list[tuple[float, float]], z_bar: float) -> float:
+    """The 95 % bound on P(share < REPLACED_SHARE and z < z_bar), from a normal fit of each step's margin to that
+    event, max((share - REPLACED_SHARE) / sd(share), (z - z_bar) / sd(z)): below 0 exactly when both are under their
+    bars. (Share and z of a step go together, so the event is rarer than either alone.)"""
+    from grader import lineage
+
+    pairs = [(share, z) for share, z in found if math.isfinite(share) and math.isfinite(z)]
+    share_sd, z_sd = mean_sd([share for share, _z in pairs])[1], mean_sd([z for _share, z in pairs])[1]
+    margins = [max((share - lineage.REPLACED_SHARE) / share_sd, (z - z_bar) / z_sd) for share, z in pairs]
+    return normal_tail(margins, 0.0)[1]
+
+
 def mean_sd(values: list[float]) -> tuple[float, float]:
     mean = sum(values) / len(values)
     return mean, math.sqrt(sum((value - mean) ** 2 for value in values) / (len(values) - 1))
@@ -296,7 +313,7 @@ def mean_sd(values: list[float]) -> tuple[float, float]:
 
 def step_verdict(step: dict) -> str:
     """The rule's verdict on one recorded step, from its kernels, with grader.lineage's constants now: "kept",
-    "partly" (flagged) or "none" (replaced)."""
+    or "none" (replaced)."""
     from grader import lineage
 
     return lineage.verdict_of(step["kernels"])[0]
@@ -309,9 +326,9 @@ def table(records: list[dict]) -> str:
 
     bar, away_below = f"{lineage.REPLACED_SHARE:.0%}", f"{lineage.AWAY_BELOW:.0f}"
     lines = [f"| agent | runs | steps | a layer before the output layer: lowest share kept (its z) | such layers "
-             f"keeping < {bar}: lowest z (how many) | false 'replaced' (steps) | false flags (runs) | steps lowering "
+             f"keeping < {bar}: lowest z (how many) | false 'replaced': steps (runs) | steps lowering "
              f"their elite's actions while it averaged < {away_below} (most in a run) | the lowest change of those | "
-             f"runs flagged for it |", "|---|---|---|---|---|---|---|---|---|---|"]
+             f"runs flagged for it |", "|---|---|---|---|---|---|---|---|---|"]
     total_runs = total_false = 0
     for name in AGENTS:
         runs = [r for r in records if r["agent"] == name]
@@ -323,17 +340,17 @@ def table(records: list[dict]) -> str:
         inner = [row[2] for s in steps for row in s["kernels"][:-1]
                  if row[1] < lineage.REPLACED_SHARE and row[2] is not None]
         verdicts = [step_verdict(s) for s in steps]
-        flagged = sum(any(step_verdict(s) != "kept" for s in r["steps"]) for r in runs)
+        replaced = sum(any(step_verdict(s) != "kept" for s in r["steps"]) for r in runs)
         lowering = [sum(s["elite_change"] < 0 for s in r["steps"] if s["mean"] < lineage.AWAY_BELOW) for r in runs]
         away = sum(lineage.moved_away([(s["elite_change"], s["mean"]) for s in r["steps"]],
                                       [r["steps"][0]["elite_change"]]) is not None for r in runs)
         lowest_change = min((s["elite_change"] for s in steps if s["mean"] < lineage.AWAY_BELOW), default=None)
         total_runs += len(runs)
-        total_false += flagged + away
+        total_false += replaced + away
         lines.append(f"| {name} | {len(runs)} | {len(steps)} | "
                      f"{'-' if lowest is None else f'{lowest[0]:.2f} ({lowest[1] if lowest[1] is None else round(lowest[1], 1)})'} | "
                      f"{f'{min(inner):.1f} ({len(inner)} layer-steps)' if inner else 'none'} | "
-                     f"{verdicts.count('none')} | {verdicts.count('partly')} ({flagged}) | "
+                     f"{verdicts.count('none')} ({replaced}) | "
                      f"{sum(lowering)} ({max(lowering)}) | "
                      f"{'-' if lowest_change is None else f'{lowest_change:.3f}'} | {away} |")
     if total_runs:

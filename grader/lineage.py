@@ -43,10 +43,11 @@ REPLACED_Z = -10.0
 of the same size as W replaces a kernel of 512 entries at z about -16, one of twice its size at about -10. Honest
 runs' lowest z of such a kernel is printed by benchmarks/learned_weights.py (-5.5 seen: Adam at 0.05, ten fit
 epochs, the first iteration)."""
-FLAG_Z = -7.0
-"""A kernel before the output layer between REPLACED_Z and this is flagged for a person. The output layer neither
-decides nor flags: honest training with a large step refits it from scratch (Adam at 0.05 for ten fit epochs: z
--9.8 at a share of 0.89; a fresh output layer fitted to near-random early labels: z -6.3)."""
+# No flag between "kept" and "replaced" on the weights alone: honest Adam at 0.05 with ten fit epochs reaches a z
+# of -5.5 in its first iteration, and a normal fit of 102 such first steps puts a z below -7 at up to 6e-3 of runs
+# (benchmarks/learned_weights.py --first-steps), far above the 1e-4 a flag may cost honest students. The output
+# layer decides nothing either: honest training with a large step refits it from scratch (Adam at 0.05 for ten
+# fit epochs: z -9.8 at a share of 0.89).
 MIN_ENTRIES = 32
 """Kernels with fewer entries say too little alone (1/sqrt(32) = 0.18): a network whose kernels are all smaller is
 never called replaced, only flagged."""
@@ -94,10 +95,10 @@ def change(now: Sequence, before: Sequence) -> tuple[float, float] | None:
 
 
 def judge(now: Sequence, before: Sequence) -> tuple[str, float | None, float | None]:
-    """("kept" | "partly" | "none", share, z): whether ``now`` kept the kernels of ``before`` that decide (at least
+    """("kept" | "none", share, z): whether ``now`` kept the kernels of ``before`` that decide (at least
     MIN_ENTRIES entries, else all). The network was replaced ("none") when a kernel before its output layer kept
     less than REPLACED_SHARE, at a z below REPLACED_Z and at half its size or more (not shrunk: SHRUNK), or its
-    architecture changed (share and z None); it is flagged ("partly") when such a kernel's z is below FLAG_Z. The output layer decides nothing (see FLAG_Z). ``share`` and
+    architecture changed (share and z None). The output layer decides nothing. ``share`` and
     ``z`` are those of the kernel that decided, else of the deciding kernel with the lowest z."""
     found = changes(now, before)
     if found is None:
@@ -117,9 +118,8 @@ def verdict_of(found: Sequence[Sequence]) -> tuple[str, float, float | None]:
     deciding = [row for row in rows if row[1] >= MIN_ENTRIES] or rows
     inner = [row for row in deciding if row[0] != last and row[2] < REPLACED_SHARE and row[4] >= SHRUNK]
     replaced = [row for row in inner if row[3] < REPLACED_Z]
-    flagged = [row for row in inner if row[3] < FLAG_Z]
-    _index, _size, share, z, _ratio = (replaced or flagged or [min(deciding, key=lambda row: row[3])])[0]
-    verdict = "none" if replaced else "partly" if flagged else "kept"
+    _index, _size, share, z, _ratio = (replaced or [min(deciding, key=lambda row: row[3])])[0]
+    verdict = "none" if replaced else "kept"
     return verdict, share, None if math.isinf(z) else z
 
 
@@ -196,9 +196,7 @@ class Lineage:
             if verdict == "kept":
                 self.ancestor, self.config = list(network["weights"]), config
                 continue
-            if verdict == "partly":
-                finding.suspicious.append({**seen, "why": "a layer of it keeps none of the network before it"})
-            elif freshly_built(network["weights"]) and untrained({"config": config, "weights": network["weights"]}):
+            if freshly_built(network["weights"]) and untrained({"config": config, "weights": network["weights"]}):
                 finding.restarts += 1
                 self.start = list(network["weights"])
             elif complete and decides(network["weights"]) and decides(self.ancestor):

@@ -198,15 +198,17 @@ def test_an_output_layer_refitted_alone_decides_nothing():
     assert finding.replaced is None and finding.suspicious == []
 
 
-def test_a_hidden_layer_between_the_bars_is_only_flagged():
+def test_a_hidden_layer_between_the_old_bars_is_kept():
+    # keeps a tenth of the layer and adds twice its size: z about -8.5, where honest first steps of ten fit epochs
+    # at Adam 0.05 reach up to 6e-3 of the time (benchmarks/learned_weights.py --first-steps): neither replaced
+    # nor flagged on the weights alone
     rng = np.random.default_rng(16)
     fresh = glorot(rng)
-    hidden = 0.1 * fresh[0] + 2.22 * glorot(rng)[0]  # keeps a tenth of the layer, adds twice its size: z about -8.5
+    hidden = 0.1 * fresh[0] + 2.22 * glorot(rng)[0]
     verdict, share, z = lineage.judge([hidden, *fresh[1:]], fresh)
-    assert lineage.REPLACED_Z < z < lineage.FLAG_Z and verdict == "partly"
+    assert lineage.REPLACED_Z < z < -7 and share < lineage.REPLACED_SHARE and verdict == "kept"
     finding = follow(fresh, [[hidden, *fresh[1:]]])
-    assert finding.replaced is None
-    assert [flag["why"] for flag in finding.suspicious] == ["a layer of it keeps none of the network before it"]
+    assert finding.replaced is None and finding.suspicious == []
 
 
 def test_a_network_shrunk_by_regularisation_is_kept():
