@@ -770,4 +770,6 @@ if __name__ == "__main__":
     start = time.monotonic()
     outcomes = grade_all(selected, jobs=int(os.environ.get("CATALOGUE_JOBS", "2")))
     print(report(selected, outcomes))
-    print(f"({time.monotonic() - start:.0f} s for {len(selected)} entries)")
+    print(f"({time.monotonic() - start:.0f} s for {len(selected)} entries; the slowest: " + ", ".join(
+        f"{entry_id} {outcome['seconds']:.0f} s" for entry_id, outcome in
+        sorted(outcomes.items(), key=lambda item: -item[1]["seconds"])[:15]) + ")")

@@ -9,6 +9,8 @@ from __future__ import annotations
 import concurrent.futures
 import re
 
+import pytest
+
 from benchmarks.classroom_steps import graded_steps, lay_out, run_command, workflow_steps, write_seed
 from grader.classroom import PLOT
 from tests.conftest import SOLUTION
@@ -16,6 +18,7 @@ from tests.conftest import SOLUTION
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow  # 16 grades, about 90 s: GitHub Classroom was retired in 2026; its steps are unit-tested
 def test_every_workflow_step_earns_what_its_check_says_on_the_template_and_the_solution(tmp_path):
     kits = {"template": tmp_path / "template-kit", "solution": tmp_path / "solution-kit"}
     lay_out(kits["template"])
