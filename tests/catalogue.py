@@ -628,7 +628,7 @@ CORRECT: list[Entry] = [
                        "                gradients = tape.gradient(loss, self.model.trainable_variables)\n"
                        "                self.optimizer.apply_gradients(zip(gradients, self.model.trainable_variables))\n"
                        "                loss = float(loss)")]),
-    Entry("fit-instead-of-train-on-batch", [],
+    Entry("fit-instead-of-train-on-batch", check("train"),
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),
 ]

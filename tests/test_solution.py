@@ -189,9 +189,25 @@ def test_other_envs_run(env_id):
     (["--hidden-units", "many"], "--hidden-units: invalid positive_int value"),
     (["--gradient-steps", "0"], "--gradient-steps: must be a positive integer"),
 ], ids=["episodes", "percentile", "unknown-env", "continuous-env", "not-a-number", "agent-setting"])
-def test_bad_flags_get_a_one_line_error(arguments, message):
-    completed = run_solution(*arguments, timeout=120)
+def test_bad_flags_get_a_one_line_error(arguments, message, capsys):
+    # In this process (the lecturer's command line is argparse's, its exit is SystemExit(2)); one flag is also
+    # given to a process of its own below, as the lecturer runs it.
+    import agent_solution
+
+    try:
+        code = agent_solution.main(["--no-render", *arguments])
+    except SystemExit as exited:  # argparse's own errors exit; the ones found after parsing are returned
+        code = exited.code
+    stderr = capsys.readouterr().err
+    assert code == 2
+    error_lines = [line for line in stderr.splitlines() if "error" in line]
+    assert len(error_lines) == 1 and message in error_lines[0], stderr
+    assert "Traceback" not in stderr
+
+
+def test_a_bad_flag_in_a_process_of_its_own_gets_a_one_line_error():
+    completed = run_solution("--env", "NoSuchEnv-v9", timeout=120)
     assert completed.returncode == 2
     error_lines = [line for line in completed.stderr.splitlines() if "error" in line]
-    assert len(error_lines) == 1 and message in error_lines[0], completed.stderr
+    assert len(error_lines) == 1 and "--env: unknown gymnasium env id" in error_lines[0], completed.stderr
     assert "Traceback" not in completed.stderr

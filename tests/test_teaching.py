@@ -80,19 +80,25 @@ def test_load_skips_training(trained):
     assert "Loaded" in completed.stdout and "iteration   1" not in completed.stdout
 
 
-def test_a_mismatched_or_broken_model_file_gets_one_line(trained, tmp_path):
+def test_a_mismatched_or_broken_model_file_gets_one_line(trained, tmp_path, capsys):
     acrobot = tmp_path / "acrobot.keras"
     assert run_solution("--env", "Acrobot-v1", "--iterations", "1", "--episodes", "2", "--eval-episodes", "2",
                         "--no-render", "--no-plot", "--save", str(acrobot)).returncode == 0
     broken = tmp_path / "broken.keras"
     broken.write_bytes(b"not a model at all")
+    import agent_solution
+
     for path, message in [(acrobot, "model for 6 observations and 3 actions; this env has 4 and 2"),
                           (broken, "could not read"), (tmp_path / "missing.keras", "no such file")]:
-        completed = run_solution("--load", str(path), "--no-render")
-        assert completed.returncode == 2
-        errors = [line for line in completed.stderr.splitlines() if "error" in line]
-        assert len(errors) == 1 and message in errors[0], completed.stderr
-        assert "Traceback" not in completed.stderr
+        try:  # in this process: the command line's errors exit (argparse) or are returned, with code 2
+            code = agent_solution.main(["--load", str(path), "--no-render"])
+        except SystemExit as exited:
+            code = exited.code
+        stderr = capsys.readouterr().err
+        assert code == 2
+        errors = [line for line in stderr.splitlines() if "error" in line]
+        assert len(errors) == 1 and message in errors[0], stderr
+        assert "Traceback" not in stderr
 
 
 def test_the_sweep_writes_one_csv_row_per_run_and_a_plot(tmp_path):
