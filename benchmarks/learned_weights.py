@@ -252,7 +252,8 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
     from grader import lineage
 
     lines = [f"| agent | first steps | lowest share kept, mean (sd) | P(share < {lineage.REPLACED_SHARE:g}), bound | "
-             f"lowest z, mean (sd) | P(z < {WEIGHTS_FLAG_Z:g}), bound | P(z < {lineage.REPLACED_Z:g}), bound | "
+             f"lowest z, mean (sd) | P(share < {lineage.REPLACED_SHARE:g} and z < {WEIGHTS_FLAG_Z:g}), bound | "
+             f"P(share < {lineage.REPLACED_SHARE:g} and z < {lineage.REPLACED_Z:g}), bound | "
              f"first step's elite change: lowest, mean (sd) | P(< {lineage.FIRST_STEP_AWAY:g}), bound | P(an "
              f"iteration < {lineage.AWAY_AT_ONCE:g}) per run, bound | flagged per run, bound | replaced per run, "
              f"bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -284,6 +285,11 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
                      f"{first_away:.1e} | {at_once:.1e} | {flagged:.1e} | {replaced:.1e} |")
     lines += ["", f"The highest modelled rate per honest run, each part at its 95 % bound: flagged {worst_flag[0]:.1e} "
                   f"({worst_flag[1]}), called replaced {worst_replaced[0]:.1e} ({worst_replaced[1]})."]
+    later = [(inner_share(step)[0], r["agent"]) for r in records for step in r["steps"][1:]]
+    if later:
+        share, name = min(later)
+        lines.append(f"After the first iteration, the full runs' layers keep at least {share:.2f} ({name}): the "
+                     f"first step is where the weights rule could misfire.")
     for name in CHEATS:
         firsts = [step["elite_change"] for step in first.get(name, {}).values()]
         if firsts:

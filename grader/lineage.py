@@ -267,10 +267,12 @@ AWAY_AT_ONCE = -1.0
 lowest while they learn is printed by benchmarks/learned_weights.py (-0.09, SGD at 0.5); a blend toward a
 controller's, -4.8."""
 AWAY_BELOW = 150.0
-FIRST_STEP_AWAY = -0.03
-"""A fresh network's first fit on its own elite raises the elite's actions (each honest kind's first steps of
-benchmarks/learned_weights.py --first-steps, normal fits: below this at most 1e-4 of the time); labels of a teacher,
-which differ from the random first actions in about half the states, lower them at once."""
+FIRST_STEP_AWAY = -0.05
+"""A fresh network's first fit on its own elite raises the elite's actions, or lowers them a little (an
+L2-regularised network shrinking at once: -0.026 at the lowest of 102 first steps). Normal fits of each honest
+kind's first steps (benchmarks/learned_weights.py --first-steps) put a first step below this at 2e-5 or less at
+their 95 % bounds. Labels of a hand-written teacher, which differ from a fresh network's near-random actions in
+about half the states, lowered them below it in 34 of 50 runs."""
 
 
 def _ordinal(number: int) -> str:
