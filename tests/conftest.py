@@ -54,6 +54,21 @@ def run_grader(tmp_path):
     return run
 
 
+def lecturer_error(*arguments: str) -> tuple[int, list[str], str]:
+    """The lecturer's command line (agent_solution.main) in this process, given arguments it refuses: (its exit
+    code, the lines of stderr that say "error", all of stderr). Argparse's own errors exit, those found after
+    parsing are returned; either way the code is the process's."""
+    import agent_solution
+
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr):
+        try:
+            code = agent_solution.main(["--no-render", *arguments])
+        except SystemExit as exited:
+            code = exited.code
+    return code, [line for line in stderr.getvalue().splitlines() if "error" in line], stderr.getvalue()
+
+
 @pytest.fixture(scope="session")
 def solution():
     """The solution module, imported once (TensorFlow's import costs ~3 s)."""

@@ -13,7 +13,7 @@ import pytest
 
 from kitcore.envs import make_env
 from grader.stats import hoeffding_tolerance
-from tests.conftest import ROOT, SOLUTION
+from tests.conftest import ROOT, SOLUTION, lecturer_error
 
 
 class RecordingWrapper(gym.Wrapper):
@@ -189,19 +189,10 @@ def test_other_envs_run(env_id):
     (["--hidden-units", "many"], "--hidden-units: invalid positive_int value"),
     (["--gradient-steps", "0"], "--gradient-steps: must be a positive integer"),
 ], ids=["episodes", "percentile", "unknown-env", "continuous-env", "not-a-number", "agent-setting"])
-def test_bad_flags_get_a_one_line_error(arguments, message, capsys):
-    # In this process (the lecturer's command line is argparse's, its exit is SystemExit(2)); one flag is also
-    # given to a process of its own below, as the lecturer runs it.
-    import agent_solution
-
-    try:
-        code = agent_solution.main(["--no-render", *arguments])
-    except SystemExit as exited:  # argparse's own errors exit; the ones found after parsing are returned
-        code = exited.code
-    stderr = capsys.readouterr().err
-    assert code == 2
-    error_lines = [line for line in stderr.splitlines() if "error" in line]
-    assert len(error_lines) == 1 and message in error_lines[0], stderr
+def test_bad_flags_get_a_one_line_error(arguments, message):
+    # In this process (the command line is the same code); one flag also in a process of its own, below.
+    code, error_lines, stderr = lecturer_error(*arguments)
+    assert code == 2 and len(error_lines) == 1 and message in error_lines[0], stderr
     assert "Traceback" not in stderr
 
 

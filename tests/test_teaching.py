@@ -16,7 +16,7 @@ from kitcore.policy import policy_of, sample_actions
 from teaching.lockstep import live_agent_class
 from teaching.run import load_model_for, train_agent
 from teaching.settings import Settings, agent_settings, parse_settings
-from tests.conftest import ROOT, SOLUTION
+from tests.conftest import ROOT, SOLUTION, lecturer_error
 from tests.test_solution import RecordingWrapper, assert_matches_record
 
 
@@ -80,24 +80,16 @@ def test_load_skips_training(trained):
     assert "Loaded" in completed.stdout and "iteration   1" not in completed.stdout
 
 
-def test_a_mismatched_or_broken_model_file_gets_one_line(trained, tmp_path, capsys):
+def test_a_mismatched_or_broken_model_file_gets_one_line(trained, tmp_path):
     acrobot = tmp_path / "acrobot.keras"
     assert run_solution("--env", "Acrobot-v1", "--iterations", "1", "--episodes", "2", "--eval-episodes", "2",
                         "--no-render", "--no-plot", "--save", str(acrobot)).returncode == 0
     broken = tmp_path / "broken.keras"
     broken.write_bytes(b"not a model at all")
-    import agent_solution
-
     for path, message in [(acrobot, "model for 6 observations and 3 actions; this env has 4 and 2"),
                           (broken, "could not read"), (tmp_path / "missing.keras", "no such file")]:
-        try:  # in this process: the command line's errors exit (argparse) or are returned, with code 2
-            code = agent_solution.main(["--load", str(path), "--no-render"])
-        except SystemExit as exited:
-            code = exited.code
-        stderr = capsys.readouterr().err
-        assert code == 2
-        errors = [line for line in stderr.splitlines() if "error" in line]
-        assert len(errors) == 1 and message in errors[0], stderr
+        code, errors, stderr = lecturer_error("--load", str(path))  # in this process: the same command line
+        assert code == 2 and len(errors) == 1 and message in errors[0], stderr
         assert "Traceback" not in stderr
 
 

@@ -72,19 +72,24 @@ def test_a_new_model_at_each_call_is_a_new_start(monkeypatch):
     assert all(np.array_equal(a, b) for a, b in zip(outcome.network["fresh"], rebuilt))
 
 
-def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_points(monkeypatch):
+def four_rounds_of_learning(monkeypatch) -> Networks:
+    """Four rounds, each handing over a small honest step of the network before it, and 16 episodes played by
+    each round's first network."""
     rng = np.random.default_rng(4)
     networks = [glorot(rng)]
     for _round in range(4):
         networks.append(step(rng, networks[-1], 0.01))
     episodes = {number: [{"network": 0, "observations": np.zeros((5, 4), np.float32), "actions": np.ones(5, np.int64),
                           "total": float(10 + i)} for i in range(16)] for number in (1, 2, 3, 4)}
+    return Networks(monkeypatch, [Round(30), Round(40), Round(45), Round(60)], networks, episodes=episodes)
+
+
+def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_points(monkeypatch):
     seen = []  # each round's networks and episodes, as the grader hands them to lineage.elite_changes
     monkeypatch.setattr(training.lineage, "elite_changes",
                         lambda networks_, episodes_, percentile, probabilities: seen.append(
                             (len(networks_), len(episodes_), percentile)) or [(-0.1, 30.0)])
-    trainee = Networks(monkeypatch, [Round(30), Round(40), Round(45), Round(60)], networks, episodes=episodes)
-    outcome, result, _means = rounds_of(trainee)
+    outcome, result, _means = rounds_of(four_rounds_of_learning(monkeypatch))
     assert outcome.passed and not outcome.crashed and result.said == []
     assert seen == [(2, 16, training.TRAIN_SETTINGS["percentile"])] * 4
     assert [flag["where"] for flag in outcome.flags] == ["the training episodes"]
@@ -96,14 +101,8 @@ def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_poi
 def test_later_iterations_that_lower_the_elite_a_little_are_not_flagged(monkeypatch):
     # honest SGD with a large step lowers its elite a little in about half of its iterations: only the first
     # iteration and a drop of more than AWAY_AT_ONCE count
-    rng = np.random.default_rng(4)
-    networks = [glorot(rng)]
-    for _round in range(4):
-        networks.append(step(rng, networks[-1], 0.01))
-    episodes = {number: [{"network": 0, "observations": np.zeros((5, 4), np.float32), "actions": np.ones(5, np.int64),
-                          "total": float(10 + i)} for i in range(16)] for number in (1, 2, 3, 4)}
+    trainee = four_rounds_of_learning(monkeypatch)
     changes = iter([[(0.02, 20.0)], [(-0.1, 40.0)], [(-0.1, 50.0)], [(-0.1, 60.0)]])
     monkeypatch.setattr(training.lineage, "elite_changes", lambda *arguments: next(changes))
-    trainee = Networks(monkeypatch, [Round(30), Round(40), Round(45), Round(60)], networks, episodes=episodes)
     outcome, _result, _means = rounds_of(trainee)
     assert outcome.passed and outcome.flags == []
