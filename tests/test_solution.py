@@ -175,10 +175,15 @@ def test_the_same_seed_repeats_the_run(tmp_path):
 
 
 @pytest.mark.parametrize("env_id", ["CartPole-v1", "Acrobot-v1"])
-def test_other_envs_run(env_id):
-    completed = run_solution("--env", env_id, "--iterations", "2", "--episodes", "8", "--eval-episodes", "5")
-    assert completed.returncode == 0, completed.stderr
-    assert "iteration   2" in completed.stdout
+def test_other_envs_run(env_id, tmp_path, monkeypatch, capsys):
+    import agent_solution
+
+    monkeypatch.chdir(tmp_path)  # in this process (no TensorFlow import of its own); its picture lands here
+    code = agent_solution.main(["--no-render", "--env", env_id, "--iterations", "2", "--episodes", "8",
+                                "--eval-episodes", "5"])
+    output = capsys.readouterr()
+    assert code == 0, output.err
+    assert "iteration   2" in output.out
 
 
 @pytest.mark.parametrize("arguments, message", [

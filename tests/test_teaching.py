@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import subprocess
 import sys
 
@@ -178,15 +180,25 @@ def test_every_agent_setting_is_a_flag_whose_default_is_the_class_value(solution
     assert parse_settings(Wider, []).agent["hidden_units"] == 256
 
 
+def lecturer_help(*arguments: str) -> tuple[int, str]:
+    """(exit code, stdout) of the lecturer's command line asked for help, in this process."""
+    import agent_solution
+
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout), pytest.raises(SystemExit) as exited:
+        agent_solution.main([*arguments, "--help"])
+    return exited.value.code, stdout.getvalue()
+
+
 def test_the_help_shows_every_setting_with_its_docstring():
-    completed = run_solution("--help", timeout=120)
-    assert completed.returncode == 0, completed.stderr
+    code, text = lecturer_help()
+    assert code == 0
     for flag, words in [("--hidden-units", "units in the hidden layer"), ("--learning-rate", "Adam's learning rate"),
                         ("--gradient-steps", "gradient steps on each iteration's elite"),
                         ("--episodes", "episodes played per iteration")]:
-        assert flag in completed.stdout and words in " ".join(completed.stdout.split()), flag
-    sweep = run_solution("sweep", "--help", timeout=120)
-    assert sweep.returncode == 0 and "--hidden" in sweep.stdout, sweep.stderr
+        assert flag in text and words in " ".join(text.split()), flag
+    code, text = lecturer_help("sweep")
+    assert code == 0 and "--hidden" in text, text
 
 
 def test_learning_curves_drawn_in_threads_are_the_pictures_drawn_alone(tmp_path):
