@@ -52,8 +52,8 @@ def test_a_record_reads_the_iterations_and_the_evaluation_off_the_report(full_gr
     assert not record["lost"] and not record["fresh_start"]
     lost = full_grades.record_of("solution", 4, results(22.8, output.replace(": solved", ": not solved (needs 195).")
                                                          + "No check-up passed in the first part of the budget (or "
-                                                           "training stalled): the grader trained one fresh agent, "
-                                                           "and evaluated that one."), 30.0, 1, (2, 2, 2), 0.7)
+                                                           "training stalled): the grader trained one fresh agent."),
+                                       30.0, 1, (2, 2, 2), 0.7)
     assert lost["lost"] and lost["fresh_start"] and lost["solved"] == 22.8
 
 
