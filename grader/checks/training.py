@@ -599,11 +599,9 @@ def grader_test(ctx: Context, result: Result, handle: int, test, purpose: str, t
     vector env (network.play_many), seeded from the grader's seed and ``purpose``; the network is read once, as
     in grader_episodes, or ``exported`` is played (a network read before). None (the reason in result) when it
     cannot be read, rebuilt or played."""
-    if exported is not None:
-        pass
-    elif reuse_last:
+    if exported is None and reuse_last:
         exported = ctx.networks[("last", handle)]
-    else:
+    elif exported is None:
         outcome = call(ctx, result, export_model, {"handle": handle}, 60,
                        f"reading self.model (its configuration and weights) to play {during}", None)
         if outcome is None:
