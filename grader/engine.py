@@ -19,7 +19,7 @@ import threading
 import time
 import traceback
 
-from grader import notebook, registry
+from grader import network, notebook, registry
 from grader.check import ERRORS, Check, Context, Result, failing_before, suggest, time_limit
 from grader.messages import Messages, Said, hint
 from grader.child import describe_submission
@@ -313,15 +313,24 @@ class SlowChecks:
             self.cancel(check_id)
 
 
+def plays_network_later(check: Check, later: list[Check]) -> bool:
+    """Whether a later check plays the network and runs through the method ``check`` grades."""
+    return check.method is not None and any(
+        other.plays_network and check.method in other.depends_on for other in later)
+
+
 def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: bool, out=None,
-          alongside: bool = True, secret_seed: bool = False, sandbox_factory=Sandbox) -> tuple[list[Result], float]:
+          alongside: bool = True, secret_seed: bool = False, sandbox_factory=Sandbox,
+          warm_up=network.warm_up) -> tuple[list[Result], float]:
     """Grade one file; prints the report as it goes. Never raises for anything the file does.
 
     ``alongside``: run the slow checks in children of their own, next to the
     others (off in batch mode with several jobs, where the cores are already
     busy). ``secret_seed``: the seed is a hosted grader's secret; the report
     does not print it. ``sandbox_factory``: what runs the file (the unit
-    tests give a scripted one).
+    tests give a scripted one). ``warm_up``: starts what the checks that play
+    the network need (``Check.plays_network``), once a method they depend on
+    passes its check (None: nothing).
     """
     out = out or sys.stdout
     start = time.monotonic()
@@ -358,6 +367,9 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
                 slow.done(check)
             context.results[check.id] = result
             results.append(result)
+            if warm_up is not None and result.passed and plays_network_later(check, checks[number:]):
+                warm_up()
+                warm_up = None
             slow.cancel_hopeless(context)
             print(f"{header} " + check_block(result, verbose), file=out, flush=True)
     finally:

@@ -67,6 +67,12 @@ def _keras():
         return keras
 
 
+def warm_up() -> None:
+    """Start the rebuild process now, in the background, where a grade will soon rebuild a network: its
+    TensorFlow import (3-6 s) then overlaps the checks that run before."""
+    _rebuild_process.SERVER.warm()
+
+
 def rebuild(config: str, weights: list, kept: dict | None = None, remaining: float = float("inf")):
     """The network of this configuration and these weights, rebuilt in the rebuild process, for ``play``.
 

@@ -244,6 +244,7 @@ class _Server:
         self.lock = threading.Lock()
         self.sources: list = []
         """[module name, source] of what the rebuild process runs: grader.network sets them when it is imported."""
+        self.closed = False
 
     def _start(self, deadline: float = float("inf")) -> None:
         self.stop()
@@ -316,11 +317,37 @@ class _Server:
                 self.stop()
                 raise ServerFailed("it sent something that is not data") from None
 
+    def warm(self) -> threading.Thread:
+        """Start the rebuild process in the background (the thread that does), if it is not running, so that the
+        first rebuild does not wait for its TensorFlow import. A start that fails here is left to ``ask``, which
+        starts it again and says why it could not."""
+
+        def start() -> None:
+            with self.lock:
+                if self.closed or (self.process is not None and self.process.poll() is None):
+                    return
+                try:
+                    self._start()
+                except Exception:  # noqa: BLE001 - ask() starts it again and reports the failure
+                    self.stop()
+
+        thread = threading.Thread(target=start, daemon=True, name="grader-rebuild-warm")
+        thread.start()
+        return thread
+
+    def close(self) -> None:
+        """At the grader's exit: stop the rebuild process, and start no other."""
+        self.closed = True
+        self.stop()
+
     def ask(self, request: dict, timeout: float) -> dict:
         """One request, one answer (a dict), within ``timeout`` s (the rebuild process's start, when it must be
         started, included); ServerFailed when there is none."""
         deadline = time.monotonic() + timeout
-        with self.lock:
+        # A start in the background (warm) holds the lock: wait for it no longer than this request may take.
+        if not self.lock.acquire(timeout=max(timeout, 0.001)):
+            raise ServerTimedOut("it took longer than its time limit")
+        try:
             if self.process is None or self.process.poll() is not None:
                 try:
                     self._start(deadline)
@@ -339,6 +366,8 @@ class _Server:
                 self.stop()
                 raise ServerFailed("it answered something that is not an answer")
             return reply
+        finally:
+            self.lock.release()
 
 
 def _read_answers(stream, answers: queue.Queue) -> None:
@@ -362,7 +391,7 @@ def _read_answers(stream, answers: queue.Queue) -> None:
 
 
 SERVER = _Server()
-atexit.register(SERVER.stop)
+atexit.register(SERVER.close)
 
 
 class RemoteNetwork:

@@ -249,3 +249,33 @@ def test_a_rebuild_never_takes_longer_than_the_grade_has_left(monkeypatch):
     with pytest.raises(rebuild_process.NetworkRefused, match="within the grade's time limit"):
         rebuild_process.rebuild(small, [], remaining=20.0)
     assert 19.0 < started[0] <= 20.0
+
+
+def test_a_warm_start_runs_once_and_a_rebuild_waits_for_it_no_longer_than_its_time(monkeypatch):
+    import subprocess
+    import threading
+    import time
+
+    server = rebuild_process._Server()
+    release, starts = threading.Event(), []
+
+    def start(deadline=float("inf")):
+        starts.append(deadline)
+        release.wait(10)
+        server.process = subprocess.Popen(["sleep", "60"], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+
+    monkeypatch.setattr(server, "_start", start)
+    warming = server.warm()
+    time.sleep(0.1)
+    began = time.monotonic()
+    with pytest.raises(rebuild_process.ServerTimedOut):
+        server.ask({"op": "rebuild"}, 0.5)  # the warm start holds the process: not waited on past 0.5 s
+    assert time.monotonic() - began < 2.0
+    release.set()
+    warming.join(10)
+    server.warm().join(10)  # running already: not started again
+    assert starts == [float("inf")]
+    server.close()
+    assert server.process is None
+    server.warm().join(10)  # closed at the grader's exit: nothing more starts
+    assert len(starts) == 1 and server.process is None

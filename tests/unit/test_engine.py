@@ -4,6 +4,7 @@ alongside (and cancelled once it can no longer be earned)."""
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import time
 
@@ -79,10 +80,10 @@ def made_up_checks(monkeypatch):
     return checks
 
 
-def grade(checks, factory, alongside=False, budget=30.0):
+def grade(checks, factory, alongside=False, budget=30.0, warm_up=None):
     out = io.StringIO()
     results, _elapsed = engine.grade("student.py", checks, 1, budget, False, out=out, alongside=alongside,
-                                     sandbox_factory=factory)
+                                     sandbox_factory=factory, warm_up=warm_up)
     return {result.id: result for result in results}, out.getvalue()
 
 
@@ -123,6 +124,25 @@ def test_a_failing_dependency_is_named_once_and_an_error_inside_it_is_not_named_
     inside = raised("boom", functions=["train", "get_samples"])
     results, _report = grade([FIRST, SECOND], Scripted(answer=inside))
     assert results["second"].has("error.fix-first") and not results["second"].has("error.depends-on-failing")
+
+
+PLAYING = dataclasses.replace(SECOND, id="playing", plays_network=True)
+
+
+def test_the_rebuild_process_starts_once_a_method_the_network_check_runs_through_passes(made_up_checks):
+    factory, asked_before = Scripted(), []
+
+    def warm_up():
+        asked_before.append(len(factory.made[0].called(ask)))
+
+    results, _report = grade([FIRST, PLAYING], factory, warm_up=warm_up)
+    assert results["playing"].passed
+    assert asked_before == [1]  # once, after first's question and before playing's
+    for checks, factory in (([FIRST, PLAYING], Scripted(answer=2)),  # first failed: playing is hopeless
+                            ([FIRST, SECOND], Scripted()),  # nothing plays the network
+                            ([PLAYING, FIRST], Scripted())):  # nothing left to play it
+        grade(checks, factory, warm_up=warm_up)
+        assert asked_before == [1]
 
 
 def test_a_bug_of_the_graders_own_costs_that_check_only(made_up_checks):
