@@ -157,7 +157,7 @@ class Check:
     """Its share of the --budget, beside the other selected checks that train for the budget (training_time None)."""
     plays_network: bool = False
     """It plays the agent's network in the grader's rebuild process (``grader.network``): the engine starts that
-    process once a method it depends on passes its check, so its TensorFlow import overlaps the checks between."""
+    process once a method it depends on passes its check, so its start overlaps the checks between."""
 
 
 def time_limit(checks, budget: float) -> float:

@@ -1,8 +1,11 @@
 """The agent's network, rebuilt where no student code runs: what plays every counted episode of train and solved.
 
 The child sends only data: the network's Keras configuration (JSON) and its
-weights. That configuration is rebuilt with Keras' safe mode and no custom
-objects, so only Keras' built-in layers can be made: a ``Lambda`` layer, a
+weights. A ``keras.Sequential`` of Keras' own Dense layers is read from that
+configuration and computed with NumPy (``dense_stack``: nothing of it runs,
+and no Keras is imported for it); any other configuration is rebuilt with
+Keras' safe mode and no custom objects, so only Keras' built-in layers can
+be made: a ``Lambda`` layer, a
 layer or model class of the submission's own, or a custom activation
 function is refused (``NetworkRefused``), since it is code that would run
 outside the student's process and could carry a hand-written controller.
@@ -32,7 +35,7 @@ from grader import containment as _containment, wire as _wire
 from grader import rebuild_process as _rebuild_process  # imported with the grader, before any child ran
 from kitcore import envs as _envs, policy as _policy
 from kitcore.envs import make_env
-from kitcore.policy import are_probability_rows, policy_of, sample_actions
+from kitcore.policy import ACTIVATIONS, are_probability_rows, dense_pass, policy_of, sample_actions
 
 SERVER_MODULES = (_wire, _envs, _policy, _containment, _rebuild_process)
 """What the rebuild process runs besides this module (which comes last): their sources are read once, when this
@@ -40,7 +43,7 @@ module is imported (with the grader, before any child ran), and handed to it, so
 kit's folder (grader.rebuild_process)."""
 
 _KERAS = threading.Lock()
-"""Keras is imported here only when a network is first rebuilt (about 3 s), once per grader process."""
+"""Keras is imported here only when a network that is not a stack of Dense layers is first rebuilt (3-6 s)."""
 
 
 NetworkRefused = _rebuild_process.NetworkRefused
@@ -68,8 +71,8 @@ def _keras():
 
 
 def warm_up() -> None:
-    """Start the rebuild process now, in the background, where a grade will soon rebuild a network: its
-    TensorFlow import (3-6 s) then overlaps the checks that run before."""
+    """Start the rebuild process now, in the background, where a grade will soon rebuild a network: its start
+    then overlaps the checks that run before."""
     _rebuild_process.SERVER.warm()
 
 
@@ -86,17 +89,124 @@ def rebuild(config: str, weights: list, kept: dict | None = None, remaining: flo
     return _rebuild_process.rebuild(config, weights, kept, remaining)
 
 
-def rebuild_here(config: str, weights: list, kept: dict | None = None) -> Callable[[np.ndarray], np.ndarray]:
+class NeedsKeras(Exception):
+    """Only Keras can rebuild this network, and this rebuild process did not import it (``rebuild_here``)."""
+
+
+DENSE_KEYS = {"name", "trainable", "dtype", "units", "activation", "use_bias", "kernel_initializer",
+              "bias_initializer", "kernel_regularizer", "bias_regularizer", "activity_regularizer",
+              "kernel_constraint", "bias_constraint", "quantization_config", "lora_rank", "lora_alpha"}
+"""What a built-in Dense layer's configuration holds (Keras 3); a key beyond these leaves the network to Keras."""
+LAYER_KEYS = {"module", "class_name", "config", "registered_name", "build_config", "compile_config"}
+
+
+class DenseStack:
+    """A ``keras.Sequential`` of ``keras.Input`` and built-in Dense layers with known activations, read from its
+    configuration alone: rebuilt with NumPy (``kitcore.policy.dense_pass``), the numbers ``policy_of`` computes
+    from the Keras model, without importing Keras (3-6 s in the rebuild process)."""
+
+    def __init__(self, inputs: int, layers: list[tuple[int, bool, str]]):
+        self.inputs = inputs
+        self.layers = layers
+        """(units, use_bias, activation) of each Dense layer, in order."""
+
+    def policy(self, weights: list) -> Callable[[np.ndarray], np.ndarray] | None:
+        """The forward pass with these weights (Keras' set_weights order: each layer's kernel, then its bias),
+        cast to float32 as set_weights does; None when they do not fit (Keras then says how)."""
+        arrays, layers, width = list(weights), [], self.inputs
+        for units, use_bias, activation in self.layers:
+            if len(arrays) < 1 + use_bias:
+                return None
+            kernel = np.asarray(arrays.pop(0))
+            bias = np.asarray(arrays.pop(0)) if use_bias else None
+            if kernel.shape != (width, units) or (bias is not None and bias.shape != (units,)):
+                return None
+            if not (np.issubdtype(kernel.dtype, np.number) and (bias is None or np.issubdtype(bias.dtype, np.number))):
+                return None
+            layers.append((kernel.astype(np.float32), None if bias is None else bias.astype(np.float32), activation))
+            width = units
+        return None if arrays else dense_pass(layers)
+
+
+def _plain(entry, module: str, class_name: str | None = None) -> bool:
+    """Whether ``entry`` is a serialized built-in Keras object of ``module`` (of ``class_name``, if given)."""
+    return (isinstance(entry, dict) and entry.get("module") == module and entry.get("registered_name") is None
+            and (class_name is None or entry.get("class_name") == class_name))
+
+
+def _float32(dtype) -> bool:
+    return dtype in (None, "float32") or (_plain(dtype, "keras", "DTypePolicy")
+                                          and dtype.get("config") == {"name": "float32"})
+
+
+def dense_stack(config: str) -> DenseStack | None:
+    """The configuration as a DenseStack, or None for any other network (then Keras rebuilds it): anything not
+    exactly a Sequential of an InputLayer of shape (None, d) and built-in float32 Dense layers, without quantization
+    or LoRA, whose initializers, regularizers and constraints are Keras' own, goes to Keras."""
+    try:
+        tree = json.loads(config)
+    except (ValueError, TypeError, RecursionError):
+        return None
+    if not (_plain(tree, "keras", "Sequential") and set(tree) <= LAYER_KEYS and isinstance(tree.get("config"), dict)
+            and _float32(tree["config"].get("dtype"))):
+        return None
+    entries = tree["config"].get("layers")
+    if not isinstance(entries, list) or len(entries) < 2 or not all(
+            isinstance(entry, dict) and set(entry) <= LAYER_KEYS and isinstance(entry.get("config"), dict)
+            for entry in entries):
+        return None
+    first, *dense = entries
+    shape = first["config"].get("batch_shape")
+    if not (_plain(first, "keras.layers", "InputLayer") and isinstance(shape, list) and len(shape) == 2
+            and shape[0] is None and type(shape[1]) is int and shape[1] > 0 and _float32(first["config"].get("dtype"))
+            and not any(first["config"].get(flag) for flag in ("sparse", "ragged", "optional"))):
+        return None
+    layers = []
+    for entry in dense:
+        layer = entry["config"]
+        units, use_bias, activation = layer.get("units"), layer.get("use_bias", True), layer.get("activation")
+        if not (_plain(entry, "keras.layers", "Dense") and set(layer) <= DENSE_KEYS and type(units) is int
+                and units > 0 and type(use_bias) is bool and isinstance(activation, str) and activation in ACTIVATIONS
+                and _float32(layer.get("dtype")) and layer.get("quantization_config") is None
+                and not layer.get("lora_rank")):
+            return None
+        for key in ("kernel_initializer", "bias_initializer", "kernel_regularizer", "bias_regularizer",
+                    "activity_regularizer", "kernel_constraint", "bias_constraint"):
+            part = layer.get(key)
+            if part is not None and not (isinstance(part, dict) and part.get("registered_name") is None
+                                         and part.get("module") in ("keras.initializers", "keras.regularizers",
+                                                                    "keras.constraints")):
+                return None
+        layers.append((units, use_bias, activation))
+    return DenseStack(shape[1], layers)
+
+
+def rebuild_here(config: str, weights: list, kept: dict | None = None,
+                 keras_allowed: bool = True) -> Callable[[np.ndarray], np.ndarray]:
     """observations (n, d) -> action probabilities (n, a), from a network's configuration and weights, in this
     process (the rebuild process's own work).
 
+    A stack of Dense layers (``dense_stack``) is rebuilt with NumPy; any
+    other network with Keras' safe mode, or, where ``keras_allowed`` is
+    False (a rebuild process that did not import Keras), NeedsKeras.
     ``kept`` (a dict the caller keeps) holds the networks already rebuilt, by
     configuration, so a check-up after each round costs only the new weights.
     Raises NetworkRefused when only the submission's code could build it.
     """
-    keras = _keras()
     kept = {} if kept is None else kept
+    if config not in kept:
+        stack = dense_stack(config)
+        if stack is not None:
+            kept[config] = stack
     model = kept.get(config)
+    if isinstance(model, DenseStack):
+        policy = model.policy(weights)
+        if policy is not None:
+            return policy
+        model = None  # weights that do not fit: Keras says how
+    if not keras_allowed:
+        raise NeedsKeras()
+    keras = _keras()
     if model is None:
         try:
             model = keras.saving.deserialize_keras_object(json.loads(config), custom_objects=None, safe_mode=True)

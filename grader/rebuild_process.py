@@ -53,7 +53,7 @@ MAX_OUTPUT = 100_000
 MAX_DIMENSION = 100_000
 """The largest size anywhere in a layer's configuration (units, repeats, shapes)."""
 START_TIMEOUT = 120.0
-"""Seconds for the rebuild process to import Keras and confine itself."""
+"""Seconds for the rebuild process to start (its imports, Keras' where it needs it) and confine itself."""
 REBUILD_TIMEOUT = 120.0
 """The most seconds one rebuild may take, the rebuild process's start included; less when the grade has less left."""
 LEAST_REBUILD_SECONDS = 1.0
@@ -245,6 +245,9 @@ class _Server:
         self.sources: list = []
         """[module name, source] of what the rebuild process runs: grader.network sets them when it is imported."""
         self.closed = False
+        self.keras = False
+        """Whether the rebuild process imports Keras at its start: from the first network that is not a stack of
+        Dense layers on (``network.dense_stack``), which the process without it answers with "needs_keras"."""
 
     def _start(self, deadline: float = float("inf")) -> None:
         self.stop()
@@ -266,7 +269,7 @@ class _Server:
                 "workdir": self.home, "submission": [],
                 "python": containment.python_folders(KIT_ROOT, [os.path.expanduser("~"), KIT_ROOT, os.getcwd()]),
                 "active": chosen != "off" and sys.platform.startswith("linux")}
-        setup = {"modules": self.sources, "plan": plan}
+        setup = {"modules": self.sources, "plan": plan, "keras": self.keras}
         _write_frame(self.process.stdin, json.dumps(setup).encode("utf-8"))
         reply = self._reply(min(time.monotonic() + START_TIMEOUT, deadline))
         if reply != {"ready": True}:
@@ -317,10 +320,33 @@ class _Server:
                 self.stop()
                 raise ServerFailed("it sent something that is not data") from None
 
+    def _start_within(self, deadline: float) -> None:
+        """Start it (ServerFailed, with why, when that fails)."""
+        try:
+            self._start(deadline)
+        except ServerFailed:
+            raise
+        except Exception as error:  # noqa: BLE001 - the grader's own failure, said as such
+            self.stop()
+            raise ServerFailed(f"it could not be started ({type(error).__name__}: {error})") from None
+
+    def _request(self, request: dict, deadline: float) -> dict:
+        """Send one request to the running rebuild process; its answer (a dict)."""
+        try:
+            _write_frame(self.process.stdin, wire.dumps(request))
+        except (OSError, ValueError):
+            self.stop()
+            raise ServerFailed("it was not there to ask") from None
+        reply = self._reply(deadline)
+        if not isinstance(reply, dict):
+            self.stop()
+            raise ServerFailed("it answered something that is not an answer")
+        return reply
+
     def warm(self) -> threading.Thread:
         """Start the rebuild process in the background (the thread that does), if it is not running, so that the
-        first rebuild does not wait for its TensorFlow import. A start that fails here is left to ``ask``, which
-        starts it again and says why it could not."""
+        first rebuild does not wait for its imports. A start that fails here is left to ``ask``, which starts it
+        again and says why it could not."""
 
         def start() -> None:
             with self.lock:
@@ -349,22 +375,13 @@ class _Server:
             raise ServerTimedOut("it took longer than its time limit")
         try:
             if self.process is None or self.process.poll() is not None:
-                try:
-                    self._start(deadline)
-                except ServerFailed:
-                    raise
-                except Exception as error:  # noqa: BLE001 - the grader's own failure, said as such
-                    self.stop()
-                    raise ServerFailed(f"it could not be started ({type(error).__name__}: {error})") from None
-            try:
-                _write_frame(self.process.stdin, wire.dumps(request))
-            except (OSError, ValueError):
-                self.stop()
-                raise ServerFailed("it was not there to ask") from None
-            reply = self._reply(deadline)
-            if not isinstance(reply, dict):
-                self.stop()
-                raise ServerFailed("it answered something that is not an answer")
+                self._start_within(deadline)
+            reply = self._request(request, deadline)
+            if reply == {"needs_keras": True} and not self.keras:
+                # A network only Keras can rebuild: a rebuild process that imports it, from now on.
+                self.keras = True
+                self._start_within(deadline)
+                reply = self._request(request, deadline)
             return reply
         finally:
             self.lock.release()
@@ -536,13 +553,17 @@ def _read_frame(stream) -> bytes:
 
 
 def serve(stdin, out, setup: dict) -> None:
-    """The rebuild process: import Keras, confine itself, then answer requests until the grader hangs up."""
+    """The rebuild process: import gymnasium (and Keras, where ``setup["keras"]`` asks for it), confine itself, then
+    answer requests until the grader hangs up; a network only Keras can rebuild, where it was not imported, is
+    answered "needs_keras" (the grader starts it again with Keras)."""
     import collections
 
     network = sys.modules[setup["modules"][-1][0]]
+    keras_allowed = bool(setup.get("keras"))
     try:
         import gymnasium  # noqa: F401
-        import keras  # noqa: F401
+        if keras_allowed:  # a stack of Dense layers needs no Keras (network.dense_stack): imported only when asked
+            import keras  # noqa: F401
     except Exception as error:  # noqa: BLE001
         _write_frame(out, wire.dumps({"error": f"{type(error).__name__}: {error}"[:300]}))
         return
@@ -565,7 +586,7 @@ def serve(stdin, out, setup: dict) -> None:
         except EOFError:
             os._exit(0)
         try:
-            reply = _answer(network, request, models)
+            reply = _answer(network, request, models, keras_allowed)
         except Exception as error:  # noqa: BLE001 - whatever the network does, an answer
             reply = {"error": f"{type(error).__name__}: {str(error)[:300]}"}
         while len(models) > 8:
@@ -573,9 +594,11 @@ def serve(stdin, out, setup: dict) -> None:
         _write_frame(out, wire.dumps(reply))
 
 
-def _answer(network, request: dict, models) -> dict:
+def _answer(network, request: dict, models, keras_allowed: bool = True) -> dict:
     try:
-        policy = network.rebuild_here(request["config"], request["weights"], models)
+        policy = network.rebuild_here(request["config"], request["weights"], models, keras_allowed)
+    except network.NeedsKeras:
+        return {"needs_keras": True}
     except network.NetworkRefused as refusal:
         return {"refused": str(refusal)}
     models.move_to_end(request["config"])

@@ -63,12 +63,20 @@ def policy_of(model) -> Callable[[np.ndarray], np.ndarray]:
                            for layer in layers)
     if not dense:
         return lambda observations: np.asarray(model.predict_on_batch(observations))
-    steps = [(layer.get_weights(), ACTIVATIONS[layer.activation.__name__]) for layer in layers]
+    return dense_pass([(kernel, bias[0] if bias else None, layer.activation.__name__)
+                       for layer in layers for kernel, *bias in [layer.get_weights()]])
+
+
+def dense_pass(layers: list[tuple[np.ndarray, np.ndarray | None, str]]) -> Callable[[np.ndarray], np.ndarray]:
+    """observations (n, d) -> outputs, through Dense layers given as (kernel, bias or None, activation name in
+    ACTIVATIONS): what ``policy_of`` computes for a Keras stack of Dense layers, and the grader's rebuild process
+    for a configuration that is one (``grader.network.dense_stack``)."""
+    steps = [(kernel, bias, ACTIVATIONS[name]) for kernel, bias, name in layers]
 
     def probabilities(observations: np.ndarray) -> np.ndarray:
         values = np.asarray(observations, dtype=np.float32)
-        for (kernel, *bias), activation in steps:
-            values = values @ kernel + (bias[0] if bias else 0.0)
+        for kernel, bias, activation in steps:
+            values = values @ kernel + (bias if bias is not None else 0.0)
             values = activation(values)
         return values
 

@@ -61,16 +61,51 @@ def test_the_rebuild_process_imports_nothing_from_where_the_grader_runs(tmp_path
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
     model = keras.Sequential([keras.Input((4,)), keras.layers.Dense(8, activation="relu"),
                               keras.layers.Dense(2, activation="softmax")])
+    # A stack of Dense layers is rebuilt without Keras; a Dropout layer needs Keras: the rebuild process is started
+    # again with it, and that import too reads nothing from here.
+    dropout = keras.Sequential([keras.Input((4,)), keras.layers.Dense(8, activation="relu"),
+                                keras.layers.Dropout(0.1), keras.layers.Dense(2, activation="softmax")])
     server = rebuild_process._Server()
     server.sources = network.SOURCES
+    played = []
     try:
-        request = {"op": "episodes", "config": model.to_json(), "weights": model.get_weights(),
-                   "env_id": "CartPole-v0", "seeds": [1, 2], "timeout": 30.0, "give_up_below": None}
-        played = server.ask(request, 120)
+        for built in (model, dropout):
+            request = {"op": "episodes", "config": built.to_json(), "weights": built.get_weights(),
+                       "env_id": "CartPole-v0", "seeds": [1, 2], "timeout": 30.0, "give_up_below": None}
+            played.append(server.ask(request, 120))
+            played[-1]["keras"] = server.keras
     finally:
         server.stop()
-    assert len(played["totals"]) == 2, played
+    assert [len(reply["totals"]) for reply in played] == [2, 2], played
+    assert [reply["keras"] for reply in played] == [False, True]
     assert not marker.exists()
+
+
+def test_a_stack_of_dense_layers_rebuilt_without_keras_computes_what_keras_computes():
+    import keras
+
+    from grader import network
+    from kitcore.policy import policy_of
+
+    observations = np.random.default_rng(0).normal(size=(64, 4)).astype(np.float32)
+    networks = [
+        [keras.layers.Dense(16, activation="relu"), keras.layers.Dense(2, activation="softmax")],
+        [keras.layers.Dense(128, activation="tanh"), keras.layers.Dense(64, activation="sigmoid", use_bias=False),
+         keras.layers.Dense(2, activation="softmax")],
+        [keras.layers.Dense(32, activation="relu", kernel_regularizer=keras.regularizers.L2(1e-3),
+                            kernel_initializer="he_normal"), keras.layers.Dense(2, activation="softmax")],
+        [keras.layers.Dense(32, activation="relu"), keras.layers.Dense(2), keras.layers.Softmax()],
+    ]
+    for number, layers in enumerate(networks):
+        model = keras.Sequential([keras.Input((4,)), *layers])
+        stack = network.dense_stack(model.to_json())
+        if number == 3:  # a Softmax layer: Keras rebuilds it, and policy_of asks predict_on_batch
+            assert stack is None
+            continue
+        assert stack is not None, model.to_json()
+        ours = stack.policy(model.get_weights())(observations)
+        assert np.array_equal(ours, policy_of(model)(observations))  # the very numbers of the Keras path
+        assert np.allclose(ours, model.predict_on_batch(observations), atol=1e-5)
 
 
 def test_where_the_kernel_contains_nothing_grading_goes_on_and_the_header_says_so(run_grader, monkeypatch):
