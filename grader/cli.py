@@ -13,6 +13,7 @@ import contextlib
 import math
 import os
 import sys
+import threading
 from typing import Callable
 
 from grader import (actions, batch, classroom, classroom50, containment, engine, gradescope_defaults, messages,
@@ -304,6 +305,9 @@ def parse_grading(argv: list[str]) -> argparse.Namespace:
     return arguments
 
 
+_PARSING = threading.Lock()
+
+
 def main(argv: list[str] | None = None, out=None, err=None) -> int:
     """The command line; ``out`` and ``err`` default to sys.stdout and sys.stderr."""
     out = out or sys.stdout
@@ -315,7 +319,9 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):  # argparse's --help and errors
             return OWN_MAIN[command](argv, out, err, packaging.grader_files)
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):  # argparse's --help and errors
+        # argparse's --help and errors; one call at a time, since sys.stdout is the process's: grades run side by
+        # side in one process (the catalogue's) would otherwise restore each other's and leave one in place
+        with _PARSING, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             arguments = parse_command(command, argv[1:]) if command else parse_grading(argv)
     except SystemExit as exit_request:  # argparse has printed --help, or a one-line error
         return int(exit_request.code or 0)

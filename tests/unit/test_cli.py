@@ -317,3 +317,27 @@ def test_classroom_writes_the_workflow_into_a_repository(tmp_path):
     code, out, _err = run("classroom", "--out", str(tmp_path), "--budget", "300")
     assert code == 0 and "wrote .github/workflows/classroom.yml" in out and "GRADER_SEED" in out
     assert "--budget 300" in (tmp_path / classroom.WORKFLOW).read_text(encoding="utf-8")
+
+
+def test_command_lines_parsed_side_by_side_leave_sys_stdout_as_it_was():
+    """The catalogue grades in threads of one process: argparse's redirection of sys.stdout must not leave one
+    thread's buffer in place of the real stream (its final report was lost that way)."""
+    import sys
+    import threading
+
+    real_out, real_err = sys.stdout, sys.stderr
+    start = threading.Barrier(8)
+    said = []
+
+    def parse_badly() -> None:
+        start.wait()
+        for _ in range(15):
+            said.append(run("--no-such-flag")[2])
+
+    threads = [threading.Thread(target=parse_badly) for _ in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sys.stdout is real_out and sys.stderr is real_err
+    assert len(said) == 120 and all("--no-such-flag" in text for text in said)
