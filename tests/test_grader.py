@@ -166,6 +166,9 @@ def test_solved_run_alongside_is_stopped_as_soon_as_train_shows_it_cannot_be_ear
     assert "started alongside" not in run.output and multiprocessing.active_children() == []
 
 
+@pytest.mark.slow  # 30 s of waiting, kept out of CI's 20 minutes: the catalogue's endless-loop entry waits for the
+# same time limit in a real process, and tests/unit/test_check_train.py and test_check_solved.py hold train and
+# solved not attempted after it; run with -m slow
 def test_a_get_samples_that_never_ends_costs_its_time_limit_once(run_grader, tmp_path):
     endless = tmp_path / "endless.py"
     endless.write_text(SOLUTION.read_text().replace(
