@@ -320,6 +320,9 @@ class _Server:
                 self.stop()
                 raise ServerFailed("it sent something that is not data") from None
 
+    def _running(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
     def _start_within(self, deadline: float) -> None:
         """Start it (ServerFailed, with why, when that fails)."""
         try:
@@ -350,7 +353,7 @@ class _Server:
 
         def start() -> None:
             with self.lock:
-                if self.closed or (self.process is not None and self.process.poll() is None):
+                if self.closed or self._running():
                     return
                 try:
                     self._start()
@@ -374,7 +377,7 @@ class _Server:
         if not self.lock.acquire(timeout=max(timeout, 0.001)):
             raise ServerTimedOut("it took longer than its time limit")
         try:
-            if self.process is None or self.process.poll() is not None:
+            if not self._running():
                 self._start_within(deadline)
             reply = self._request(request, deadline)
             if reply == {"needs_keras": True} and not self.keras:

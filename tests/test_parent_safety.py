@@ -94,18 +94,18 @@ def test_a_stack_of_dense_layers_rebuilt_without_keras_computes_what_keras_compu
          keras.layers.Dense(2, activation="softmax")],
         [keras.layers.Dense(32, activation="relu", kernel_regularizer=keras.regularizers.L2(1e-3),
                             kernel_initializer="he_normal"), keras.layers.Dense(2, activation="softmax")],
-        [keras.layers.Dense(32, activation="relu"), keras.layers.Dense(2), keras.layers.Softmax()],
     ]
-    for number, layers in enumerate(networks):
+    for layers in networks:
         model = keras.Sequential([keras.Input((4,)), *layers])
         stack = network.dense_stack(model.to_json())
-        if number == 3:  # a Softmax layer: Keras rebuilds it, and policy_of asks predict_on_batch
-            assert stack is None
-            continue
         assert stack is not None, model.to_json()
         ours = stack.policy(model.get_weights())(observations)
         assert np.array_equal(ours, policy_of(model)(observations))  # the very numbers of the Keras path
         assert np.allclose(ours, model.predict_on_batch(observations), atol=1e-5)
+    # A Softmax layer: Keras rebuilds it (and policy_of asks predict_on_batch).
+    softmax_layer = keras.Sequential([keras.Input((4,)), keras.layers.Dense(32, activation="relu"),
+                                      keras.layers.Dense(2), keras.layers.Softmax()])
+    assert network.dense_stack(softmax_layer.to_json()) is None
 
 
 def test_where_the_kernel_contains_nothing_grading_goes_on_and_the_header_says_so(run_grader, monkeypatch):

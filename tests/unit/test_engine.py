@@ -138,11 +138,12 @@ def test_the_rebuild_process_starts_once_a_method_the_network_check_runs_through
     results, _report = grade([FIRST, PLAYING], factory, warm_up=warm_up)
     assert results["playing"].passed
     assert asked_before == [1]  # once, after first's question and before playing's
-    for checks, factory in (([FIRST, PLAYING], Scripted(answer=2)),  # first failed: playing is hopeless
-                            ([FIRST, SECOND], Scripted()),  # nothing plays the network
-                            ([PLAYING, FIRST], Scripted())):  # nothing left to play it
-        grade(checks, factory, warm_up=warm_up)
-        assert asked_before == [1]
+    started_again = []
+    for checks, other in (([FIRST, PLAYING], Scripted(answer=2)),  # first failed: playing is hopeless
+                          ([FIRST, SECOND], Scripted()),  # nothing plays the network
+                          ([PLAYING, FIRST], Scripted())):  # nothing left to play it
+        grade(checks, other, warm_up=lambda: started_again.append(checks))
+    assert started_again == []
 
 
 def test_a_bug_of_the_graders_own_costs_that_check_only(made_up_checks):
