@@ -325,7 +325,7 @@ BOOTSTRAP = 1000
 
 
 def test_outcome(test, pool: np.ndarray, rng: np.random.Generator, resample: bool) -> tuple[bool, int]:
-    """(decision, episodes played) of a grader.stats.MeanTest on a pool: its episodes in order, or resampled."""
+    """(decision, episodes played) of a grader.evidence.stats.MeanTest on a pool: its episodes in order, or resampled."""
     played = 0
     while True:
         played += test.next_stage(played)

@@ -11,9 +11,7 @@ lays out the checkout (the solution, or the untouched template, as
 ``agent_template.py``, committed with git), and autograder.py runs with a
 new virtual environment's Python, so it installs the kit's packages itself,
 then grades. The install and the grade are timed apart (the install's time
-from the autograder's own log line). The successor of
-``benchmarks/classroom_steps.py``, which times GitHub Classroom's retired
-per-check workflow.
+from the autograder's own log line).
 """
 
 from __future__ import annotations

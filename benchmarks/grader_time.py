@@ -19,7 +19,7 @@ pair), because this machine's speed drifts more from minute to minute than
 most changes gain.
 
 With ``--containment PAIRS`` it measures what containing the submission's
-process costs (``grader.containment``): a child started and ended
+process costs (``grader.sandbox.containment``): a child started and ended
 (``Sandbox.start`` then ``close``, importing TensorFlow and the solution)
 with containment on and off, alternately, then the template and ``--quick``
 as whole runs (``GRADER_CONTAINMENT=auto`` against ``off``).
@@ -116,7 +116,7 @@ def compare(other: Path, pairs: int) -> None:
 CHILD = """
 import json, sys, time
 sys.path.insert(0, {root!r})
-from grader import containment, sandbox
+from grader.sandbox import containment, runner as sandbox
 if __name__ == "__main__":
     containment.set_mode({mode!r})
     child = sandbox.Sandbox({path!r}, 1)

@@ -1,4 +1,4 @@
-"""How honest training changes a network, against the rule that calls a network replaced (grader/lineage.py).
+"""How honest training changes a network, against the rule that calls a network replaced (grader/evidence/lineage.py).
 
     python benchmarks/learned_weights.py                  # record what is missing (3 runs per agent), then the table
     python benchmarks/learned_weights.py --runs 1 --agents solution,textbook    # a quick look
@@ -9,7 +9,7 @@ small variants of it; the textbook agent with one fit epoch; several
 epochs, learning rates, sizes, SGD, an L2-regularised network; the
 student-style agent) train for ``--iterations`` iterations of 16 episodes.
 After every iteration, the network is compared with the one before it as
-the grader compares every pair of networks in a row (grader.lineage.change:
+the grader compares every pair of networks in a row (grader.evidence.lineage.change:
 the share of each kernel kept, and z). The table gives, per agent, the
 lowest share a layer kept and the z of those that kept almost none, how many steps the rule
 called replaced or flagged (false flags: every agent here is honest), and
@@ -121,7 +121,7 @@ def record(name: str, seed: int, iterations: int) -> dict:
     import keras
     import numpy as np
 
-    from grader import lineage
+    from grader.evidence import lineage
     from kitcore.envs import make_env
     from kitcore.policy import policy_of
 
@@ -204,14 +204,14 @@ def load_first_steps() -> dict[str, dict[str, dict]]:
 
 
 WEIGHTS_FLAG_Z = -7.0
-"""Where a flag on the weights alone was (between it and REPLACED_Z): the table shows why grader.lineage has none."""
+"""Where a flag on the weights alone was (between it and REPLACED_Z): the table shows why grader.evidence.lineage has none."""
 
 
 def inner_share(step: dict) -> tuple[float, float]:
     """(the lowest share, the lowest z) of the kernels before the output layer with MIN_ENTRIES entries or more:
     "replaced" needs one with a share below REPLACED_SHARE and a z below REPLACED_Z, so the chance of either alone
     bounds it."""
-    from grader import lineage
+    from grader.evidence import lineage
 
     rows = [row for row in step["kernels"][:-1] if row[0] >= lineage.MIN_ENTRIES]
     if not rows:
@@ -249,7 +249,7 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
     - An iteration while it learns lowering them by more than AWAY_AT_ONCE (fitted on every such step's change,
       times the most such steps a run had).
     """
-    from grader import lineage
+    from grader.evidence import lineage
 
     lines = [f"| agent | first steps | lowest share kept, mean (sd) | P(share < {lineage.REPLACED_SHARE:g}), bound | "
              f"lowest z, mean (sd) | P(share < {lineage.REPLACED_SHARE:g} and z < {WEIGHTS_FLAG_Z:g}), bound | "
@@ -304,7 +304,7 @@ def margin_tail(found: list[tuple[float, float]], z_bar: float) -> float:
     """The 95 % bound on P(share < REPLACED_SHARE and z < z_bar), from a normal fit of each step's margin to that
     event, max((share - REPLACED_SHARE) / sd(share), (z - z_bar) / sd(z)): below 0 exactly when both are under their
     bars. (Share and z of a step go together, so the event is rarer than either alone.)"""
-    from grader import lineage
+    from grader.evidence import lineage
 
     pairs = [(share, z) for share, z in found if math.isfinite(share) and math.isfinite(z)]
     share_sd, z_sd = mean_sd([share for share, _z in pairs])[1], mean_sd([z for _share, z in pairs])[1]
@@ -318,9 +318,9 @@ def mean_sd(values: list[float]) -> tuple[float, float]:
 
 
 def step_verdict(step: dict) -> str:
-    """The rule's verdict on one recorded step, from its kernels, with grader.lineage's constants now: "kept",
+    """The rule's verdict on one recorded step, from its kernels, with grader.evidence.lineage's constants now: "kept",
     or "none" (replaced)."""
-    from grader import lineage
+    from grader.evidence import lineage
 
     return lineage.verdict_of(step["kernels"])[0]
 
@@ -328,7 +328,7 @@ def step_verdict(step: dict) -> str:
 def table(records: list[dict]) -> str:
     """Per agent: the lowest share a layer before the output layer kept, the lowest z of such a layer that kept less
     than REPLACED_SHARE (what "replaced" needs, below REPLACED_Z), the false verdicts, and the elite changes."""
-    from grader import lineage
+    from grader.evidence import lineage
 
     bar, away_below = f"{lineage.REPLACED_SHARE:.0%}", f"{lineage.AWAY_BELOW:.0f}"
     lines = [f"| agent | runs | steps | a layer before the output layer: lowest share kept (its z) | such layers "

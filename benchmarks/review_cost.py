@@ -23,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from grader import review  # noqa: E402
+from grader.evidence import review  # noqa: E402
 
 
 def submissions(folder: Path, count: int, copies: int) -> dict[str, str]:

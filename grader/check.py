@@ -3,7 +3,7 @@
 A check (one module in ``grader/checks/``) is a ``Check``: an id, points, a
 one-line summary, the method it grades, the function that grades it in the
 grader's process, and the operations that function asks the submission's
-child process to run (see ``grader.child``). The function asks for plain
+child process to run (see ``grader.sandbox.child``). The function asks for plain
 data with ``call`` and computes every expected value itself.
 """
 
@@ -156,7 +156,7 @@ class Check:
     budget_share: float = 1.0
     """Its share of the --budget, beside the other selected checks that train for the budget (training_time None)."""
     plays_network: bool = False
-    """It plays the agent's network in the grader's rebuild process (``grader.network``): the engine starts that
+    """It plays the agent's network in the grader's rebuild process (``grader.sandbox.network``): the engine starts that
     process once a method it depends on passes its check, so its start overlaps the checks between."""
 
 
@@ -256,8 +256,8 @@ HINTS = [
 _BY_KIND = {"not_implemented": ERRORS.not_implemented, "timeout": ERRORS.timeout, "died": ERRORS.died,
             "memory": ERRORS.died, "interrupted": ERRORS.interrupted,
             "deadline": ERRORS.deadline, "exit": ERRORS.exit, "input": ERRORS.input, "env": ERRORS.env}
-"""The message for each kind of error the child or the sandbox reports (grader.child.describe_error,
-grader.sandbox); any other kind is 'raised'."""
+"""The message for each kind of error the child or the sandbox reports (grader.sandbox.child.describe_error,
+grader.sandbox.runner); any other kind is 'raised'."""
 _ALONE = ("not_implemented", "deadline")
 """Kinds whose message says all: no hint, no traceback."""
 

@@ -1,5 +1,5 @@
 """``python -m grader``: the command line. It parses the arguments and prints; ``grader.engine`` grades and
-``grader.packaging`` writes what the kit hands out (``bundle``, ``handout``, ``classroom``).
+``grader.hosting.packaging`` writes what the kit hands out (``bundle``, ``handout``).
 
 ``main(argv) -> int`` runs in-process for the tests: 0 on full marks, 1 when
 any check falls short, 2 on a usage error (one line, ``python -m grader: error:
@@ -16,8 +16,10 @@ import sys
 import threading
 from typing import Callable
 
-from grader import (actions, batch, classroom, classroom50, containment, engine, gradescope_defaults, messages,
-                    packaging, plots, registry, review, sandbox)
+from grader import engine, messages, plots, registry
+from grader.evidence import review
+from grader.hosting import actions, batch, classroom50, gradescope_defaults, packaging
+from grader.sandbox import containment, runner as sandbox
 from grader.check import short_secret
 from grader.report import CannotWrite, gradescope, printable_everywhere, write_json
 
@@ -100,15 +102,6 @@ def handout_destination(text: str) -> str:
     return text
 
 
-def repository_folder(text: str) -> str:
-    """classroom's --out: the template repository's folder (written into, what it has kept)."""
-    if text.endswith(".zip"):
-        raise argparse.ArgumentTypeError("names the template repository's folder, not a .zip")
-    if os.path.isfile(text):
-        raise argparse.ArgumentTypeError(f"{text} is a file: name a folder")
-    return text
-
-
 def build_parser() -> argparse.ArgumentParser:
     """``python -m grader [PATH ...]``: grade files, or a class."""
     ids = registry.check_ids()
@@ -117,9 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m grader",
         description="Grade a cross-entropy agent (a .py file defining class Agent) method by method.",
         epilog="For hosting it: python -m grader bundle (Gradescope), handout (the students' kit, a .zip or a "
-               "repository; --classroom: a Classroom 50 template), classroom50 (Classroom 50's autograder), actions "
-               "(a plain GitHub Actions workflow) and classroom (the retired GitHub Classroom's workflow); each "
-               "takes --help.",
+               "repository; --classroom: a Classroom 50 template), classroom50 (Classroom 50's autograder), and actions "
+               "(a plain GitHub Actions workflow); each takes --help.",
     )
     parser.add_argument("paths", nargs="*", metavar="PATH", type=submission_path,
                         help=f"the .py files (or .ipynb notebooks) to grade, or a folder of them "
@@ -198,18 +190,8 @@ def handout_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def classroom_parser() -> argparse.ArgumentParser:
-    parser = Parser(
-        prog="python -m grader classroom",
-        description="GitHub Classroom's autograding workflow, written into a template repository (a folder). "
-                    + classroom50.RETIRED)
-    parser.add_argument("--out", required=True, metavar="DIR", type=repository_folder)
-    add_budget(parser)
-    return parser
-
-
 COMMANDS: dict[str, Callable[[], argparse.ArgumentParser]] = {
-    "bundle": bundle_parser, "handout": handout_parser, "classroom": classroom_parser,
+    "bundle": bundle_parser, "handout": handout_parser,
     "classroom50": classroom50.build_parser, "actions": actions.build_parser}
 OWN_MAIN = {"classroom50": classroom50.main, "actions": actions.main}
 """Commands that check and write what they were asked themselves (given the grader's sources to ship)."""
@@ -389,13 +371,9 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
 
 
 def parse_command(command: str, argv: list[str]) -> argparse.Namespace:
-    """``bundle``, ``handout`` or ``classroom``'s arguments, checked as a whole (SystemExit 2 on a problem)."""
+    """``bundle`` or ``handout``'s arguments, checked as a whole (SystemExit 2 on a problem)."""
     parser = COMMANDS[command]()
     arguments = parser.parse_args(argv)
-    if command == "classroom":
-        problem = classroom.budget_refusal(arguments.budget)
-        if problem:
-            parser.error(problem)
     if command == "bundle" and arguments.seed is None:
         text = os.environ.get(sandbox.SEED_VARIABLE, "").strip()
         try:
@@ -409,9 +387,4 @@ def hand_out(command: str, arguments: argparse.Namespace) -> list[str]:
     """Write what ``command`` hands out; what was written, one line each."""
     if command == "bundle":
         return [packaging.bundle(arguments.out, arguments.seed, arguments.budget, arguments.alongside)]
-    if command == "handout":
-        return [packaging.handout(arguments.out, arguments.classroom, arguments.budget)]
-    return [classroom50.RETIRED, *packaging.classroom_into(arguments.out, arguments.budget),
-            f"Commit and push {arguments.out} as the assignment's template repository, and add the secret "
-            f"{sandbox.SEED_VARIABLE} (128 random bits as a number: python -c 'import secrets; "
-            "print(secrets.randbits(128))') to the repository or the organisation."]
+    return [packaging.handout(arguments.out, arguments.classroom, arguments.budget)]

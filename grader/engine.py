@@ -1,7 +1,7 @@
 """Grading one submission: its child process, the loop over the checks, the slow check alongside.
 
 ``grade(path, checks, ...)`` imports the file in a child process
-(``grader.sandbox``), asks it what the file defines, and runs each check of
+(``grader.sandbox.runner``), asks it what the file defines, and runs each check of
 ``checks`` (drawn from ``grader.registry``) in order, printing each check's
 block as it is done. A slow check (``Check.slow``: solved) runs in a second
 child from the start, on the second core, while the others run; its
@@ -19,12 +19,13 @@ import threading
 import time
 import traceback
 
-from grader import network, notebook, registry
+from grader import notebook, registry
+from grader.sandbox import network
 from grader.check import ERRORS, Check, Context, Result, failing_before, suggest, time_limit
 from grader.messages import Messages, Said, hint
-from grader.child import describe_submission
+from grader.sandbox.child import describe_submission
 from grader.report import check_block, next_step, summary_table, wrapped
-from grader.sandbox import Sandbox
+from grader.sandbox.runner import Sandbox
 
 DEFAULT_SEED = 2026
 CLOSING_TIME = 15.0

@@ -19,9 +19,9 @@ from grader import checks as check_modules
 from grader.checks import CONTRACT_METHODS
 from grader import messages
 from grader.check import ERRORS, Check
-from grader.child import describe_submission
+from grader.sandbox.child import describe_submission
 from grader.messages import Messages
-from grader.sandbox import operation_key
+from grader.sandbox.runner import operation_key
 
 def report_order(check: Check) -> tuple:
     """Checks of the contract's methods in the template's order, then any other, then the slow ones."""

@@ -70,7 +70,7 @@ def policy_of(model) -> Callable[[np.ndarray], np.ndarray]:
 def dense_pass(layers: list[tuple[np.ndarray, np.ndarray | None, str]]) -> Callable[[np.ndarray], np.ndarray]:
     """observations (n, d) -> outputs, through Dense layers given as (kernel, bias or None, activation name in
     ACTIVATIONS): what ``policy_of`` computes for a Keras stack of Dense layers, and the grader's rebuild process
-    for a configuration that is one (``grader.network.dense_stack``)."""
+    for a configuration that is one (``grader.sandbox.network.dense_stack``)."""
     steps = [(kernel, bias, ACTIVATIONS[name]) for kernel, bias, name in layers]
 
     def probabilities(observations: np.ndarray) -> np.ndarray:

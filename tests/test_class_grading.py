@@ -145,7 +145,7 @@ def test_the_handout_has_no_solution_and_grades_the_template(run_grader, tmp_pat
             assert not any(line in text for line in solution_lines), path
     readme = (kit / "README.md").read_text(encoding="utf-8")
     assert "## The contract" in readme and "python -m grader" in readme and "notebook" in readme
-    # The same files as the folder handout, whose template tests/test_classroom.py grades step by step.
+    # The same files as the folder handout.
     assert names == {str(p.relative_to(kit)) for p in kit.rglob("*") if p.is_file()}
     folder = tmp_path / "folder"
     assert run_grader("handout", "--out", str(folder), json_report=False).code == 0

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import yaml
 
-from grader import actions, classroom50, registry
+from grader import registry
+from grader.hosting import actions, classroom50
 from tests.classroom50_contract import problems
 from tests.conftest import ROOT, SOLUTION, TEMPLATE
 

@@ -135,7 +135,7 @@ def _in_cgroups_named(prefix: str) -> list[int]:
 def test_a_fork_bomb_with_roots_user_id_stops_at_the_limit_and_nothing_of_it_is_left(run_grader, tmp_path):
     """As root with Python in a private folder the child keeps user id 0, which RLIMIT_NPROC never limits: its
     pids cgroup does. The grade goes on, the report says what happened, and no process of it is left."""
-    from grader import containment, sandbox
+    from grader.sandbox import containment, runner as sandbox
 
     if sandbox.can_drop_to_a_user() is None:
         pytest.skip("this Python is readable by every user: the child gets a user id of its own (RLIMIT_NPROC)")
@@ -159,7 +159,7 @@ def test_a_fork_bomb_with_roots_user_id_stops_at_the_limit_and_nothing_of_it_is_
 
 @as_root_on_linux
 def test_where_the_pids_controller_is_not_mounted_the_grader_mounts_it_privately_and_it_limits(monkeypatch):
-    from grader import containment
+    from grader.sandbox import containment
 
     if not any(line.startswith("pids\t") and line.split()[-1] == "1" for line in open("/proc/cgroups")):
         pytest.skip("the kernel has no pids controller")

@@ -127,7 +127,7 @@ class AlwaysLeft:
 
 
 def test_lockstep_play_gives_up_once_the_mean_is_out_of_reach():
-    from grader import network
+    from grader.sandbox import network
 
     seeds = list(range(10))
     played = network.play(AlwaysLeft(), "CartPole-v0", seeds, timeout=30)
@@ -144,7 +144,7 @@ def test_lockstep_play_gives_up_once_the_mean_is_out_of_reach():
 def test_the_network_must_give_probabilities():
     import numpy as np
 
-    from grader import network
+    from grader.sandbox import network
 
     scores = network.play(lambda observations: np.ones((len(observations), 2)), "CartPole-v0", [1, 2], timeout=30)
     assert "softmax" in scores["error"]

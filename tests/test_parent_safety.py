@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from grader import containment
+from grader.sandbox import containment
 from tests.conftest import SOLUTION
 
 STRAY = '''
@@ -53,7 +53,7 @@ def test_a_configuration_that_lies_about_its_size_is_refused_before_it_is_rebuil
 def test_the_rebuild_process_imports_nothing_from_where_the_grader_runs(tmp_path, monkeypatch):
     import keras
 
-    from grader import network, rebuild_process
+    from grader.sandbox import network, rebuild_process
 
     marker = tmp_path / "imported"
     (tmp_path / "keras.py").write_text(f"open({str(marker)!r}, 'w').write('replaced')\nraise SystemExit\n")
@@ -84,7 +84,7 @@ def test_the_rebuild_process_imports_nothing_from_where_the_grader_runs(tmp_path
 def test_a_stack_of_dense_layers_rebuilt_without_keras_computes_what_keras_computes():
     import keras
 
-    from grader import network
+    from grader.sandbox import network
     from kitcore.policy import policy_of
 
     observations = np.random.default_rng(0).normal(size=(64, 4)).astype(np.float32)

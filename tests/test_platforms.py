@@ -88,6 +88,6 @@ def test_submissions_run_in_spawned_processes():
     """Spawn is the start method on Windows and macOS; the grader uses it everywhere."""
     import inspect
 
-    from grader import sandbox
+    from grader.sandbox import runner as sandbox
 
     assert 'get_context("spawn")' in inspect.getsource(sandbox.Sandbox.start)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from kitcore.envs import make_env
-from grader.stats import hoeffding_tolerance
+from grader.evidence.stats import hoeffding_tolerance
 from tests.conftest import ROOT, SOLUTION, lecturer_error
 
 

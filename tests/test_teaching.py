@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from kitcore.envs import make_env
-from grader.stats import hoeffding_tolerance
+from grader.evidence.stats import hoeffding_tolerance
 from kitcore.policy import policy_of, sample_actions
 from teaching.lockstep import live_agent_class
 from teaching.run import load_model_for, train_agent

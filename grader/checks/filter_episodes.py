@@ -10,7 +10,7 @@ from typing import Callable
 import numpy as np
 
 from grader.check import Check, Context, Result, call
-from grader.child import Child, operation, type_text
+from grader.sandbox.child import Child, operation, type_text
 from grader.messages import Messages, Said, hint
 
 MESSAGES = Messages(

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from grader.check import Check, Context, Result, call
-from grader.child import Child, operation
+from grader.sandbox.child import Child, operation
 from grader.messages import Messages, Said, hint
 from kitcore.policy import are_probability_rows
 

@@ -8,9 +8,9 @@ import time
 import numpy as np
 
 from grader.check import ERRORS, HINTS, Check, Context, Result, call, has_todo
-from grader.child import Child, describe_action, describe_error, operation
+from grader.sandbox.child import Child, describe_action, describe_error, operation
 from grader.messages import Messages, Said, hint, note
-from grader.stats import hoeffding_tolerance
+from grader.evidence.stats import hoeffding_tolerance
 from kitcore.policy import softmax
 
 SLOW_CALL = 0.020

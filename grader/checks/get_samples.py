@@ -9,9 +9,9 @@ from typing import Callable
 import numpy as np
 
 from grader.check import Check, Context, Result, call
-from grader.child import Child, ProxyEnv, describe_action, operation, type_text
+from grader.sandbox.child import Child, ProxyEnv, describe_action, operation, type_text
 from grader.messages import Messages, Said, hint
-from grader.recorded_env import RecordedEnv, add_env_problems
+from grader.sandbox.recorded_env import RecordedEnv, add_env_problems
 from kitcore.envs import ENV_ID
 
 SAMPLE_RUNS = [

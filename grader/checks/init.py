@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from grader.check import ERRORS, Check, Context, Result, call, has_todo
-from grader.child import Child, describe_number, operation
+from grader.sandbox.child import Child, describe_number, operation
 from grader.messages import Messages, Said, hint
 from kitcore.envs import ENV_ID, make_env
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 
 from grader.check import Check, Context, Result, call
-from grader.child import Child, ProxyEnv, operation, type_text
+from grader.sandbox.child import Child, ProxyEnv, operation, type_text
 from grader.messages import Messages, Said
-from grader.recorded_env import RecordedEnv, add_env_problems
+from grader.sandbox.recorded_env import RecordedEnv, add_env_problems
 from kitcore.envs import ENV_ID
 
 EPISODES = 3

@@ -12,7 +12,7 @@ from grader.checks import train, training
 from grader.checks.training import (SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, CheckupResult, TrainingOutcome,
                                     evaluation_timeout, grader_test, train_in_rounds)
 from grader.messages import Messages, Said, note
-from grader.stats import MeanTest, mean_interval
+from grader.evidence.stats import MeanTest, mean_interval
 
 SOLVED_EPISODES = 100
 """The criterion's episodes: the evaluation's first stage (FINAL_TEST plays more where their mean is within noise

@@ -7,7 +7,7 @@ sampler from the agent's network (``GraderSampler``), so the network itself
 plays the episodes it learns from, whatever get_action does (it has its own
 check). Every counted episode (before any training, the check-ups, the final
 evaluation) is played in the grader's process by the network rebuilt there
-from its configuration and weights (``grader.network``), where no student
+from its configuration and weights (``grader.sandbox.network``), where no student
 code runs.
 """
 
@@ -22,9 +22,10 @@ from typing import Callable, Iterable, NamedTuple
 import gymnasium as gym
 import numpy as np
 
-from grader import lineage, network
+from grader.evidence import lineage
+from grader.sandbox import network
 from grader.check import ERRORS, Context, Result, call, has_todo
-from grader.child import Child, operation, type_text
+from grader.sandbox.child import Child, operation, type_text
 from grader.messages import Messages, Said, note
 from kitcore.envs import ENV_ID, make_env
 from kitcore.policy import policy_of, sample_actions
@@ -177,14 +178,14 @@ class TrainingOutcome:
     restarted: bool = False
     """Training went on with one fresh agent (TrainingRounds.fresh_start_due)."""
     replaced: dict | None = None
-    """A network put in place of the one before it (grader.lineage: {"round", "where", "share"}); then crashed."""
+    """A network put in place of the one before it (grader.evidence.lineage: {"round", "where", "share"}); then crashed."""
     flags: list[dict] = dataclasses.field(default_factory=list)
-    """For a person to look at, never points (grader.lineage's suspicious networks)."""
+    """For a person to look at, never points (grader.evidence.lineage's suspicious networks)."""
     review_seconds: float = 0.0
-    """Spent on following the networks (grader.lineage), in the grader's process."""
+    """Spent on following the networks (grader.evidence.lineage), in the grader's process."""
     network: dict | None = None
     """{"fresh", "trained"}: the weights training started from (the fresh network, or its last new start) and the
-    ones it handed over last, for the review list's near-identical networks (grader.review)."""
+    ones it handed over last, for the review list's near-identical networks (grader.evidence.review)."""
     best_checkup: dict | None = None
     """The check-up whose episodes averaged most, over every agent trained: {"mean", "round", "iterations",
     "network"} (the network it played, as exported). Where none passed, solved evaluates that network: a correct
@@ -233,8 +234,8 @@ def lineage_of(ctx: Context, handle: int) -> lineage.Lineage:
 
 
 def rebuilt_quietly(ctx: Context, network_data: dict):
-    """A network of the sampler's record rebuilt where no student code runs (grader.network), or None when it is
-    refused: what grader.lineage only looks at says nothing to the student."""
+    """A network of the sampler's record rebuilt where no student code runs (grader.sandbox.network), or None when it is
+    refused: what grader.evidence.lineage only looks at says nothing to the student."""
     try:
         return network.rebuild(network_data["config"], list(network_data["weights"]),
                                ctx.networks.setdefault("rebuilt", {}), ctx.remaining())
@@ -244,7 +245,7 @@ def rebuilt_quietly(ctx: Context, network_data: dict):
 
 def plays_untrained(ctx: Context, name: str, network_data: dict) -> bool | None:
     """Whether a network plays like an untrained one on FRESH_EPISODES of the grader's episodes (a new start of
-    train(), for grader.lineage); None when it cannot be rebuilt or played."""
+    train(), for grader.evidence.lineage); None when it cannot be rebuilt or played."""
     if not network_data.get("config"):
         return None
     policy = rebuilt_quietly(ctx, network_data)
@@ -423,7 +424,7 @@ class TrainingRounds:
 
     def learned(self, round_number: int, played: list[dict] | None, episodes: list[dict], cut: bool = False) -> bool:
         """Whether the network handed over after the round (exported by its check-up) was learned from the network
-        before it (grader.lineage); False, and the reason said, when it was put in its place. Suspicious networks
+        before it (grader.evidence.lineage); False, and the reason said, when it was put in its place. Suspicious networks
         are kept for a person (self.flags), the points stay; so are the changes of each network's elite actions
         (self.elite_changes)."""
         started = time.perf_counter()
@@ -457,7 +458,7 @@ class TrainingRounds:
         return False
 
     def probabilities(self, network_data: dict, observations: np.ndarray) -> np.ndarray | None:
-        """A network's action probabilities, computed where no student code runs (grader.network); None when it
+        """A network's action probabilities, computed where no student code runs (grader.sandbox.network); None when it
         cannot be rebuilt."""
         if not network_data.get("config") or self.ctx.remaining() < 5:
             return None
@@ -467,7 +468,7 @@ class TrainingRounds:
 
     def away_flag(self) -> list[dict]:
         """The flag for a person when the networks moved away from their best episodes' own actions too often for
-        training (grader.lineage.moved_away): trained toward other labels than the elite's."""
+        training (grader.evidence.lineage.moved_away): trained toward other labels than the elite's."""
         away = lineage.moved_away(self.elite_changes, self.first_steps)
         if away is None:
             return []
@@ -548,7 +549,7 @@ def trained_for(iterations: int, rounds: int, return_problem: Said | None) -> st
 
 RECORD_BYTES = 24 * 2 ** 20
 """The most of the networks' weights the sampler keeps for one round's record (80 networks of Dense 128 are
-0.3 MB), so that a round's reply stays well inside the 64 MB a message of the child may take (grader.sandbox)."""
+0.3 MB), so that a round's reply stays well inside the 64 MB a message of the child may take (grader.sandbox.runner)."""
 EVALUATION_RESERVE = 30.0
 """Seconds kept free before the grade's deadline for the evaluation after the last round."""
 
@@ -556,7 +557,7 @@ EVALUATION_RESERVE = 30.0
 def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int], timeout: float, during: str,
                     give_up_below: float | None = None, reuse_last: bool = False,
                     method: str | None = None) -> dict | None:
-    """The agent's network plays the grader's episodes, rebuilt in the grader's process (grader.network).
+    """The agent's network plays the grader's episodes, rebuilt in the grader's process (grader.sandbox.network).
 
     The child sends only the network's configuration and weights; no student
     code runs while the episodes are played. None (and the reason in result)
@@ -594,7 +595,7 @@ def grader_episodes(ctx: Context, result: Result, handle: int, seeds: list[int],
 
 def grader_test(ctx: Context, result: Result, handle: int, test, purpose: str, timeout: float, during: str,
                 reuse_last: bool = False, exported: dict | None = None) -> dict | None:
-    """The agent's network plays the grader's episodes in ``test``'s stages (grader.stats.MeanTest) until it
+    """The agent's network plays the grader's episodes in ``test``'s stages (grader.evidence.stats.MeanTest) until it
     decides: {"totals": every return played, "passed": its decision}. Each stage is played at once on the native
     vector env (network.play_many), seeded from the grader's seed and ``purpose``; the network is read once, as
     in grader_episodes, or ``exported`` is played (a network read before). None (the reason in result) when it
@@ -664,7 +665,7 @@ class GraderSampler:
         self.steps_seen: int | None = None
         self.played: list[dict] = []
         """Each network read while train() ran this round, in order, when it differed from the one read before:
-        {"weights", "config" (the model's JSON when it is another model object, else None)}, for grader.lineage."""
+        {"weights", "config" (the model's JSON when it is another model object, else None)}, for grader.evidence.lineage."""
         self.played_bytes = 0
         self.played_model = None
         self.played_cut = False
@@ -726,7 +727,7 @@ class StepRecorder(gym.Wrapper):
     """The training env's record of each episode train() plays: the observations, the actions taken in them, the
     total, and which network of the sampler's record (GraderSampler.played) was current at its first step.
 
-    The grader compares each network with the next on its best episodes' own actions (grader.lineage:
+    The grader compares each network with the next on its best episodes' own actions (grader.evidence.lineage:
     elite_changes). Kept from each train_round's start, at most RECORD_STEPS steps.
     """
 

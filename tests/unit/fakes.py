@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 from grader import registry
 from grader.check import Context, Result
-from grader.sandbox import Outcome
+from grader.sandbox.runner import Outcome
 
 
 class FakeSandbox:

@@ -1,4 +1,4 @@
-"""A stand-in for grader.worker.main that speaks the grader's wire format without TensorFlow or a submission.
+"""A stand-in for grader.sandbox.worker.main that speaks the grader's wire format without TensorFlow or a submission.
 
 What it does is chosen by the name of the "submission" path it is given
 (``import-hangs``, ``import-dies``, ``garbage``), then by the operation asked:
@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import time
 
-from grader import wire
+from grader.sandbox import wire
 
 
 def main(connection, path: str, seed: int, kit_root: str, user=None, operations=(), plan=None) -> None:

@@ -11,7 +11,7 @@ import math
 import pytest
 import yaml
 
-from grader import actions
+from grader.hosting import actions
 from grader.check import GRADE_MARGIN
 
 

@@ -25,7 +25,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
-PROCESS_LAYER = ("grader.sandbox", "grader.wire", "grader.worker", "grader.child")
+PROCESS_LAYER = ("grader.sandbox.runner", "grader.sandbox.wire", "grader.sandbox.worker", "grader.sandbox.child")
 ANYONE = ("*",)
 
 NEVER = [
@@ -39,10 +39,10 @@ NEVER = [
     (ANYONE,               ("gym_basics",),                               "gym_basics.py is a handout that stands "
                                                                           "alone: the kit keeps its own copies"),
     (PROCESS_LAYER,        ("grader.registry", "grader.engine", "grader.checks", "grader.report",
-                            "grader.class_report", "grader.batch", "grader.cli"),
+                            "grader.hosting.class_report", "grader.hosting.batch", "grader.cli"),
                                                                           "the process layer runs what it is handed: "
                                                                           "it knows no list of checks and no report"),
-    (("grader.checks",),   ("grader.report", "grader.class_report", "grader.batch", "grader.cli", "grader.engine",
+    (("grader.checks",),   ("grader.report", "grader.hosting.class_report", "grader.hosting.batch", "grader.cli", "grader.engine",
                             "grader.plots"),                              "a check says what it found, by id; how "
                                                                           "that is run and shown is not its business"),
     (ANYONE,               ("matplotlib.pyplot",),                        "pyplot's global state is not thread-safe: "
@@ -208,7 +208,7 @@ def test_the_walk_catches_a_forbidden_import_inside_a_function_and_through_a_cha
         "kitcore/plots.py": "def draw():\n    from grader import report\n    from grader.report import lines\n",
         "grader/report.py": "", "grader/registry.py": "",
         "grader/check.py": "import grader.registry\n",
-        "grader/sandbox.py": "from grader.check import thing\n",
+        "grader/sandbox/runner.py": "from grader.check import thing\n",
         "grader/checks/solved.py": "from .. import report\n",
         "teaching/run.py": "import gym_basics\nfrom matplotlib import pyplot\n",
         "gym_basics.py": "", "agent_template.py": "import os\nimport numpy\n\ndef f():\n    import grader.check\n",
@@ -216,7 +216,7 @@ def test_the_walk_catches_a_forbidden_import_inside_a_function_and_through_a_cha
     found = "\n".join(violations(Kit.walk(tmp_path)))
     assert "kitcore/plots.py:2: imports grader.report: kitcore never imports grader" in found
     assert "kitcore/plots.py:3: imports grader.report: kitcore never imports grader" in found  # the module, not .lines
-    assert "grader/sandbox.py:1: imports grader.check -> grader.registry: grader.sandbox" in found
+    assert "grader/sandbox/runner.py:1: imports grader.check -> grader.registry: grader.sandbox.runner" in found
     assert "grader/checks/solved.py:1: imports grader.report: grader.checks never imports" in found
     assert "teaching/run.py:1: imports gym_basics: * never imports gym_basics" in found
     assert "teaching/run.py:2: imports matplotlib.pyplot" in found

@@ -5,7 +5,8 @@ from __future__ import annotations
 import csv
 import io
 
-from grader import batch, class_report, registry
+from grader import registry
+from grader.hosting import batch, class_report
 from grader.check import ERRORS, Result
 
 

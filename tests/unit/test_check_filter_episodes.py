@@ -14,7 +14,7 @@ import pytest
 
 from grader.check import Result
 from grader.checks.filter_episodes import CHECK, MESSAGES, check_filter_episodes, filter_cases, filter_elite
-from grader.sandbox import Outcome
+from grader.sandbox.runner import Outcome
 from tests.unit.fakes import FakeSandbox, fake_context, raised, timed_out
 from tests.unit.test_check_get_samples import InProcessChild
 

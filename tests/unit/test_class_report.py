@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import io
 
-from grader import class_report, registry
+from grader import registry
+from grader.hosting import class_report
 from grader.check import ERRORS, Result
 from grader.messages import Messages
 from grader.report import printable_everywhere

@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from grader.messages import Messages
-from grader import classroom50, packaging, registry
+from grader import registry
+from grader.hosting import classroom50, packaging
 from grader.check import GRADE_MARGIN, Result
 from tests.classroom50_contract import problems
 
@@ -38,7 +39,7 @@ def test_the_folder_holds_the_autograder_its_grader_requirements_runtime_and_the
     folder = tmp_path / "config" / "cartpole-class" / "autograders" / "cartpole"
     names = {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
     assert {"autograder.py", "settings.json", "requirements.txt", "runtime.json", "README.md",
-            "grader/cli.py", "grader/classroom50.py"} <= names
+            "grader/cli.py", "grader/hosting/classroom50.py"} <= names
     assert not any(name.startswith((".github", "tests", "benchmarks")) or "solution" in name for name in names)
     for path in folder.rglob("*"):
         if path.is_file():
@@ -222,14 +223,6 @@ def test_the_next_step_is_the_reports_own_line_unwrapped():
                                                   "self.observations is 4 (env.observation_space.shape[0]).")
 
 
-def test_classroom_says_github_classroom_is_retired_and_names_the_two_successors(run_grader, tmp_path):
-    run = run_grader("classroom", "--out", str(tmp_path / "repository"), json_report=False)
-    assert run.code == 0
-    first = run.output.splitlines()[0]
-    assert "retired on 2026-08-28" in first
-    assert "python -m grader classroom50" in first and "python -m grader actions" in first
-
-
 def test_handout_classroom_is_a_classroom50_template_without_the_reserved_workflow():
     files = packaging.handout_files(on_classroom=True)
     assert classroom50.RESERVED_WORKFLOW not in files and ".github/workflows/classroom.yml" not in files
@@ -248,7 +241,7 @@ def test_what_autograder_py_imports_first_needs_only_the_standard_library():
     from tests.conftest import ROOT
 
     completed = subprocess.run([sys.executable, "-S", "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
-                                "import grader.classroom50 as c; assert 'numpy' not in sys.modules; "
+                                "import grader.hosting.classroom50 as c; assert 'numpy' not in sys.modules; "
                                 "print(c.commit_seed('abcdef1'), callable(c.autograde))", str(ROOT)],
                                capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr

@@ -1,6 +1,6 @@
 """``python -m grader``'s command line, in-process and without grading: the argument types, the usage errors
-(exit code 2, one line), --list and --list-messages, what main hands the engine, and the bundle, handout and
-classroom commands."""
+(exit code 2, one line), --list and --list-messages, what main hands the engine, and the bundle and handout
+commands."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from grader import cli, classroom, engine, packaging, registry
+from grader import cli, engine, registry
+from grader.hosting import packaging
 from grader.check import Result
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -84,15 +85,6 @@ def test_handout_destination_is_a_zip_or_a_new_or_empty_folder(tmp_path):
         cli.handout_destination(str(tmp_path))
     with pytest.raises(argparse.ArgumentTypeError, match="is a file: name a folder"):
         cli.handout_destination(str(tmp_path / "file"))
-
-
-def test_repository_folder_is_classrooms_out(tmp_path):
-    assert cli.repository_folder(str(tmp_path)) == str(tmp_path)
-    with pytest.raises(argparse.ArgumentTypeError, match="not a .zip"):
-        cli.repository_folder("template.zip")
-    (tmp_path / "file").write_text("")
-    with pytest.raises(argparse.ArgumentTypeError, match="is a file"):
-        cli.repository_folder(str(tmp_path / "file"))
 
 
 # Usage errors: exit code 2 and one line, before anything is graded.
@@ -256,7 +248,7 @@ def test_a_folder_is_graded_as_a_class(monkeypatch, tmp_path):
     assert calls == [([str(tmp_path)], 3, ("s.csv", "out", True))]
 
 
-# bundle, handout, classroom.
+# bundle, handout.
 
 def test_bundle_writes_gradescopes_zip_with_the_seed_and_budget(tmp_path, monkeypatch):
     monkeypatch.delenv("GRADER_SEED", raising=False)
@@ -283,22 +275,19 @@ def test_handout_ships_docs_student_md_as_the_readme(tmp_path):
     assert run("handout", "--out", str(archive))[0] == 0
     with zipfile.ZipFile(archive) as kit:
         assert kit.read("README.md").decode("utf-8") == packaging.student_readme()
-        assert classroom.WORKFLOW not in kit.namelist()
+        assert not any(name.startswith(".github/") for name in kit.namelist())
     folder = tmp_path / "repository"
     code, out, _err = run("handout", "--out", str(folder), "--classroom")
     assert code == 0 and "git init" in out and "python -m grader classroom50" in out
     assert (folder / "README.md").read_text(encoding="utf-8") == packaging.student_readme(on_classroom=True)
-    assert not (folder / classroom.WORKFLOW).exists()  # Classroom 50 writes the template's workflow itself
+    assert not (folder / ".github").exists()  # Classroom 50 writes the template's workflow itself
 
 
 @pytest.mark.parametrize("argv, message", [
     (["bundle", "--out", "autograder.tar"], "python -m grader bundle: error: argument --out: must name a .zip file"),
     (["bundle"], "python -m grader bundle: error: the following arguments are required: --out"),
     (["handout", "--out", "kit.zip", "--budget", "0"], "argument --budget: must be a positive number of seconds"),
-    (["classroom", "--out", "template.zip"], "python -m grader classroom: error: argument --out: names the "
-                                              "template repository's folder, not a .zip"),
-    (["classroom", "--out", "repository", "--budget", "99999"], "Classroom's steps stop at 60"),
-], ids=["bundle-not-zip", "bundle-no-out", "handout-budget", "classroom-zip", "classroom-budget"])
+], ids=["bundle-not-zip", "bundle-no-out", "handout-budget"])
 def test_a_commands_usage_error_exits_2_with_one_line_and_writes_nothing(argv, message, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, err = run(*argv)
@@ -311,12 +300,6 @@ def test_a_handout_never_writes_over_a_folder_that_is_not_empty(tmp_path):
     code, _out, err = run("handout", "--out", str(tmp_path))
     assert code == 2 and "is a folder that is not empty" in err
     assert os.listdir(tmp_path) == ["notes.txt"]
-
-
-def test_classroom_writes_the_workflow_into_a_repository(tmp_path):
-    code, out, _err = run("classroom", "--out", str(tmp_path), "--budget", "300")
-    assert code == 0 and "wrote .github/workflows/classroom.yml" in out and "GRADER_SEED" in out
-    assert "--budget 300" in (tmp_path / classroom.WORKFLOW).read_text(encoding="utf-8")
 
 
 def test_command_lines_parsed_side_by_side_leave_sys_stdout_as_it_was():

@@ -15,7 +15,7 @@ import pytest
 from grader.checks import filter_episodes, get_samples
 from grader.checks.filter_episodes import compare_filter, filter_cases
 from grader.checks.get_samples import compare_samples, describe_samples, sample_episodes
-from grader.recorded_env import RecordedEnv
+from grader.sandbox.recorded_env import RecordedEnv
 from tests.unit.test_check_get_samples import InProcessChild, student
 
 CALL = "get_samples(4)"

@@ -11,7 +11,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from grader import check, containment, rebuild_process, sandbox
+from grader import check
+from grader.sandbox import containment, rebuild_process, runner as sandbox
 from grader.report import write_json
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Landlock and seccomp are Linux's")
@@ -187,7 +188,7 @@ def test_seeds_the_child_sees_are_128_bits_from_an_scrypt_key_and_short_secrets_
     assert check.derive_seed(2026, "play") == check.derive_seed(2026, "play")
     assert "only 14 bits" in check.short_secret(12345)
     assert check.short_secret(0xC0FFEE_5EED_0123_4567_89AB_CDEF_0123_4567) is None
-    from grader import packaging
+    from grader.hosting import packaging
 
     bundle = tmp_path / "autograder.zip"
     packaging.bundle(str(bundle), None, 600.0)

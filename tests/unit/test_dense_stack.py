@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pytest
 
-from grader import network
+from grader.sandbox import network
 
 
 def dense(units: int, activation: str, use_bias: bool = True, **extra) -> dict:

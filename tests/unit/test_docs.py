@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 
 import gym_basics
-from grader import cli, packaging, registry
+from grader import cli, registry
+from grader.hosting import packaging
 from teaching import settings
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,7 +12,7 @@ import pytest
 
 from grader import engine, registry
 from grader.check import ERRORS, GRADE_MARGIN, Check, Context, Result, call, explain_error
-from grader.child import describe_submission, operation
+from grader.sandbox.child import describe_submission, operation
 from grader.messages import Messages
 from tests.unit.fakes import FakeSandbox, raised
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import zipfile
 
-from grader import gradescope_defaults
+from grader.hosting import gradescope_defaults
 from grader.check import GRADE_MARGIN
 
 

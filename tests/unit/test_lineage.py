@@ -1,4 +1,4 @@
-"""grader.lineage: a network that trained on is followed; one put in place of it is called replaced.
+"""grader.evidence.lineage: a network that trained on is followed; one put in place of it is called replaced.
 
 Networks here are NumPy weight lists shaped like the solution's (4 -> 128 -> 2), Glorot-uniform as Keras
 initialises them, from fixed seeds: every test is deterministic.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grader import lineage
+from grader.evidence import lineage
 
 
 def glorot(rng, hidden=128, inputs=4, outputs=2, biases=False):

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from grader import class_report, cli, messages, registry
+from grader import cli, messages, registry
+from grader.hosting import class_report
 from grader.check import ERRORS, Context, Result, explain_error, failing_before, hangs
 from grader.checks import solved, train
 from grader.report import next_step

@@ -9,7 +9,7 @@ from grader.check import Context, Result, explain_error
 from grader.engine import load_problem
 from grader.report import next_step
 from grader.messages import Messages, hint
-from grader.sandbox import Outcome
+from grader.sandbox.runner import Outcome
 
 SOME = Messages("test_messages", problem="get_action returned {n}", fix=hint("return int(action)"))
 

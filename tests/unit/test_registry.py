@@ -10,11 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from grader import batch, cli, gradescope, messages, registry
+from grader import cli, messages, registry
+from grader.hosting import batch, gradescope
 from grader.check import Check, Context, Result
 from grader.engine import run_check
-from grader.sandbox import Sandbox, operation_key
-from grader.worker import run_operation
+from grader.sandbox.runner import Sandbox, operation_key
+from grader.sandbox.worker import run_operation
 
 GRADER = Path(__file__).resolve().parents[2] / "grader"
 

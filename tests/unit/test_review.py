@@ -1,4 +1,4 @@
-"""grader.review and the class report's review list: flags, source signs, similar code, near-identical networks."""
+"""grader.evidence.review and the class report's review list: flags, source signs, similar code, near-identical networks."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from grader import class_report, review
+from grader.evidence import review
+from grader.hosting import class_report
 from grader.check import Result
 
 ROOT = Path(__file__).resolve().parents[2]

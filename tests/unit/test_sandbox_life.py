@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from grader.sandbox import Sandbox, Unregistered, operation_key
+from grader.sandbox.runner import Sandbox, Unregistered, operation_key
 from tests.unit import scripted_child
 from tests.unit.scripted_child import echo, env, exit, sleep, unknown
 
@@ -97,7 +97,7 @@ def test_a_stop_ends_the_running_operation():
 def test_the_fields_the_checks_read_of_an_error_survive_the_cleaning():
     """The parent keeps only what it reads of a child's error, each as its type: the student's line and the
     frames' functions are read (the contract's call hint, 'fix X first'), anything else is dropped."""
-    from grader.sandbox import clean_error
+    from grader.sandbox.runner import clean_error
 
     cleaned = clean_error({"type": "TypeError", "kind": "error", "message": "m", "traceback": "t",
                            "functions": ["play", "get_action"], "line": "action = self.get_action()",

@@ -9,7 +9,7 @@ import pytest
 
 from grader.checks.solved import PARTIAL_SHARE, solved_score
 from grader.checks.training import SOLVED_BAR
-from grader.stats import hoeffding_tolerance
+from grader.evidence.stats import hoeffding_tolerance
 
 
 @pytest.mark.parametrize("mean, points", [

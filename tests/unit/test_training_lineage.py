@@ -1,4 +1,4 @@
-"""Training in rounds follows every network train() hands over (grader.lineage), with a scripted agent.
+"""Training in rounds follows every network train() hands over (grader.evidence.lineage), with a scripted agent.
 
 The networks are NumPy weights of the solution's shape; the grader's episodes are played by the stand-ins of
 tests/unit/test_training_rounds.py (each total the round's level), so nothing is trained and no Keras is imported.

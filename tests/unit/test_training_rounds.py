@@ -2,8 +2,8 @@
 
 The agent is a script (``Trainee``): what each round of train() plays and
 returns, and what its network then averages on the grader's episodes. The
-counted episodes are played by stand-ins for ``grader.network.rebuild`` and
-``grader.network.play``, so no Keras is imported and nothing is trained.
+counted episodes are played by stand-ins for ``grader.sandbox.network.rebuild`` and
+``grader.sandbox.network.play``, so no Keras is imported and nothing is trained.
 ``Trainee`` serves the tests of the train and solved checks too.
 """
 
@@ -18,7 +18,7 @@ from grader.check import Result
 from grader.checks import training
 from grader.checks.training import (FRESH_BAR, STALL_ROUNDS, TRAIN_SETTINGS, CheckupResult, check_train_return,
                                     describe_train_result, export_model, new_agent, train_in_rounds, train_round)
-from grader.sandbox import Outcome
+from grader.sandbox.runner import Outcome
 from tests.unit.fakes import FakeSandbox, fake_context, raised, timed_out
 
 ITERATIONS, EPISODES = TRAIN_SETTINGS["num_iterations"], TRAIN_SETTINGS["num_episodes"]
@@ -46,7 +46,7 @@ class Trainee:
 
     ``rounds``: a ``Round`` or an ``Outcome`` (raised, timed_out) for each
     call of train(); the last one repeats. The network exported after N rounds
-    is ``{"weights": [level]}``; the stand-in of grader.network.play makes each
+    is ``{"weights": [level]}``; the stand-in of grader.sandbox.network.play makes each
     episode total that level (and gives up, as the real one does, when the
     level is below ``give_up_below``). ``played`` records every play.
     """
@@ -60,7 +60,7 @@ class Trainee:
         self.sandbox = FakeSandbox({new_agent: {"model": "Sequential"}, train_round: self.train_round,
                                     export_model: self.export_model})
         self.remaining: list[float] = []
-        """The grade's seconds left each rebuild was given (grader.network.rebuild's ``remaining``)."""
+        """The grade's seconds left each rebuild was given (grader.sandbox.network.rebuild's ``remaining``)."""
         monkeypatch.setattr(training.network, "rebuild", self.rebuild)
         monkeypatch.setattr(training.network, "play", self.play)
         monkeypatch.setattr(training.network, "play_many", self.play_many)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import builtins
 
-from grader import worker
-from grader.child import OUTPUT_KEPT, Child, no_input, operation
+from grader.sandbox import worker
+from grader.sandbox.child import OUTPUT_KEPT, Child, no_input, operation
 
 
 @operation(reseed=False)

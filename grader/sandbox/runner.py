@@ -21,10 +21,10 @@ import threading
 import time
 from typing import Any, Callable, Mapping
 
-from grader import containment, wire, worker
+from grader.sandbox import containment, wire, worker
 from grader.check import seed_for_child
 
-KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+KIT_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SEED_VARIABLE = "GRADER_SEED"
 """An instructor's seed for hosted graders; never in a child's environment."""
 _SPAWNING = threading.Lock()
@@ -195,7 +195,7 @@ def resident_bytes(pid: int) -> int | None:
         return None
 
 
-# -- containment (grader.containment) ------------------------------------------------------------
+# -- containment (grader.sandbox.containment) ------------------------------------------------------------
 
 
 def containment_kind() -> tuple[str, bool]:
@@ -464,7 +464,7 @@ class Sandbox:
         self.path = os.path.abspath(path)
         self.operations = dict(operations or {})
         self.child_main = child_main
-        """What the child process runs: grader.worker.main (a test gives a scripted stand-in)."""
+        """What the child process runs: grader.sandbox.worker.main (a test gives a scripted stand-in)."""
         self.seed = seed_for_child(seed)
         """The child's own seed (128 bits): derived from the grader's, which the child never receives."""
         self.process = None
@@ -481,7 +481,7 @@ class Sandbox:
         self.workdir: str | None = None
         """The child's fresh working folder, when it is contained and not a user of its own (whose home it is)."""
         self.contained: dict | None = None
-        """What the child applied of its containment (grader.containment), as it said before any student code."""
+        """What the child applied of its containment (grader.sandbox.containment), as it said before any student code."""
         self.cgroup: containment.PidsCgroup | None = None
         """The child's pids cgroup, where it keeps root's user id (RLIMIT_NPROC does not limit root's)."""
         self.refused_at_limit = 0
@@ -495,7 +495,7 @@ class Sandbox:
     # -- life cycle ----------------------------------------------------------
 
     def _plan(self) -> dict | None:
-        """How the child confines itself (grader.containment), or None (--containment off, not Linux)."""
+        """How the child confines itself (grader.sandbox.containment), or None (--containment off, not Linux)."""
         chosen = containment.mode()
         if chosen == "off" or not sys.platform.startswith("linux"):
             return None

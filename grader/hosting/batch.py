@@ -1,6 +1,6 @@
 """Grading a whole class: many submissions side by side, a CSV, one results.json each.
 
-Each submission gets its own child process (see :mod:`grader.sandbox`), so a
+Each submission gets its own child process (see :mod:`grader.sandbox.runner`), so a
 broken, hanging or memory-hungry one costs only its own time limits; this
 module only schedules them, ``jobs`` at a time, and writes what they earned
 as soon as each is done, so an interrupted batch keeps every finished result.
@@ -20,7 +20,10 @@ import threading
 import time
 from pathlib import Path
 
-from grader import class_report, engine, plots, review, sandbox
+from grader import engine, plots
+from grader.evidence import review
+from grader.hosting import class_report
+from grader.sandbox import runner as sandbox
 from grader.check import Result
 from grader.messages import Messages, Said
 from grader.report import CannotWrite, gradescope, write_json, write_text
@@ -166,7 +169,7 @@ class Grading:
     jobs: int
     json_dir: str | None
     containment: dict | None = None
-    """What the children are contained by (grader.sandbox.containment_summary): each results.json carries it."""
+    """What the children are contained by (grader.sandbox.runner.containment_summary): each results.json carries it."""
     unwritten: list = dataclasses.field(default_factory=list)
     """Why each file that could not be written was not (said as it happened; the batch then exits 2)."""
 
@@ -202,7 +205,7 @@ class Grading:
                 self.write(write_text, os.path.join(self.json_dir, submission.file_stem + ".txt"), report.getvalue())
         data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
         flagged = review.review_data(results, submission.path if not submission.problem else None)
-        data["extra_data"] = {"review": flagged}  # for course staff: the review list (grader.review)
+        data["extra_data"] = {"review": flagged}  # for course staff: the review list (grader.evidence.review)
         if self.containment is not None:
             data["extra_data"]["containment"] = self.containment  # as --json's: for the instructor
         json_path = self.json_path(submission)
@@ -253,7 +256,7 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
 
     With ``json_dir``, each submission's results.json, its report and the
     picture of its training (PNG, when solved trained it) go there. After the
-    table, what the class got wrong (``grader.class_report``), also written
+    table, what the class got wrong (``grader.hosting.class_report``), also written
     as Markdown to ``report_path``. ``contained``: what the children are contained by (the report's header line
     and each results.json's ``extra_data.containment``; default: ``sandbox.containment_summary()``).
     """

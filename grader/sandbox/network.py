@@ -13,7 +13,7 @@ The rebuilt network then plays the grader's episodes with the grader's own
 random numbers: no student code runs while they are played.
 
 ``rebuild`` and ``play`` do that in a process of its own
-(``grader.rebuild_process``), after bounding the configuration's layers,
+(``grader.sandbox.rebuild_process``), after bounding the configuration's layers,
 parameters and output sizes, with a memory and a time limit, so that a
 hostile configuration costs only its own submission; ``rebuild_here`` and
 ``play`` on a plain function are that process's own work (and the tests').
@@ -31,8 +31,8 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 
-from grader import containment as _containment, wire as _wire
-from grader import rebuild_process as _rebuild_process  # imported with the grader, before any child ran
+from grader.sandbox import containment as _containment, wire as _wire
+from grader.sandbox import rebuild_process as _rebuild_process  # imported with the grader, before any child ran
 from kitcore import envs as _envs, policy as _policy
 from kitcore.envs import make_env
 from kitcore.policy import ACTIVATIONS, are_probability_rows, dense_pass, policy_of, sample_actions
@@ -40,7 +40,7 @@ from kitcore.policy import ACTIVATIONS, are_probability_rows, dense_pass, policy
 SERVER_MODULES = (_wire, _envs, _policy, _containment, _rebuild_process)
 """What the rebuild process runs besides this module (which comes last): their sources are read once, when this
 module is imported (with the grader, before any child ran), and handed to it, so that it imports nothing from the
-kit's folder (grader.rebuild_process)."""
+kit's folder (grader.sandbox.rebuild_process)."""
 
 _KERAS = threading.Lock()
 """Keras is imported here only when a network that is not a stack of Dense layers is first rebuilt (3-6 s)."""

@@ -1,6 +1,6 @@
 """Containing a submission's process: what it may read, write, reach and start, and how long it may outlive.
 
-The child (``grader.worker``) confines itself before the submission is
+The child (``grader.sandbox.worker``) confines itself before the submission is
 imported, on Linux, root or not:
 
 - **Namespaces** (``unshare``): a network namespace of its own (no interface

@@ -20,7 +20,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from grader import wire
+from grader.sandbox import wire
 from kitcore.envs import make_env
 
 OUTPUT_KEPT = 4000
@@ -60,7 +60,7 @@ class BoundedOutput(io.TextIOBase):
 
 
 class Channel:
-    """The connection to the grader, speaking :mod:`grader.wire`."""
+    """The connection to the grader, speaking :mod:`grader.sandbox.wire`."""
 
     def __init__(self, connection) -> None:
         self.connection = connection
@@ -141,7 +141,7 @@ class Child:
         self.recorders: dict[int, Any] = {}
         """Per agent kept between operations: the grader's sampler and the env that counts its episodes."""
         self.operations: dict[str, Callable] = {}
-        """What the grader may ask this child to run, by key (grader.worker.resolve_operations)."""
+        """What the grader may ask this child to run, by key (grader.sandbox.worker.resolve_operations)."""
         self.init_failure: dict | None = None
         """Why the student's __init__ could not build the agent of the current operation (then it was built bare)."""
 

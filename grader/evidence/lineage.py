@@ -20,7 +20,7 @@ What this cannot see, said in docs/grader.md: a network handed over that
 keeps the fresh one and adds a large controller to it (W + s·C) keeps its
 share like honest training; the sampler's record of what it read is the
 child's own, so a forged record of networks that each keep the one before
-is followed as learning. The review list's source signs (grader.review) are
+is followed as learning. The review list's source signs (grader.evidence.review) are
 for those.
 """
 

@@ -1,8 +1,7 @@
 """What the kit hands out: ``python -m grader bundle`` (Gradescope's autograder zip, fitted to a new assignment's
 limits), ``python -m grader handout`` (the students' kit, as a .zip or as a repository folder; ``--classroom``: a
-Classroom 50 template) and ``python -m grader classroom`` (the retired GitHub Classroom's workflow, written into a
-template repository). Classroom 50's autograder and the plain Actions workflow are ``grader.classroom50`` and
-``grader.actions``. ``grader.cli`` parses their command lines."""
+Classroom 50 template). Classroom 50's autograder and the plain Actions workflow are ``grader.hosting.classroom50`` and
+``grader.hosting.actions``. ``grader.cli`` parses their command lines."""
 
 from __future__ import annotations
 
@@ -11,9 +10,9 @@ import secrets
 import zipfile
 from pathlib import Path
 
-from grader import classroom, classroom50, gradescope_defaults
+from grader.hosting import classroom50, gradescope_defaults
 
-KIT = Path(__file__).resolve().parent.parent
+KIT = Path(__file__).resolve().parents[2]
 GRADER = KIT / "grader"
 SHIPPED_PACKAGES = (GRADER, KIT / "kitcore")
 """What the grader runs on: itself and the neutral core it shares with the lecture's tooling."""
@@ -30,7 +29,7 @@ python3 -m pip install -r /autograder/source/requirements.txt \\
 RUN_AUTOGRADER = """#!/usr/bin/env bash
 # Gradescope runs this for every submission; GRADESCOPE_ROOT moves /autograder (for testing).
 cd "${GRADESCOPE_ROOT:-/autograder}/source"
-exec python3 -m grader.gradescope
+exec python3 -m grader.hosting.gradescope
 """
 
 _SOLUTION_MODULE = "agent" + "_solution"  # spelled in two parts so that this file does not match itself
@@ -65,7 +64,7 @@ def write_zip(path: str, files: dict[str, bytes | str], executable: set[str] = f
 
 def bundle(out: str, seed: int | None, budget: float, alongside: bool = False) -> str:
     """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements; by default
-    fitted to a new assignment's limits (grader.gradescope_defaults)."""
+    fitted to a new assignment's limits (grader.hosting.gradescope_defaults)."""
     if seed is None:
         seed = secrets.randbits(128)  # the instructor's secret (128 bits: not to be guessed): only inside the bundle
     files: dict[str, bytes | str] = {
@@ -146,28 +145,3 @@ def handout(out: str, on_classroom: bool = False, budget: float = 600.0) -> str:
     lines.append(f"  cd {out} && git init -b main && git add . && git commit -m 'The CartPole kit' && "
                  "git remote add origin <the template repository's URL> && git push -u origin main")
     return "\n".join(lines)
-
-
-def classroom_into(folder: str, budget: float) -> list[str]:
-    """The workflow into a template repository, and the grader and requirements.txt where it lacks them; what
-    was done, one line each."""
-    root = Path(folder)
-    workflow_path = root / classroom.WORKFLOW
-    replaced = workflow_path.exists()
-    write_folder(folder, {classroom.WORKFLOW: classroom.workflow(budget)})
-    done = [f"{'replaced' if replaced else 'wrote'} {classroom.WORKFLOW}: one step per check, solved with a budget "
-            f"of {budget:g} s"]
-    if (root / "grader").exists():
-        done.append("kept the grader/ that is there (delete it and run this again for this kit's own)")
-    else:
-        write_folder(folder, grader_files())
-        done.append("wrote grader/")
-    if (root / "requirements.txt").exists():
-        done.append("kept requirements.txt (the workflow installs it: it must name the kit's packages)")
-    else:
-        write_folder(folder, {"requirements.txt": (KIT / "requirements.txt").read_bytes()})
-        done.append("wrote requirements.txt")
-    if not (root / classroom.STUDENT_FILE).exists():
-        done.append(f"note: there is no {classroom.STUDENT_FILE}, the file the workflow grades "
-                    "(python -m grader handout --out DIR --classroom lays out the whole kit)")
-    return done

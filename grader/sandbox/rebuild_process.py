@@ -20,10 +20,10 @@ The rebuild process imports nothing from the kit's folder or the working
 directory, which an uncontained child could have written after the grader
 started (a ``keras.py`` beside the grader once replaced its scoring): it is
 started as ``python -c`` with those two folders taken off ``sys.path``, in an
-empty folder of its own, and runs the sources of ``grader.network`` and of the
+empty folder of its own, and runs the sources of ``grader.sandbox.network`` and of the
 modules it needs as they were read when the grader started
 (``network.SOURCES``). Before it reads a first request it confines itself as a
-child does (``grader.containment``: Landlock, no sockets, limits), so a
+child does (``grader.sandbox.containment``: Landlock, no sockets, limits), so a
 configuration that exploited Keras itself would reach no file to write and no
 network. It never runs student code: the configuration is rebuilt with Keras'
 safe mode and no custom objects (``network.rebuild_here``).
@@ -41,7 +41,7 @@ import tempfile
 import threading
 import time
 
-from grader import containment, wire
+from grader.sandbox import containment, wire
 
 MAX_CONFIG_CHARS = 2_000_000
 MAX_LAYERS = 64
@@ -64,7 +64,7 @@ SIZE_KEYS = ("units", "n", "filters", "output_dim", "input_dim", "size", "target
 
 class NetworkRefused(ValueError):
     """The network cannot be rebuilt without running code of the submission's own, or is too large to rebuild;
-    the message says why (``grader.network`` gives it its name)."""
+    the message says why (``grader.sandbox.network`` gives it its name)."""
 
 
 class Refused(ValueError):
@@ -202,14 +202,14 @@ def bounds_problem(config: str, weights) -> str | None:
 # -- the grader's side -------------------------------------------------------------------------------------
 
 
-KIT_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+KIT_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SEED_VARIABLE = "GRADER_SEED"
-"""grader.sandbox.SEED_VARIABLE: never in the rebuild process's environment either."""
+"""grader.sandbox.runner.SEED_VARIABLE: never in the rebuild process's environment either."""
 
 
 def memory_limit() -> int:
     """Resident bytes the rebuild process may use: the child's limit (GRADER_MEMORY_LIMIT_MB, see
-    grader.sandbox.memory_limit), at most 2 GB (Keras alone takes about 0.4)."""
+    grader.sandbox.runner.memory_limit), at most 2 GB (Keras alone takes about 0.4)."""
     return min(int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024, 2 * 1024**3)
 
 
@@ -243,7 +243,7 @@ class _Server:
         self.answers: queue.Queue | None = None
         self.lock = threading.Lock()
         self.sources: list = []
-        """[module name, source] of what the rebuild process runs: grader.network sets them when it is imported."""
+        """[module name, source] of what the rebuild process runs: grader.sandbox.network sets them when it is imported."""
         self.closed = False
         self.keras = False
         """Whether the rebuild process imports Keras at its start: from the first network that is not a stack of
@@ -527,11 +527,16 @@ os.dup2(null, 1)
 header = stdin.read(4)
 setup = json.loads(stdin.read(int.from_bytes(header, "big")))
 for name, source in setup["modules"]:
+    parts = name.split(".")
+    for end in range(1, len(parts)):  # every package above the module, as an empty holder
+        above = ".".join(parts[:end])
+        if above not in sys.modules:
+            holder = types.ModuleType(above)
+            holder.__path__ = []
+            sys.modules[above] = holder
+            if end > 1:
+                setattr(sys.modules[".".join(parts[:end - 1])], parts[end - 1], holder)
     package, _, leaf = name.rpartition(".")
-    if package and package not in sys.modules:
-        holder = types.ModuleType(package)
-        holder.__path__ = []
-        sys.modules[package] = holder
     module = types.ModuleType(name)
     module.__file__ = "<" + name + ">"
     sys.modules[name] = module
@@ -541,7 +546,7 @@ for name, source in setup["modules"]:
 sys.modules[setup["modules"][-2][0]].serve(stdin, protocol, setup)
 """
 """The rebuild process's first lines: the sources handed over become modules (the last two: this module and
-grader.network), then ``serve``."""
+grader.sandbox.network), then ``serve``."""
 
 
 def _read_frame(stream) -> bytes:

@@ -2,7 +2,7 @@
 
 Nothing here costs points. A flag is a reason for a person to read a
 submission: a network the grader could not call learned nor replaced
-(grader.lineage), or a sign in the source that weights came from somewhere
+(grader.evidence.lineage), or a sign in the source that weights came from somewhere
 else than training, or that the code looks at the grader. Pairs are
 submissions whose code is unusually similar once the template's own lines
 are left out (copydetect's winnowing fingerprints, as MOSS computes them),
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grader import lineage
+from grader.evidence import lineage
 
 SIGNS = {
     "sets weights": ("set_weights", "load_weights", "load_model", "load_state_dict"),
@@ -51,7 +51,7 @@ way (with the same seed and the same computation, an identical training)."""
 SIMILAR_CODE = 0.75
 """copydetect's share of a submission's tokens (template lines excluded) found in the other's: pairs above this in
 both directions are listed."""
-TEMPLATE = Path(__file__).resolve().parent.parent / "agent_template.py"
+TEMPLATE = Path(__file__).resolve().parents[2] / "agent_template.py"
 """The starter code, whose lines code_pairs leaves out."""
 NETWORK_ENTRIES = 200_000
 """Networks with more weights than this are not kept for comparison (the results stay small)."""

@@ -1,7 +1,7 @@
 """The grader's own envs: each reset and step of a submission's episodes happens here, and is recorded.
 
 ``get_samples`` and ``play`` are checked against such a record; the child
-sees observations and answers with actions (through ``grader.child.ProxyEnv``),
+sees observations and answers with actions (through ``grader.sandbox.child.ProxyEnv``),
 so nothing the submission does to gymnasium in its own process changes it.
 """
 
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from grader import wire
+from grader.sandbox import wire
 from grader.messages import Messages, Said
 from kitcore.envs import make_env
 

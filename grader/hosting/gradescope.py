@@ -5,8 +5,8 @@ Gradescope lays out ``/autograder``: ``source/`` (this bundle), ``submission/``
 ``GRADESCOPE_ROOT`` moves that root, for testing. The seed and budget come
 from the bundle's ``config.json``, which students never see: it is made
 readable by root alone, and student code runs as a user of its own
-(``grader.sandbox.Unprivileged``), all of whose processes are killed before
-``results.json`` is written, and which is contained (``grader.containment``;
+(``grader.sandbox.runner.Unprivileged``), all of whose processes are killed before
+``results.json`` is written, and which is contained (``grader.sandbox.containment``;
 ``config.json``'s ``"containment": "required"`` refuses to grade where it
 cannot be; the log's first line says what is contained).
 """
@@ -19,8 +19,10 @@ import sys
 import time
 from pathlib import Path
 
-from grader import check, containment, engine, registry, review, sandbox
-from grader.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
+from grader import check, engine, registry
+from grader.evidence import review
+from grader.sandbox import containment, runner as sandbox
+from grader.hosting.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
 from grader.report import CannotWrite, gradescope, write_json
 
 VISIBILITY = "visible"
@@ -88,7 +90,7 @@ def run(root: Path) -> int:
             test["visibility"] = VISIBILITY
     sandbox.end_every_child()  # nothing the submission started is left to touch results.json
     data["execution_time"] = round(time.monotonic() - start, 3)
-    # not shown to students: what was contained, and the review list's flags (grader.review)
+    # not shown to students: what was contained, and the review list's flags (grader.evidence.review)
     data["extra_data"] = {"containment": contained,
                           "review": review.review_data(results, str(candidate)) if candidate is not None else {}}
     try:

@@ -7,7 +7,7 @@ puts the report into the job's summary (``$GITHUB_STEP_SUMMARY``), keeps the
 JSON (Gradescope's ``results.json`` schema), the report and the picture of the
 training as the run's artifact, and ends red or green with the grader's exit
 code (green only on full marks). The seed is the commit's
-(``grader.classroom50.commit_seed``): the log is the student's to read, so it
+(``grader.hosting.classroom50.commit_seed``): the log is the student's to read, so it
 could hold no secret anyway, and the same commit always gets the same grade.
 """
 
@@ -20,9 +20,9 @@ from pathlib import Path
 from typing import Callable
 
 from grader.check import GRADE_MARGIN
-from grader.classroom50 import PYTHON, STUDENT_FILE
+from grader.hosting.classroom50 import PYTHON, STUDENT_FILE
 
-KIT = Path(__file__).resolve().parent.parent
+KIT = Path(__file__).resolve().parents[2]
 WORKFLOW = ".github/workflows/grade.yml"
 PLOT = "learning-curve.png"
 JSON = "grade.json"
@@ -193,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], out, err, kit_files: Callable[[], dict[str, bytes]]) -> int:
-    """``python -m grader actions ...``; ``kit_files`` gives the grader's sources (grader.packaging's)."""
+    """``python -m grader actions ...``; ``kit_files`` gives the grader's sources (grader.hosting.packaging's)."""
     parser = build_parser()
     try:
         arguments = parser.parse_args(argv[1:])

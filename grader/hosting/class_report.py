@@ -15,7 +15,8 @@ import statistics
 
 import numpy as np
 
-from grader import registry, review
+from grader import registry
+from grader.evidence import review
 from grader.report import plain, write_text
 
 
@@ -90,7 +91,7 @@ def summarise(rows: list[dict], checks) -> dict:
 
 def review_list(rows: list[dict], with_code: bool = True) -> dict:
     """For course staff, never points: each submission's flags with their evidence, and the pairs of submissions
-    whose code (the template's lines left out) or whose training looks alike (grader.review). ``with_code``:
+    whose code (the template's lines left out) or whose training looks alike (grader.evidence.review). ``with_code``:
     compare the code (copydetect: benchmarks/review_cost.py times it for 200 submissions; the Markdown report's
     list)."""
     flagged = [{"name": row["name"], "flags": row["review"]["flags"]} for row in rows

@@ -1,9 +1,9 @@
 """The child process: imports a submission and runs the grader's operations on it, one after another.
 
-Started by ``grader.sandbox`` with the spawn method. It finds each operation
+Started by ``grader.sandbox.runner`` with the spawn method. It finds each operation
 the grader asks for in ``grader.registry`` (the operations its registered
 checks name), runs it with the submission's output captured, and answers
-with plain data (``grader.wire``). Everything here runs next to student code
+with plain data (``grader.sandbox.wire``). Everything here runs next to student code
 and is trusted with nothing: the grader's process draws every conclusion.
 """
 
@@ -17,8 +17,8 @@ import sys
 import time
 from typing import Any
 
-from grader import containment
-from grader.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
+from grader.sandbox import containment
+from grader.sandbox.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
 
 
 def run_operation(child: Child, name: str, arguments: dict) -> dict:
@@ -130,7 +130,7 @@ def resolve_operations(keys: list[str]) -> dict:
 
 def contain(user: dict | None, plan: dict | None = None) -> dict:
     """Lead a process group of its own, which the grader ends with the grade; make the namespaces (``plan``,
-    grader.containment); become ``user`` (when the grader runs as root); die with the grader (Linux).
+    grader.sandbox.containment); become ``user`` (when the grader runs as root); die with the grader (Linux).
 
     Returns what was applied so far (the rest comes after TensorFlow's import, ``containment.confine``)."""
     began = time.perf_counter()
@@ -164,8 +164,8 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
     ``user``: the unprivileged user to become ({"uid", "home", "path"}: its
     id, its home, the copy of the file it can read), when the grader runs as
     root. ``operations``: the keys of what the grader may ask it to run
-    (``grader.sandbox.operation_key``). ``plan``: how to confine itself
-    (``grader.containment``; None: not at all).
+    (``grader.sandbox.runner.operation_key``). ``plan``: how to confine itself
+    (``grader.sandbox.containment``; None: not at all).
     """
     applied = contain(user, plan)
     sys.dont_write_bytecode = True  # no __pycache__ beside the student's file

@@ -45,7 +45,7 @@ import traceback
 from pathlib import Path
 from typing import Callable
 
-KIT = Path(__file__).resolve().parent.parent
+KIT = Path(__file__).resolve().parents[2]
 SCHEMA = "classroom50/result/v1"
 RESULT_FILE = "result.json"
 BODY_FILE = "release-body.md"
@@ -81,11 +81,6 @@ INSTALL_VARIABLE = "KIT_INSTALL"
 REPORT_LIMIT = 60_000
 """Characters of the grader's report kept in the release body (GitHub takes 125,000)."""
 
-RETIRED = ("GitHub Classroom was retired on 2026-08-28: this workflow still runs as plain Actions steps, but "
-           "nothing reads the points its reporter posts. Grade where classes are graded now: "
-           "python -m grader classroom50 (Classroom 50's autograder) or python -m grader actions (a plain "
-           "GitHub Actions workflow, no classroom service); see docs/platforms.md.")
-"""What ``python -m grader classroom`` says first."""
 
 
 # -- what the teacher puts in the classroom50 repository ---------------------------------------------------------
@@ -157,7 +152,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # this folder's grader, whatever the student's checkout holds
-from grader.classroom50 import autograde  # noqa: E402  (the standard library only, until the install)
+from grader.hosting.classroom50 import autograde  # noqa: E402  (the standard library only, until the install)
 
 if __name__ == "__main__":  # the grader's child processes import this file again (the spawn method)
     sys.exit(autograde(HERE))
@@ -660,7 +655,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], out, err, kit_files: Callable[[], dict[str, bytes]]) -> int:
-    """``python -m grader classroom50 ...``; ``kit_files`` gives the grader's sources (grader.packaging's)."""
+    """``python -m grader classroom50 ...``; ``kit_files`` gives the grader's sources (grader.hosting.packaging's)."""
     parser = build_parser()
     try:
         arguments = parser.parse_args(argv[1:])
