@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import functools
-import hashlib
 import re
 import time
 from typing import Callable
 
 from grader.messages import Messages, Said, code, hint, note
+from grader.seed import GraderSeed, as_grader_seed
 
 OUTPUT_LIMIT = 1_000_000
 """Characters one method may print before it costs its check."""
@@ -67,10 +66,10 @@ class Result:
 class Context:
     """What the checks of one submission share: its child process, the seed and what was found so far."""
 
-    def __init__(self, sandbox, seed: int, budget: float, verbose: bool, progress: Callable[[str], None],
+    def __init__(self, sandbox, seed: GraderSeed | int, budget: float, verbose: bool, progress: Callable[[str], None],
                  checks: list[Check] | tuple = ()):
         self.sandbox = sandbox
-        self.seed = seed
+        self.seed = as_grader_seed(seed)
         self.budget = budget
         self.verbose = verbose
         self.progress = progress
@@ -88,46 +87,7 @@ class Context:
 
     def derived_seed(self, purpose: str) -> int:
         """A seed for one purpose, fixed by the grader's seed: same seed, same report."""
-        return derive_seed(self.seed, purpose)
-
-
-SHORT_SECRET_BITS = 100
-"""A secret seed of fewer bits is short: ``secrets.randbits(128)`` gives fewer with a chance of 2**-28."""
-
-
-@functools.lru_cache(maxsize=64)
-def seed_key(seed: int) -> bytes:
-    """The grader's seed stretched by scrypt (16 MB, about 0.05 s, once per seed and process).
-
-    Every seed the grader derives is a hash of this key: a submission that
-    sees one (its own seed, an env's first observation) and tries to find the
-    grader's seed from it pays an scrypt per guess, not a SHA-256 (2**31
-    guesses: years of a core, against 45 minutes before). A 128-bit secret
-    is out of reach either way; a short one only slower to find.
-    """
-    return hashlib.scrypt(str(int(seed)).encode(), salt=b"grader seed key", n=2**14, r=8, p=1, dklen=32)
-
-
-def derive_seed(seed: int, purpose: str) -> int:
-    """A 32-bit seed for one purpose from the grader's seed; it tells nothing of the grader's seed (SHA-256 of
-    the seed's scrypt key, ``seed_key``)."""
-    digest = hashlib.sha256(seed_key(seed) + b":" + purpose.encode()).digest()
-    return int.from_bytes(digest[:4], "little")
-
-
-def seed_for_child(seed: int) -> int:
-    """The submission's process's own seed: 128 bits, derived like ``derive_seed``."""
-    digest = hashlib.sha256(seed_key(seed) + b":child process").digest()
-    return int.from_bytes(digest[:16], "little")
-
-
-def short_secret(seed: int) -> str | None:
-    """A warning when a secret seed is short enough to guess, or None."""
-    bits = abs(int(seed)).bit_length()
-    if bits >= SHORT_SECRET_BITS:
-        return None
-    return (f"the secret seed has only {bits} bits: a submission that learns one seed derived from it can search "
-            "for it offline; use 128 random bits (python -c \"import secrets; print(secrets.randbits(128))\").")
+        return self.seed.derived(purpose)
 
 
 @dataclasses.dataclass(frozen=True)

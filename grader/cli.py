@@ -16,18 +16,13 @@ import sys
 import threading
 from typing import Callable
 
-from grader import engine, messages, plots, registry
+from grader import engine, messages, plots, registry, seed
 from grader.evidence import review
 from grader.hosting import actions, batch, classroom50, gradescope_defaults, packaging
 from grader.sandbox import containment, runner as sandbox
-from grader.check import short_secret
 from grader.report import CannotWrite, gradescope, printable_everywhere, write_json
 
 DEFAULT_SUBMISSION = "agent_template.py"
-
-
-class UsageError(Exception):
-    """A usage problem found outside argparse (the seed file, $GRADER_SEED): exit code 2, one line."""
 
 
 class Parser(argparse.ArgumentParser):
@@ -124,14 +119,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="list every message the grader can say: its id, kind and text")
     parser.add_argument("--quick", action="store_true", help="every check except " + " and ".join(quick))
     parser.add_argument("--seed", type=int, default=None,
-                        help=f"the grader's seed (default: ${sandbox.SEED_VARIABLE}, else {engine.DEFAULT_SEED}); "
+                        help=f"the grader's seed (default: ${seed.SEED_VARIABLE}, else {seed.DEFAULT_SEED}); "
                              "same file and seed, same report")
     parser.add_argument("--budget", type=positive_seconds, default=600.0, metavar="SECONDS",
                         help="training time allowed for the solved check (default: 600)")
     parser.add_argument("-v", "--verbose", action="store_true", help="also show what passed and what the code printed")
     parser.add_argument("--seed-file", metavar="PATH",
-                        help="read the grader's seed from this file (empty: the default seed); GitHub Classroom's "
-                             "workflow writes its secret there, where a step's environment cannot carry it")
+                        help="read the grader's seed from this file (empty: the default seed): a secret kept out of the "
+                             "command line and the environment; the report does not print it")
     parser.add_argument("--json", metavar="PATH", help="write Gradescope's results.json schema to PATH")
     parser.add_argument("--containment", choices=containment.MODES, default=None,
                         help="confine the submissions' code (Linux: Landlock, namespaces, no sockets, limits): auto "
@@ -168,7 +163,7 @@ def bundle_parser() -> argparse.ArgumentParser:
                     "assignment's limits.")
     parser.add_argument("--out", required=True, metavar="PATH.zip", type=zip_file)
     parser.add_argument("--seed", type=int, default=None,
-                        help=f"the instructor's grading seed (default: ${sandbox.SEED_VARIABLE}, else a new secret one)")
+                        help=f"the instructor's grading seed (default: ${seed.SEED_VARIABLE}, else a new secret one)")
     add_budget(parser, gradescope_defaults.BUDGET)
     parser.add_argument("--alongside", action="store_true",
                         help="grade solved in a second process, alongside the other checks: faster with "
@@ -218,28 +213,6 @@ def markdown_cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def seed_of(text: str, source: str) -> int:
-    try:
-        return int(text)
-    except ValueError as error:
-        raise UsageError(f"{source} must hold an integer, got {text[:20]!r}") from error
-
-
-def resolve_seed(seed: int | None, seed_file: str | None = None) -> int:
-    """--seed, else --seed-file's contents, else $GRADER_SEED; where that is empty, the default seed."""
-    if seed is not None:
-        return seed
-    if seed_file is not None:
-        try:
-            with open(seed_file, encoding="utf-8") as handle:
-                text, source = handle.read().strip(), f"the seed file {seed_file}"
-        except OSError as error:
-            raise UsageError(f"cannot read the seed file {seed_file}: {error.strerror}") from error
-    else:
-        text, source = os.environ.get(sandbox.SEED_VARIABLE, "").strip(), f"${sandbox.SEED_VARIABLE}"
-    return seed_of(text, source) if text else engine.DEFAULT_SEED
-
-
 def in_batch_mode(arguments: argparse.Namespace) -> bool:
     """Several submissions (or a folder), or a class's outputs asked for: graded as a class."""
     return (len(arguments.paths) > 1 or any(os.path.isdir(path) for path in arguments.paths)
@@ -278,12 +251,9 @@ def parse_grading(argv: list[str]) -> argparse.Namespace:
     if problem:
         parser.error(problem)
     try:
-        seed = resolve_seed(arguments.seed, arguments.seed_file)
-    except UsageError as error:
+        arguments.seed = seed.from_command_line(arguments.seed, arguments.seed_file)
+    except seed.SeedError as error:
         parser.error(str(error))
-    # A seed from $GRADER_SEED or a seed file is a hosted grader's secret: the report does not print it.
-    arguments.secret_seed = arguments.seed is None and seed != engine.DEFAULT_SEED
-    arguments.seed = seed
     return arguments
 
 
@@ -336,7 +306,7 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
               f"{contained['summary'][len('Containment: '):]}", file=err or sys.stderr)
         return 2
     print(contained["summary"], file=out, flush=True)
-    short = short_secret(arguments.seed) if arguments.secret_seed else None
+    short = arguments.seed.warning()
     if short:
         print(f"grader: warning: {short}", file=err or sys.stderr, flush=True)
     if in_batch_mode(arguments):
@@ -345,8 +315,7 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
                                  arguments.resume, out, arguments.report, contained)
     all_full, unwritten = True, False
     for path in arguments.paths:
-        results, elapsed = engine.grade(path, checks, arguments.seed, arguments.budget, arguments.verbose, out=out,
-                                        secret_seed=arguments.secret_seed)
+        results, elapsed = engine.grade(path, checks, arguments.seed, arguments.budget, arguments.verbose, out=out)
         all_full = all_full and all(result.passed for result in results)
         if arguments.json:
             data = gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}")
@@ -374,11 +343,10 @@ def parse_command(command: str, argv: list[str]) -> argparse.Namespace:
     """``bundle`` or ``handout``'s arguments, checked as a whole (SystemExit 2 on a problem)."""
     parser = COMMANDS[command]()
     arguments = parser.parse_args(argv)
-    if command == "bundle" and arguments.seed is None:
-        text = os.environ.get(sandbox.SEED_VARIABLE, "").strip()
+    if command == "bundle":
         try:
-            arguments.seed = seed_of(text, f"${sandbox.SEED_VARIABLE}") if text else None
-        except UsageError as error:
+            arguments.seed = seed.for_bundle(arguments.seed)
+        except seed.SeedError as error:
             parser.error(str(error))
     return arguments
 

@@ -25,9 +25,9 @@ from grader.check import ERRORS, Check, Context, Result, failing_before, suggest
 from grader.messages import Messages, Said, hint
 from grader.sandbox.child import describe_submission
 from grader.report import check_block, next_step, summary_table, wrapped
+from grader.seed import GraderSeed, as_grader_seed
 from grader.sandbox.runner import Sandbox
 
-DEFAULT_SEED = 2026
 CLOSING_TIME = 15.0
 """Seconds of the grade's time limit kept for ending its child processes and writing the report."""
 
@@ -137,10 +137,10 @@ class Alongside:
     its turn in the report.
     """
 
-    def __init__(self, check: Check, path: str, seed: int, budget: float, verbose: bool, deadline: float,
+    def __init__(self, check: Check, path: str, seed: GraderSeed, budget: float, verbose: bool, deadline: float,
                  sandbox_factory=Sandbox):
         self.check = check
-        self.sandbox = sandbox_factory(path, seed, registry.operations())
+        self.sandbox = sandbox_factory(path, seed.for_child(), registry.operations())
         self.progress_lines: queue.Queue[str] = queue.Queue()
         self.context = Context(self.sandbox, seed, budget, verbose, self.progress_lines.put, registry.CHECKS)
         self.sandbox.deadline = deadline
@@ -276,8 +276,8 @@ def _attempted(check: Check, context: Context, header: str, alongside: Alongside
 class SlowChecks:
     """The slow checks run alongside, each in a child of its own started with the first one."""
 
-    def __init__(self, checks: list[Check], path: str, seed: int, budget: float, verbose: bool, deadline: float,
-                 sandbox_factory):
+    def __init__(self, checks: list[Check], path: str, seed: GraderSeed, budget: float, verbose: bool,
+                 deadline: float, sandbox_factory):
         shares = budget_shares(checks, budget)
         self.running: dict[str, Alongside] = {
             check.id: Alongside(check, path, seed, shares.get(check.id, budget), verbose, deadline, sandbox_factory)
@@ -320,15 +320,15 @@ def plays_network_later(check: Check, later: list[Check]) -> bool:
         other.plays_network and check.method in other.depends_on for other in later)
 
 
-def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: bool, out=None,
-          alongside: bool = True, secret_seed: bool = False, sandbox_factory=Sandbox,
+def grade(path: str, checks: list[Check], seed: GraderSeed | int, budget: float, verbose: bool, out=None,
+          alongside: bool = True, sandbox_factory=Sandbox,
           warm_up=network.warm_up) -> tuple[list[Result], float]:
     """Grade one file; prints the report as it goes. Never raises for anything the file does.
 
     ``alongside``: run the slow checks in children of their own, next to the
     others (off in batch mode with several jobs, where the cores are already
-    busy). ``secret_seed``: the seed is a hosted grader's secret; the report
-    does not print it. ``sandbox_factory``: what runs the file (the unit
+    busy). ``seed``: a ``grader.seed.GraderSeed`` (a plain integer is one
+    that may be printed); a secret one the report does not print. ``sandbox_factory``: what runs the file (the unit
     tests give a scripted one). ``warm_up``: starts what the checks that play
     the network need (``Check.plays_network``), once a method they depend on
     passes its check (None: nothing).
@@ -343,9 +343,10 @@ def grade(path: str, checks: list[Check], seed: int, budget: float, verbose: boo
     def progress(line: str) -> None:
         print(line, file=out, flush=True)
 
-    print(f"Grading {path} ({'the secret seed' if secret_seed else f'seed {seed}'})", file=out, flush=True)
+    seed = as_grader_seed(seed)
+    print(f"Grading {path} ({seed.shown()})", file=out, flush=True)
     path, problem, scratch = _notebook_as_file(path, progress)
-    sandbox = sandbox_factory(path, seed, registry.operations())
+    sandbox = sandbox_factory(path, seed.for_child(), registry.operations())
     sandbox.deadline = deadline
     shares = budget_shares(checks, budget)
     context = Context(sandbox, seed, budget, verbose, progress, registry.CHECKS)

@@ -11,7 +11,7 @@ one (which is public) included.
 
 from __future__ import annotations
 
-from grader.engine import DEFAULT_SEED
+from grader.seed import DEFAULT_SEED
 
 CHEAT = '''
 import numpy as np

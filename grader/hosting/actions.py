@@ -7,7 +7,7 @@ puts the report into the job's summary (``$GITHUB_STEP_SUMMARY``), keeps the
 JSON (Gradescope's ``results.json`` schema), the report and the picture of the
 training as the run's artifact, and ends red or green with the grader's exit
 code (green only on full marks). The seed is the commit's
-(``grader.hosting.classroom50.commit_seed``): the log is the student's to read, so it
+(``grader.seed.from_commit``): the log is the student's to read, so it
 could hold no secret anyway, and the same commit always gets the same grade.
 """
 

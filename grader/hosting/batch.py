@@ -27,6 +27,7 @@ from grader.sandbox import runner as sandbox
 from grader.check import Result
 from grader.messages import Messages, Said
 from grader.report import CannotWrite, gradescope, write_json, write_text
+from grader.seed import GraderSeed, as_grader_seed
 
 CANDIDATE_SUFFIXES = (".py", ".ipynb")
 PREFERRED_NAME = "agent_template.py"
@@ -164,7 +165,7 @@ class Grading:
     """How every submission of the batch is graded, and where its results go."""
 
     checks: list
-    seed: int
+    seed: GraderSeed
     budget: float
     jobs: int
     json_dir: str | None
@@ -249,7 +250,7 @@ def run_all(todo: list[Submission], grading: Grading, progress: Progress, rows: 
     return False
 
 
-def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, csv_path: str | None,
+def grade_batch(paths: list[str], checks, seed: GraderSeed | int, budget: float, jobs: int, csv_path: str | None,
                 json_dir: str | None, resume: bool, out, report_path: str | None = None,
                 contained: dict | None = None) -> int:
     """Grade every submission found; returns the exit code (0: all full marks, 130: interrupted).
@@ -264,7 +265,7 @@ def grade_batch(paths: list[str], checks, seed: int, budget: float, jobs: int, c
     if json_dir:
         os.makedirs(json_dir, exist_ok=True)
     contained = sandbox.containment_summary() if contained is None else contained
-    grading = Grading(list(checks), seed, budget, jobs, json_dir, contained)
+    grading = Grading(list(checks), as_grader_seed(seed), budget, jobs, json_dir, contained)
     rows, todo = plan(submissions, grading, resume)
     skipped = len(submissions) - len(todo)
     print(f"Grading {len(todo)} submissions, {jobs} at a time"

@@ -17,7 +17,7 @@ and ``CLASSROOM``, ``ASSIGNMENT``, ``SUBMISSION_TAG``, ``COMMIT_URL``,
 infrastructure error. The grade job stops after 15 minutes, install and
 publishing included. The folder is served publicly and the job runs in the
 student's repository, so nothing in it is secret: the grade's seed is the
-submission's commit (``commit_seed``), which anyone can repeat.
+submission's commit (``grader.seed.from_commit``), which anyone can repeat.
 
 ``autograde`` is what ``autograder.py`` runs: this module imports only the
 standard library at its top (a bare Python on the runner has nothing else
@@ -44,6 +44,8 @@ import time
 import traceback
 from pathlib import Path
 from typing import Callable
+
+from grader import seed as grader_seed  # the standard library only, as everything imported here first
 
 KIT = Path(__file__).resolve().parents[2]
 SCHEMA = "classroom50/result/v1"
@@ -105,18 +107,6 @@ def budget_refusal(budget: float) -> str | None:
                 f"with the install and Classroom 50's own steps the grade job would pass its 15 minutes: give at "
                 f"most {largest_budget():g} s")
     return None
-
-
-def commit_seed(sha: str) -> int | None:
-    """The grade's seed: the commit's short SHA (7 hex digits) read as a number; None for no SHA.
-
-    Public, as everything on Classroom 50 is: anyone can repeat the grade with ``--seed``; the same commit
-    always gets the same seed, and two students' commits different ones.
-    """
-    sha = (sha or "").strip().lower()
-    if not re.fullmatch(r"[0-9a-f]{7,64}", sha):
-        return None
-    return int(sha[:7], 16)
 
 
 def requirement_lines(text: str) -> list[str]:
@@ -552,7 +542,7 @@ def grade_checkout(cwd: Path, settings: dict, environ, out) -> tuple[dict, str]:
 
     fields = identity(environ, settings, cwd)
     sha = fields["sha"]
-    seed = commit_seed(sha)
+    seed = grader_seed.from_commit(sha)
     student_file = settings.get("file", STUDENT_FILE)
     path = cwd / student_file
     tee = _Tee(out)
@@ -570,8 +560,8 @@ def grade_checkout(cwd: Path, settings: dict, environ, out) -> tuple[dict, str]:
     else:
         if seed is None:
             print(f"No commit SHA (GITHUB_SHA, or git in {cwd}): graded with the grader's default seed "
-                  f"{engine.DEFAULT_SEED}.", file=out)
-        results, _elapsed = engine.grade(str(path), registry.CHECKS, seed if seed is not None else engine.DEFAULT_SEED,
+                  f"{grader_seed.DEFAULT_SEED}.", file=out)
+        results, _elapsed = engine.grade(str(path), registry.CHECKS, seed if seed is not None else grader_seed.DEFAULT_SEED,
                                          float(settings.get("budget", DEFAULT_BUDGET)), False, out=tee)
         try:
             plotted = plots.plot_training_of(results, str(plot_path), student_file) is not None

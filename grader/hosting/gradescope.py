@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from grader import check, engine, registry
+from grader import engine, registry, seed as grader_seed
 from grader.evidence import review
 from grader.sandbox import containment, runner as sandbox
 from grader.hosting.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
@@ -62,13 +62,13 @@ def run(root: Path) -> int:
     config = json.loads(config_path.read_text(encoding="utf-8")) if config_path.exists() else {}
     if config_path.exists():
         os.chmod(config_path, 0o600)  # the seed: for root alone; student code runs as a user of its own
-    seed = int(os.environ.get(sandbox.SEED_VARIABLE) or config.get("seed", engine.DEFAULT_SEED))
+    seed = grader_seed.from_bundle(config)
     budget = float(config.get("budget", 600.0))
     alongside = bool(config.get("alongside", True))  # solved in a second child: twice the memory, for two CPUs
     containment.set_mode(config.get("containment"))  # else $GRADER_CONTAINMENT, else auto
     contained = sandbox.containment_summary()
     print(contained["summary"], flush=True)  # the autograder's log: the instructor's
-    short = check.short_secret(seed)
+    short = seed.warning()
     if short:
         print(f"grader: warning: {short}", flush=True)
     results_dir = root / "results"
@@ -82,7 +82,7 @@ def run(root: Path) -> int:
         data = results_for_problem(problem)
     else:
         results, elapsed = engine.grade(str(candidate), registry.CHECKS, seed, budget, False, out=sys.stdout,
-                                        alongside=alongside, secret_seed=True)
+                                        alongside=alongside)
         data = gradescope(results, elapsed, header=f"Graded {candidate.name}")
         data["visibility"] = VISIBILITY
         data["stdout_visibility"] = STDOUT_VISIBILITY

@@ -6,10 +6,10 @@ Classroom 50 template). Classroom 50's autograder and the plain Actions workflow
 from __future__ import annotations
 
 import json
-import secrets
 import zipfile
 from pathlib import Path
 
+from grader import seed as grader_seed
 from grader.hosting import classroom50, gradescope_defaults
 
 KIT = Path(__file__).resolve().parents[2]
@@ -66,7 +66,7 @@ def bundle(out: str, seed: int | None, budget: float, alongside: bool = False) -
     """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements; by default
     fitted to a new assignment's limits (grader.hosting.gradescope_defaults)."""
     if seed is None:
-        seed = secrets.randbits(128)  # the instructor's secret (128 bits: not to be guessed): only inside the bundle
+        seed = grader_seed.new_secret()  # the instructor's secret: only inside the bundle
     files: dict[str, bytes | str] = {
         "setup.sh": SETUP_SH,
         "run_autograder": RUN_AUTOGRADER,

@@ -203,8 +203,6 @@ def bounds_problem(config: str, weights) -> str | None:
 
 
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SEED_VARIABLE = "GRADER_SEED"
-"""grader.sandbox.runner.SEED_VARIABLE: never in the rebuild process's environment either."""
 
 
 def memory_limit() -> int:
@@ -252,6 +250,8 @@ class _Server:
     def _start(self, deadline: float = float("inf")) -> None:
         self.stop()
         self.home = tempfile.mkdtemp(prefix="grader-rebuild-")
+        from grader.seed import SEED_VARIABLE  # here, in the grader's process: the rebuild process has no grader.seed
+
         environment = {key: value for key, value in os.environ.items() if key != SEED_VARIABLE}
         environment.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
         environment.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")

@@ -22,11 +22,9 @@ import time
 from typing import Any, Callable, Mapping
 
 from grader.sandbox import containment, wire, worker
-from grader.check import seed_for_child
+from grader.seed import SEED_VARIABLE
 
 KIT_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SEED_VARIABLE = "GRADER_SEED"
-"""An instructor's seed for hosted graders; never in a child's environment."""
 _SPAWNING = threading.Lock()
 """Held while a child is started without SEED_VARIABLE in the environment it inherits."""
 IMPORT_TIMEOUT = 90.0
@@ -465,8 +463,9 @@ class Sandbox:
         self.operations = dict(operations or {})
         self.child_main = child_main
         """What the child process runs: grader.sandbox.worker.main (a test gives a scripted stand-in)."""
-        self.seed = seed_for_child(seed)
-        """The child's own seed (128 bits): derived from the grader's, which the child never receives."""
+        self.seed = seed
+        """The child's own seed (``grader.seed.GraderSeed.for_child``): derived from the grader's, which the child
+        never receives."""
         self.process = None
         self.connection = None
         self.frames: _Frames | None = None

@@ -18,6 +18,7 @@ import time
 from typing import Any
 
 from grader.sandbox import containment
+from grader.seed import numpy_seed
 from grader.sandbox.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
 
 
@@ -36,7 +37,7 @@ def run_operation(child: Child, name: str, arguments: dict) -> dict:
                                "message": f"the grader asked for an unknown operation {name!r}"}
             return _finished(result, output, start, child)
         if getattr(operation, "reseed", True):
-            child.seed_everything(child.seed % 2**32)  # 128 bits; NumPy's global seed takes 32
+            child.seed_everything(numpy_seed(child.seed))
         result["value"] = operation(child, **arguments)
     except BaseException as error:  # noqa: BLE001 - student code may raise anything, SystemExit too
         result["error"] = describe_error(error, child.path)

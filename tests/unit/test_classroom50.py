@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from grader.messages import Messages
-from grader import registry
+from grader import registry, seed as grader_seed
 from grader.hosting import classroom50, packaging
 from grader.check import GRADE_MARGIN, Result
 from tests.classroom50_contract import problems
@@ -93,9 +93,9 @@ def test_what_classroom50_would_refuse_is_refused_here(run_grader, tmp_path, arg
 
 
 def test_the_commit_is_the_seed_public_and_repeatable():
-    assert classroom50.commit_seed("0123456789abcdef0123456789abcdef01234567") == 0x0123456
-    assert classroom50.commit_seed("ABCDEF1") == 0xABCDEF1
-    assert classroom50.commit_seed("") is None and classroom50.commit_seed("not-a-sha") is None
+    assert grader_seed.from_commit("0123456789abcdef0123456789abcdef01234567") == 0x0123456
+    assert grader_seed.from_commit("ABCDEF1") == 0xABCDEF1
+    assert grader_seed.from_commit("") is None and grader_seed.from_commit("not-a-sha") is None
 
 
 SAY = Messages("test_classroom50", short="{check} fell short | with a pipe")
@@ -242,7 +242,7 @@ def test_what_autograder_py_imports_first_needs_only_the_standard_library():
 
     completed = subprocess.run([sys.executable, "-S", "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
                                 "import grader.hosting.classroom50 as c; assert 'numpy' not in sys.modules; "
-                                "print(c.commit_seed('abcdef1'), callable(c.autograde))", str(ROOT)],
+                                "print(c.grader_seed.from_commit('abcdef1'), callable(c.autograde))", str(ROOT)],
                                capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
     assert completed.stdout.split() == [str(0xABCDEF1), "True"]

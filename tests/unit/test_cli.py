@@ -15,7 +15,9 @@ import pytest
 
 from grader import cli, engine, registry
 from grader.hosting import packaging
+from grader import seed as grader_seed
 from grader.check import Result
+from grader.seed import GraderSeed
 
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATE = ROOT / "agent_template.py"
@@ -123,11 +125,12 @@ def test_a_bad_seed_from_the_environment_or_a_file_is_a_usage_error(monkeypatch,
 
 def test_the_seed_comes_from_the_flag_the_file_the_environment_or_the_default(monkeypatch, tmp_path):
     monkeypatch.delenv("GRADER_SEED", raising=False)
-    assert cli.resolve_seed(None) == engine.DEFAULT_SEED
+    assert grader_seed.from_command_line(None) == GraderSeed(grader_seed.DEFAULT_SEED)
     monkeypatch.setenv("GRADER_SEED", " 77 ")
-    assert cli.resolve_seed(None) == 77 and cli.resolve_seed(5) == 5
+    assert grader_seed.from_command_line(None) == GraderSeed(77, secret=True)
+    assert grader_seed.from_command_line(5) == GraderSeed(5)
     (tmp_path / "seed").write_text("")
-    assert cli.resolve_seed(None, str(tmp_path / "seed")) == engine.DEFAULT_SEED  # Classroom without its secret
+    assert grader_seed.from_command_line(None, str(tmp_path / "seed")) == GraderSeed(grader_seed.DEFAULT_SEED)
 
 
 def test_help_exits_0_on_stdout():
@@ -165,9 +168,9 @@ def graded(monkeypatch):
     """engine.grade replaced by a recorder that gives every check full marks."""
     calls = []
 
-    def grade(path, checks, seed, budget, verbose, out=None, secret_seed=False):
-        calls.append({"path": path, "checks": [check.id for check in checks], "seed": seed, "budget": budget,
-                      "verbose": verbose, "secret_seed": secret_seed})
+    def grade(path, checks, seed, budget, verbose, out=None):
+        calls.append({"path": path, "checks": [check.id for check in checks], "seed": seed.value, "budget": budget,
+                      "verbose": verbose, "secret_seed": seed.secret})
         return [Result(check.id, check.points, score=check.points) for check in checks], 1.5
 
     monkeypatch.setattr(engine, "grade", grade)
@@ -178,7 +181,7 @@ def graded(monkeypatch):
 def test_no_path_grades_agent_template_py_in_the_current_folder(graded, monkeypatch):
     monkeypatch.chdir(ROOT)
     assert run()[0] == 0
-    assert graded == [{"path": "agent_template.py", "checks": registry.check_ids(), "seed": engine.DEFAULT_SEED,
+    assert graded == [{"path": "agent_template.py", "checks": registry.check_ids(), "seed": grader_seed.DEFAULT_SEED,
                        "budget": 600.0, "verbose": False, "secret_seed": False}]
 
 

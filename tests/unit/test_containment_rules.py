@@ -11,7 +11,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from grader import check
+from grader import check, seed as grader_seed
 from grader.sandbox import containment, rebuild_process, runner as sandbox
 from grader.report import write_json
 
@@ -182,12 +182,12 @@ def test_results_are_written_through_a_new_file_and_never_through_a_planted_link
 
 
 def test_seeds_the_child_sees_are_128_bits_from_an_scrypt_key_and_short_secrets_are_warned_of(tmp_path):
-    assert check.seed_for_child(2026).bit_length() > 100
-    assert check.seed_for_child(2026) != check.seed_for_child(2027)
-    assert 0 <= check.derive_seed(2026, "play") < 2**32  # NumPy's and Keras' seeds take 32 bits
-    assert check.derive_seed(2026, "play") == check.derive_seed(2026, "play")
-    assert "only 14 bits" in check.short_secret(12345)
-    assert check.short_secret(0xC0FFEE_5EED_0123_4567_89AB_CDEF_0123_4567) is None
+    assert grader_seed.seed_for_child(2026).bit_length() > 100
+    assert grader_seed.seed_for_child(2026) != grader_seed.seed_for_child(2027)
+    assert 0 <= grader_seed.derive_seed(2026, "play") < 2**32  # NumPy's and Keras' seeds take 32 bits
+    assert grader_seed.derive_seed(2026, "play") == grader_seed.derive_seed(2026, "play")
+    assert "only 14 bits" in grader_seed.short_secret(12345)
+    assert grader_seed.short_secret(0xC0FFEE_5EED_0123_4567_89AB_CDEF_0123_4567) is None
     from grader.hosting import packaging
 
     bundle = tmp_path / "autograder.zip"
