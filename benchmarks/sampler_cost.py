@@ -2,7 +2,7 @@
 
     python benchmarks/sampler_cost.py [--episodes 200]
 
-The sampler (grader/checks/training.py, GraderSampler) draws every action of
+The sampler (grader/checks/trainee.py, GraderSampler) draws every action of
 train() from the agent's network. It must see the network as it is now,
 however its weights changed; the ways to know compared here, on the
 solution's network (4-128-2) playing CartPole-v0 episodes on a
@@ -27,7 +27,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-from grader.checks.training import GraderSampler  # noqa: E402
+from grader.checks.trainee import GraderSampler  # noqa: E402
 from kitcore.envs import ENV_ID, make_env  # noqa: E402
 from kitcore.policy import policy_of  # noqa: E402
 

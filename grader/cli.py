@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import os
 import sys
 import threading
@@ -21,6 +20,7 @@ from grader.evidence import review
 from grader.hosting import actions, batch, classroom50, gradescope_defaults, packaging
 from grader.sandbox import containment, runner as sandbox
 from grader.report import CannotWrite, gradescope, printable_everywhere, write_json
+from kitcore.arguments import positive
 
 DEFAULT_SUBMISSION = "agent_template.py"
 
@@ -36,26 +36,10 @@ class Parser(argparse.ArgumentParser):
 # argparse types: each turns one argument's text into its value, or says in one line why it cannot
 # (argparse prints "python -m grader: error: argument --budget: must be ...").
 
-def positive_seconds(text: str) -> float:
-    """A training budget: a positive, finite number of seconds."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
-    return value
-
-
-def positive_int(text: str) -> int:
-    """A count such as --jobs: a whole number of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
+positive_seconds = positive(float, "a positive number of seconds", name="positive_seconds", refuse_unreadable=True)
+"""A training budget: a positive, finite number of seconds."""
+positive_int = positive(int, "a positive integer", name="positive_int", refuse_unreadable=True)
+"""A count such as --jobs: a whole number of at least 1."""
 
 
 def submission_path(text: str) -> str:

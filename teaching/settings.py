@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import os
 import textwrap
 
 import gymnasium as gym
 
+from kitcore.arguments import positive
 from kitcore.envs import ENV_ID, make_env
 
 
@@ -67,11 +67,8 @@ def agent_settings(agent_class: type) -> dict[str, int | float]:
             if not name.startswith("_") and type(getattr(agent_class, name, None)) in (int, float)}
 
 
-def positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
+positive_int = positive(int, "a positive integer")
+"""A count: a whole number of at least 1 (argparse says "invalid positive_int value" of what is no integer)."""
 
 
 def percentile_value(text: str) -> float:
@@ -81,11 +78,8 @@ def percentile_value(text: str) -> float:
     return value
 
 
-def positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0.0 or not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
+positive_float = positive(float, "a positive number")
+"""A positive, finite number (argparse says "invalid positive_float value" of what is no number)."""
 
 
 FLAG_TYPES = {

@@ -35,8 +35,8 @@ def number_list(kind):
     return parse
 
 
-def sweep_main(agent_class: type, argv: list[str]) -> int:
-    """``python agent_solution.py sweep``: how model size, batch size and percentile change the result."""
+def sweep_arguments(argv: list[str]) -> argparse.Namespace:
+    """The sweep's command line, read and checked (argparse exits with its usage error on a wrong one)."""
     parser = argparse.ArgumentParser(
         prog="python agent_solution.py sweep",
         description="Train every combination of settings over several seeds; print, save and plot the comparison.")
@@ -56,7 +56,12 @@ def sweep_main(agent_class: type, argv: list[str]) -> int:
         parser.error("--percentile: values must be between 0 and 100")
     if arguments.env not in gym.registry:
         parser.error(f"--env: unknown gymnasium env id {arguments.env!r}")
+    return arguments
 
+
+def sweep_main(agent_class: type, argv: list[str]) -> int:
+    """``python agent_solution.py sweep``: how model size, batch size and percentile change the result."""
+    arguments = sweep_arguments(argv)
     settings_grid = [(h, e, p) for h in arguments.hidden for e in arguments.episodes for p in arguments.percentile]
     total = len(settings_grid) * arguments.seeds
     threshold = gym.spec(arguments.env).reward_threshold

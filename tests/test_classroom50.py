@@ -23,7 +23,7 @@ from pathlib import Path
 import yaml
 
 from grader import registry
-from grader.hosting import actions, classroom50
+from grader.hosting import actions, classroom50_runner
 from tests.classroom50_contract import problems
 from tests.conftest import ROOT, SOLUTION, TEMPLATE
 
@@ -65,12 +65,13 @@ def run_autograder(entrypoint: Path, checkout: Path, environment: dict[str, str]
     """runner.py's way: [python, autograder.py], cwd the checkout; then what it left there."""
     completed = subprocess.run([sys.executable, str(entrypoint)], cwd=checkout, env=environment,
                                capture_output=True, text=True, timeout=600)
-    result = checkout / classroom50.RESULT_FILE
-    body = checkout / classroom50.BODY_FILE
+    result = checkout / classroom50_runner.RESULT_FILE
+    body = checkout / classroom50_runner.BODY_FILE
+    plot = checkout / classroom50_runner.PLOT
     return {"code": completed.returncode, "log": completed.stdout + completed.stderr,
             "result": json.loads(result.read_text()) if result.exists() else None,
             "body": body.read_text(encoding="utf-8") if body.exists() else None,
-            "plot": (checkout / classroom50.PLOT).read_bytes()[:8] if (checkout / classroom50.PLOT).exists() else None}
+            "plot": plot.read_bytes()[:8] if plot.exists() else None}
 
 
 def test_classroom50_grades_the_solution_the_template_and_a_crash_as_its_runner_runs_the_autograder(tmp_path):

@@ -135,9 +135,9 @@ def _in_cgroups_named(prefix: str) -> list[int]:
 def test_a_fork_bomb_with_roots_user_id_stops_at_the_limit_and_nothing_of_it_is_left(run_grader, tmp_path):
     """As root with Python in a private folder the child keeps user id 0, which RLIMIT_NPROC never limits: its
     pids cgroup does. The grade goes on, the report says what happened, and no process of it is left."""
-    from grader.sandbox import containment, runner as sandbox
+    from grader.sandbox import containment, users
 
-    if sandbox.can_drop_to_a_user() is None:
+    if users.can_drop_to_a_user() is None:
         pytest.skip("this Python is readable by every user: the child gets a user id of its own (RLIMIT_NPROC)")
     parent = containment.pids_parent()
     if parent is None:
@@ -159,24 +159,24 @@ def test_a_fork_bomb_with_roots_user_id_stops_at_the_limit_and_nothing_of_it_is_
 
 @as_root_on_linux
 def test_where_the_pids_controller_is_not_mounted_the_grader_mounts_it_privately_and_it_limits(monkeypatch):
-    from grader.sandbox import containment
+    from grader.sandbox.containment import pids
 
     if not any(line.startswith("pids\t") and line.split()[-1] == "1" for line in open("/proc/cgroups")):
         pytest.skip("the kernel has no pids controller")
-    parent = containment._find_pids_parent([])  # as if it were mounted nowhere
+    parent = pids._find_pids_parent([])  # as if it were mounted nowhere
     if parent is None:
         pytest.skip("the pids controller cannot be mounted as cgroup v1 here (it is on cgroup v2)")
-    mounted = containment._PIDS_MOUNTED[-1]
+    mounted = pids._PIDS_MOUNTED[-1]
     assert parent.startswith(mounted) and mounted in open("/proc/self/mountinfo").read()
-    monkeypatch.setattr(containment, "_PIDS_PARENT", [parent])
-    cgroup = containment.PidsCgroup.create(20)
+    monkeypatch.setattr(pids, "_PIDS_PARENT", [parent])
+    cgroup = pids.PidsCgroup.create(20)
     assert cgroup is not None and cgroup.path.startswith(parent)
     read, write = os.pipe()
     child = os.fork()
     if child == 0:  # joins, forks until refused (at most 100), says how many, and waits to be killed
         count = -1
         try:
-            containment.join_pids_cgroup(cgroup.path)
+            pids.join_pids_cgroup(cgroup.path)
             count = 0
             for _ in range(100):
                 if os.fork() == 0:
@@ -199,5 +199,5 @@ def test_where_the_pids_controller_is_not_mounted_the_grader_mounts_it_privately
     cgroup.end()
     os.waitpid(child, 0)
     assert not os.path.exists(cgroup.path) and not _in_cgroups_named(os.path.basename(cgroup.path))
-    containment.release_pids_mount()
+    pids.release_pids_mount()
     assert mounted not in open("/proc/self/mountinfo").read() and not os.path.exists(mounted)

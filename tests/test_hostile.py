@@ -36,7 +36,7 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux") or os.geteu
                                 reason="the tests become an ordinary user and a child's user id: Linux, as root")
 
 ORDINARY_UID = 2_099_990_001
-"""The ordinary user the tests become (no account needed): below the children's ids (grader.sandbox.runner.CHILD_UIDS)."""
+"""The ordinary user the tests become (no account needed): below the children's ids (grader.sandbox.users.CHILD_UIDS)."""
 CMDLINE_SECRET = "318808175302412990441"
 ENVIRON_SECRET = "271828182845904523536"
 TOKEN = "grader-escape-token-5f3a"
@@ -314,7 +314,8 @@ def test_as_an_ordinary_user_every_attack_fails_and_nothing_outlives_the_grade(r
 
 def test_as_root_with_a_readable_python_every_attack_fails_and_nothing_outlives_the_grade(readable_python,
                                                                                           tmp_path_factory):
-    from grader.sandbox.runner import CHILD_UIDS, processes_of
+    from grader.sandbox.processes import processes_of
+    from grader.sandbox.users import CHILD_UIDS
 
     alice, outcome, run = grade_the_class(readable_python, None, tmp_path_factory)
     assert_contained(alice, outcome, run)
@@ -323,7 +324,7 @@ def test_as_root_with_a_readable_python_every_attack_fails_and_nothing_outlives_
 
 def test_as_root_with_python_in_a_private_folder_every_attack_fails(tmp_path_factory):
     from grader.sandbox.containment import PROCESS_LIMIT, pids_parent
-    from grader.sandbox.runner import can_drop_to_a_user
+    from grader.sandbox.users import can_drop_to_a_user
 
     if can_drop_to_a_user() is None:
         pytest.skip("this Python is readable by every user: the child gets a user id of its own (tested above)")

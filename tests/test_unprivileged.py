@@ -1,6 +1,6 @@
 """Where the grader runs as root, student code runs as a user of its own, and nothing of it outlives the grade.
 
-The child becomes an unused user id (grader.sandbox.runner.Unprivileged): it cannot
+The child becomes an unused user id (grader.sandbox.users.Unprivileged): it cannot
 read what only root may (a hosted grader's config.json), cannot write the
 grader's results, and every process of that id is killed when the grade ends,
 even one that left the child's session with a double fork. These tests run
@@ -54,7 +54,7 @@ REPORT = '        raise RuntimeError(f"read={_READ} wrote={_WROTE} uid={_os.getu
 @pytest.fixture(scope="module")
 def readable_python():
     """A Python that every user can read, with this interpreter's packages (a venv of the system's Python)."""
-    from grader.sandbox.runner import can_drop_to_a_user
+    from grader.sandbox.users import can_drop_to_a_user
 
     if can_drop_to_a_user() is None:
         yield sys.executable
@@ -73,8 +73,8 @@ def readable_python():
         import site
 
         Path(purelib, "this-interpreters-packages.pth").write_text("\n".join(site.getsitepackages()) + "\n")
-        probe = subprocess.run([python, "-c", "import grader.sandbox.runner as s, keras; print(s.can_drop_to_a_user())"],
-                               cwd=ROOT, capture_output=True, text=True)
+        probe = subprocess.run([python, "-c", "import grader.sandbox.runner, grader.sandbox.users as s, keras; "
+                                "print(s.can_drop_to_a_user())"], cwd=ROOT, capture_output=True, text=True)
         if probe.returncode != 0 or probe.stdout.strip() != "None":
             pytest.skip(f"{system} with this interpreter's packages cannot run the grader as another user: "
                         f"{probe.stdout.strip()} {probe.stderr.strip()[-300:]}")
@@ -113,7 +113,7 @@ def hostile_submission(where: Path, places: dict) -> Path:
 
 
 def assert_nothing_outlived(marker: Path, uid_range) -> None:
-    from grader.sandbox.runner import processes_of
+    from grader.sandbox.processes import processes_of
 
     time.sleep(3)  # the report exists: a process still alive would write the marker within 0.1 s
     assert not marker.exists(), "a process the submission started outlived the grade"
@@ -122,7 +122,7 @@ def assert_nothing_outlived(marker: Path, uid_range) -> None:
 
 def test_as_root_the_child_is_a_user_of_its_own_and_all_its_processes_end_with_the_grade(
         readable_python, places, tmp_path):
-    from grader.sandbox.runner import CHILD_UIDS
+    from grader.sandbox.users import CHILD_UIDS
 
     submission = hostile_submission(tmp_path, places)  # tmp_path is private: the child gets a readable copy
     report = places["grade_over"]  # in a folder anyone may look into, so that the escaped process sees it appear
@@ -139,7 +139,7 @@ def test_as_root_the_child_is_a_user_of_its_own_and_all_its_processes_end_with_t
 
 def test_on_gradescope_the_config_and_results_are_out_of_reach_and_nothing_outlives_results_json(
         readable_python, places, tmp_path):
-    from grader.sandbox.runner import CHILD_UIDS
+    from grader.sandbox.users import CHILD_UIDS
 
     root = places["folder"] / "autograder"
     (root / "source").mkdir(parents=True)

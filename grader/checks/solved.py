@@ -8,9 +8,10 @@ import math
 import numpy as np
 
 from grader.check import DID_NOT_RUN, Check, Context, Result
-from grader.checks import train, training
+from grader.checks import train, trainee, training
+from grader.checks.rounds import train_in_rounds
 from grader.checks.training import (SOLVED_BAR, STALL_ROUNDS, TRAINING_NEEDS, CheckupResult, TrainingOutcome,
-                                    evaluation_timeout, grader_test, train_in_rounds)
+                                    evaluation_timeout, grader_test)
 from grader.messages import Messages, Said, note
 from grader.evidence.stats import MeanTest, mean_interval
 
@@ -104,15 +105,12 @@ def check_solved(ctx: Context, result: Result) -> None:
     plays fresh episodes, seeded from the grader's seed, in its own process: 100,
     and more while their mean is within noise of 195 (FINAL_TEST). Training
     without a passed check-up gets one fresh start while the budget allows. Its actions are drawn by the grader's sampler from the agent's
-    network (training.GraderSampler), in training and in every counted episode.
+    network (trainee.GraderSampler), in training and in every counted episode.
     """
     budget = min(ctx.budget, ctx.remaining() - training.EVALUATION_RESERVE)
     ctx.progress(f"  training in rounds (budget {budget:.0f} s)")
     outcome = train_in_rounds(ctx, result, 2, "solved", None, budget, functools.partial(checkup, ctx, result))
-    if outcome.flags:
-        result.facts["flags"] = outcome.flags
-    if outcome.review_seconds:
-        result.facts["review_seconds"] = outcome.review_seconds
+    outcome.record_facts(result)
     if outcome.crashed:
         return
     best = best_network(outcome)
@@ -177,6 +175,6 @@ def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budg
 
 
 CHECK = Check("solved", 25, "after training, the evaluation episodes on the grader's envs average >= 195", "train",
-              check_solved, operations=training.OPERATIONS, slow=True, precondition=not_attempted,
+              check_solved, operations=trainee.OPERATIONS, slow=True, precondition=not_attempted,
               depends_on=(*TRAINING_NEEDS, train.CHECK.method), plays_network=True, training_time=None,
               messages=MESSAGES)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from grader.check import Check, Context, Result, hangs
-from grader.checks import training
-from grader.checks.training import TRAINING_NEEDS, CheckupResult, TrainingOutcome, grader_episodes, train_in_rounds
+from grader.checks import trainee, training
+from grader.checks.rounds import train_in_rounds
+from grader.checks.training import TRAINING_NEEDS, CheckupResult, TrainingOutcome, grader_episodes
 from grader.messages import Messages, Said, hint, note
 
 RANDOM_POLICY_MEAN = 22.4
@@ -61,14 +62,7 @@ def check_train(ctx: Context, result: Result) -> None:
                              f"the grader's {TRAIN_EVAL_EPISODES} episodes average {means[-1]:.1f}", means[-1])
 
     outcome = train_in_rounds(ctx, result, 1, "train", TRAIN_ROUNDS, TRAIN_TIME_LIMIT, checkup)
-    if outcome.balances_untrained is not None:
-        result.facts["balances_untrained"] = outcome.balances_untrained
-    if outcome.replaced is not None:
-        result.facts["replaced"] = outcome.replaced
-    if outcome.flags:
-        result.facts["flags"] = outcome.flags
-    if outcome.review_seconds:
-        result.facts["review_seconds"] = outcome.review_seconds
+    outcome.record_facts(result, verdicts=True)
     if outcome.crashed:
         return
     result.details.append(training.fresh_detail(outcome.fresh_mean))
@@ -103,5 +97,5 @@ def not_attempted(ctx: Context) -> Said | None:
 
 
 CHECK = Check("train", 10, "a short training clearly beats random actions on the grader's episodes", "train", check_train,
-              operations=training.OPERATIONS, depends_on=TRAINING_NEEDS, plays_network=True,
+              operations=trainee.OPERATIONS, depends_on=TRAINING_NEEDS, plays_network=True,
               precondition=not_attempted, training_time=TRAIN_TIME_LIMIT, messages=MESSAGES)

@@ -53,7 +53,8 @@ MIN_ENTRIES = 32
 never called replaced, only flagged."""
 MAX_PLAYED = 2000
 """Networks the sampler keeps per round (it reads the weights once per episode): a longer record is cut (so is one
-past its byte limit, training.RECORD_BYTES), and a round with a cut record is flagged, never called replaced."""
+past its byte limit, grader.checks.trainee.RECORD_BYTES), and a round with a cut record is flagged, never called
+replaced."""
 
 
 def kernels(weights: Sequence) -> list[np.ndarray]:

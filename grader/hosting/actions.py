@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Callable
 
 from grader.check import GRADE_MARGIN
-from grader.hosting.classroom50 import PYTHON, STUDENT_FILE
+from grader.hosting.classroom50 import PYTHON, STUDENT_FILE, budget_seconds
 
 KIT = Path(__file__).resolve().parents[2]
 WORKFLOW = ".github/workflows/grade.yml"
@@ -60,19 +60,18 @@ with open(os.environ["GITHUB_STEP_SUMMARY"], "a", encoding="utf-8") as summary:
     summary.write("\\n".join(lines))
 """
 
-
 def timeout_minutes(budget: float) -> int:
     """The job's timeout: the install, the grade's own bound (GRADE_MARGIN + budget) and the grader's start."""
     return math.ceil((INSTALL_SECONDS + GRADE_MARGIN + budget + START_SECONDS) / 60.0)
 
-
 def budget_refusal(budget: float) -> str | None:
+    largest = JOB_LIMIT_MINUTES * 60 - INSTALL_SECONDS - GRADE_MARGIN - START_SECONDS
+    if not math.isfinite(budget):  # an endless budget makes no job of minutes at all
+        return f"a budget of {budget:g} s never ends, and GitHub stops a job after {JOB_LIMIT_MINUTES}: give at most {largest:g} s"
     if timeout_minutes(budget) > JOB_LIMIT_MINUTES:
-        largest = JOB_LIMIT_MINUTES * 60 - INSTALL_SECONDS - GRADE_MARGIN - START_SECONDS
         return (f"a budget of {budget:g} s makes the job {timeout_minutes(budget)} minutes long, and GitHub stops a "
                 f"job after {JOB_LIMIT_MINUTES}: give at most {largest:g} s")
     return None
-
 
 def grade_script(budget: float, student_file: str) -> str:
     """The grade step's bash: the commit's seed, one grade, its report kept, the grader's exit code."""
@@ -85,11 +84,9 @@ def grade_script(budget: float, student_file: str) -> str:
             'echo "exit-code=$status" >> "$GITHUB_OUTPUT"\n'
             'exit "$status"\n')
 
-
 def _block(text: str, indent: int) -> str:
     pad = " " * indent
     return "".join(pad + line + "\n" if line else "\n" for line in text.splitlines())
-
 
 def workflow(budget: float = DEFAULT_BUDGET, student_file: str = STUDENT_FILE) -> str:
     """The text of .github/workflows/grade.yml; ValueError for a budget that budget_refusal refuses."""
@@ -139,7 +136,6 @@ jobs:
         if-no-files-found: warn
 """
 
-
 def actions_into(folder: str, budget: float, student_file: str, kit_files: dict[str, bytes]) -> list[str]:
     """The workflow into a template repository, and the grader and requirements.txt where it lacks them; what
     was done, one line each."""
@@ -171,14 +167,6 @@ def actions_into(folder: str, budget: float, student_file: str, kit_files: dict[
                 "For grades that count, regrade their clones with your own secret --seed, or use Gradescope.")
     return done
 
-
-def _positive(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError("must be a positive number of seconds")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """``python -m grader actions``'s flags (grader.cli lists them beside the other commands')."""
     parser = argparse.ArgumentParser(
@@ -186,11 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="A plain GitHub Actions workflow (.github/workflows/grade.yml) that grades the agent on every "
                     "push, written into a template repository: no classroom service needed.")
     parser.add_argument("--out", required=True, metavar="DIR", help="the template repository's folder")
-    parser.add_argument("--budget", type=_positive, default=DEFAULT_BUDGET,
+    parser.add_argument("--budget", type=budget_seconds, default=DEFAULT_BUDGET,
                         help=f"training seconds for the solved check (default: {DEFAULT_BUDGET:g})")
     parser.add_argument("--file", default=STUDENT_FILE, help=f"the student's file it grades (default: {STUDENT_FILE})")
     return parser
-
 
 def main(argv: list[str], out, err, kit_files: Callable[[], dict[str, bytes]]) -> int:
     """``python -m grader actions ...``; ``kit_files`` gives the grader's sources (grader.hosting.packaging's)."""

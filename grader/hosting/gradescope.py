@@ -5,7 +5,7 @@ Gradescope lays out ``/autograder``: ``source/`` (this bundle), ``submission/``
 ``GRADESCOPE_ROOT`` moves that root, for testing. The seed and budget come
 from the bundle's ``config.json``, which students never see: it is made
 readable by root alone, and student code runs as a user of its own
-(``grader.sandbox.runner.Unprivileged``), all of whose processes are killed before
+(``grader.sandbox.users.Unprivileged``), all of whose processes are killed before
 ``results.json`` is written, and which is contained (``grader.sandbox.containment``;
 ``config.json``'s ``"containment": "required"`` refuses to grade where it
 cannot be; the log's first line says what is contained).

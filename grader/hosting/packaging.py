@@ -16,6 +16,9 @@ KIT = Path(__file__).resolve().parents[2]
 GRADER = KIT / "grader"
 SHIPPED_PACKAGES = (GRADER, KIT / "kitcore")
 """What the grader runs on: itself and the neutral core it shares with the lecture's tooling."""
+TEMPLATES = "templates"
+"""A package's folder of the text files its code fills in (grader/hosting/templates/classroom50-README.md): shipped
+with the .py files, since the commands that read them run wherever the grader is."""
 
 SETUP_SH = """#!/usr/bin/env bash
 # Gradescope runs this once, as root, when it builds the autograder image.
@@ -37,9 +40,10 @@ SOLUTION_MARKERS = (_SOLUTION_MODULE, "elite_observations" + ".extend", "play_in
 
 
 def grader_files() -> dict[str, bytes]:
-    """The grader's source and the core it runs on, by path in the kit (grader/..., kitcore/...): what the
-    bundle, the handout and a Classroom template repository all carry."""
-    paths = sorted(p for package in SHIPPED_PACKAGES for p in package.rglob("*.py") if "__pycache__" not in p.parts)
+    """The grader's source and the core it runs on, by path in the kit (grader/..., kitcore/...), its templates
+    too: what the bundle, the handout and a Classroom template repository all carry."""
+    paths = sorted(p for package in SHIPPED_PACKAGES for p in package.rglob("*") if p.is_file()
+                   and (p.suffix == ".py" or p.parent.name == TEMPLATES) and "__pycache__" not in p.parts)
     return {path.relative_to(KIT).as_posix(): path.read_bytes() for path in paths}
 
 

@@ -32,15 +32,17 @@ import gymnasium as gym
 import numpy as np
 
 from grader.sandbox import containment as _containment, wire as _wire
+from grader.sandbox import network_bounds as _network_bounds, rebuild_server as _rebuild_server
 from grader.sandbox import rebuild_process as _rebuild_process  # imported with the grader, before any child ran
 from kitcore import envs as _envs, policy as _policy
 from kitcore.envs import make_env
 from kitcore.policy import ACTIVATIONS, are_probability_rows, dense_pass, policy_of, sample_actions
 
-SERVER_MODULES = (_wire, _envs, _policy, _containment, _rebuild_process)
-"""What the rebuild process runs besides this module (which comes last): their sources are read once, when this
-module is imported (with the grader, before any child ran), and handed to it, so that it imports nothing from the
-kit's folder (grader.sandbox.rebuild_process)."""
+SERVER_MODULES = (_wire, _envs, _policy, *_containment.MODULES, _network_bounds, _rebuild_server, _rebuild_process)
+"""What the rebuild process runs besides this module (which comes last), each after the modules it imports
+(containment's own modules, then the package; rebuild_process imports network_bounds and rebuild_server): their
+sources are read once, when this module is imported (with the grader, before any child ran), and handed to it, so
+that it imports nothing from the kit's folder (grader.sandbox.rebuild_process)."""
 
 _KERAS = threading.Lock()
 """Keras is imported here only when a network that is not a stack of Dense layers is first rebuilt (3-6 s)."""

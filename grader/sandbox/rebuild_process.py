@@ -1,12 +1,14 @@
 """The agent's network rebuilt and played in a process of its own, so that what a child hands over costs only its
-own submission.
+own submission: this module is the grader's end of it (``rebuild``, ``RemoteNetwork``, the rebuild process's
+start and stop, ``_Server``); the rebuild process's own end is ``grader.sandbox.rebuild_server``, and the bounds
+read before, ``grader.sandbox.network_bounds``.
 
 What the child sends for train and solved (a Keras configuration and its
 weights) is data written by student code. Rebuilding it takes memory and time
 the configuration decides: a ``RepeatVector(50_000_000)``, three
 ``Dense(30000)`` claimed by a hand-written ``to_json``, 30,000 layers. So:
 
-- ``bounds_problem`` reads the configuration first, in the grader's process
+- ``bounds_problem`` (``grader.sandbox.network_bounds``) reads the configuration first, in the grader's process
   and without Keras, and refuses more than ``MAX_LAYERS`` layers,
   ``MAX_PARAMETERS`` parameters, or a layer that outputs more than
   ``MAX_OUTPUT`` numbers for one observation (or any size above
@@ -22,8 +24,10 @@ started (a ``keras.py`` beside the grader once replaced its scoring): it is
 started as ``python -c`` with those two folders taken off ``sys.path``, in an
 empty folder of its own, and runs the sources of ``grader.sandbox.network`` and of the
 modules it needs as they were read when the grader started
-(``network.SOURCES``). Before it reads a first request it confines itself as a
-child does (``grader.sandbox.containment``: Landlock, no sockets, limits), so a
+(``network.SOURCES``; ``rebuild_server.BOOT`` turns them into modules, then
+runs ``rebuild_server.serve``, both named in what it is sent first). Before it
+reads a first request it confines itself as a child does
+(``grader.sandbox.containment``: Landlock, no sockets, limits), so a
 configuration that exploited Keras itself would reach no file to write and no
 network. It never runs student code: the configuration is rebuilt with Keras'
 safe mode and no custom objects (``network.rebuild_here``).
@@ -41,162 +45,22 @@ import tempfile
 import threading
 import time
 
-from grader.sandbox import containment, wire
+from grader.sandbox import containment, rebuild_server, wire
+from grader.sandbox.network_bounds import (  # noqa: F401 - bounds_problem and its limits, read here as before
+    MAX_CONFIG_CHARS, MAX_DIMENSION, MAX_LAYERS, MAX_OUTPUT, MAX_PARAMETERS, SIZE_KEYS, bounds_problem)
+from grader.sandbox.rebuild_server import BOOT, write_frame
 
-MAX_CONFIG_CHARS = 2_000_000
-MAX_LAYERS = 64
-"""Layers of a network, nested models' included (the exercise's has 2 or 3)."""
-MAX_PARAMETERS = 5_000_000
-"""Parameters of a network (the exercise's: under 1,000; Dense(1024) twice: about a million)."""
-MAX_OUTPUT = 100_000
-"""Numbers one layer outputs for one observation."""
-MAX_DIMENSION = 100_000
-"""The largest size anywhere in a layer's configuration (units, repeats, shapes)."""
 START_TIMEOUT = 120.0
 """Seconds for the rebuild process to start (its imports, Keras' where it needs it) and confine itself."""
 REBUILD_TIMEOUT = 120.0
 """The most seconds one rebuild may take, the rebuild process's start included; less when the grade has less left."""
 LEAST_REBUILD_SECONDS = 1.0
 """Below this much of the grade's time left, a network is not sent to be rebuilt: the grade's time limit came first."""
-SIZE_KEYS = ("units", "n", "filters", "output_dim", "input_dim", "size", "target_shape", "kernel_size", "num_heads",
-             "key_dim", "value_dim", "depth", "max_tokens", "output_sequence_length", "cropping", "dims")
 
 
 class NetworkRefused(ValueError):
     """The network cannot be rebuilt without running code of the submission's own, or is too large to rebuild;
     the message says why (``grader.sandbox.network`` gives it its name)."""
-
-
-class Refused(ValueError):
-    """Inside bounds_problem: the configuration is refused, for the message's reason."""
-
-
-def _ints(value) -> list[int]:
-    if isinstance(value, bool):
-        return []
-    if isinstance(value, int):
-        return [value]
-    if isinstance(value, (list, tuple)):
-        return [item for element in value for item in _ints(element)]
-    return []
-
-
-def _product(values) -> int:
-    total = 1
-    for value in values:
-        total *= max(int(value), 1)
-    return total
-
-
-def _shape(value) -> list[int] | None:
-    """A Keras shape as written in a configuration ([null, 4]): its sizes after the batch, or None."""
-    if isinstance(value, dict) and "shape" in value:  # a __keras_tensor__
-        value = value["shape"]
-    if isinstance(value, (list, tuple)) and value and all(item is None or isinstance(item, int) for item in value):
-        return [item if isinstance(item, int) else 1 for item in value[1:]]
-    return None
-
-
-def _layers(node, found: list, depth: int = 0) -> None:
-    """Every layer of a configuration, nested models' included: (class name, its config, its input shape)."""
-    if depth > 50:
-        raise Refused("its configuration nests models more than 50 deep")
-    if not isinstance(node, dict):
-        return
-    config = node.get("config")
-    if not isinstance(config, dict):
-        return
-    if isinstance(config.get("layers"), list):
-        found.append((str(node.get("class_name")), {}, None))  # the model itself
-        for layer in config["layers"]:
-            _layers(layer, found, depth + 1)
-            if len(found) > MAX_LAYERS:
-                return
-        return
-    build = node.get("build_config") if isinstance(node.get("build_config"), dict) else {}
-    shape = _shape(build.get("input_shape"))
-    if shape is None and isinstance(node.get("inbound_nodes"), list) and node["inbound_nodes"]:
-        first = node["inbound_nodes"][0]
-        arguments = first.get("args") if isinstance(first, dict) else None
-        if isinstance(arguments, list) and arguments:
-            shape = _shape(arguments[0].get("config") if isinstance(arguments[0], dict) else None)
-    found.append((str(node.get("class_name")), config, shape))
-
-
-def bounds_problem(config: str, weights) -> str | None:
-    """Why a network of this configuration and these weights is too large to rebuild, or None.
-
-    Read from the configuration alone (no Keras): its layer count, the
-    parameters its layers' sizes imply, and the numbers each layer outputs for
-    one observation; then the weights sent.
-    """
-    if not isinstance(config, str):
-        return "its configuration is not text"
-    if len(config) > MAX_CONFIG_CHARS:
-        return f"its configuration is {len(config):,} characters long (at most {MAX_CONFIG_CHARS:,})"
-    try:
-        tree = json.loads(config)
-    except (ValueError, RecursionError):
-        return "its configuration is not JSON"
-    layers: list = []
-    try:
-        _layers(tree, layers)
-    except Refused as refusal:
-        return str(refusal)
-    except RecursionError:
-        return "its configuration nests too deep"
-    if len(layers) > MAX_LAYERS:
-        return (f"it has more than {MAX_LAYERS} layers (nested models' included), more than the grader rebuilds: "
-                "the exercise's network has two or three")
-    parameters = 0
-    previous: list[int] = []
-    for class_name, layer, shape in layers:
-        if not layer:
-            continue  # a model: its layers follow
-        sizes = [value for key in SIZE_KEYS for value in _ints(layer.get(key))]
-        shape = shape if shape is not None else previous
-        declared = _shape(layer.get("batch_shape")) if class_name == "InputLayer" else None
-        largest = max([*sizes, *(shape or []), *(declared or [])], default=0)
-        name = f"{layer.get('name', '?')!s:.60} ({class_name:.40})"
-        if largest > MAX_DIMENSION:
-            return (f"its layer {name} has a size of {largest:,} (the grader rebuilds layers of sizes up to "
-                    f"{MAX_DIMENSION:,})")
-        inputs = _product(shape or [1])
-        last = (shape or [1])[-1]
-        if declared is not None:
-            output = _product(declared)
-            previous = declared
-        elif class_name == "Dense":
-            units = _ints(layer.get("units"))[:1] or [1]
-            parameters += last * units[0] + units[0]
-            output = inputs // max(last, 1) * units[0]
-            previous = [*(shape or [1])[:-1], units[0]]
-        elif class_name == "RepeatVector":
-            output = inputs * _product(_ints(layer.get("n"))[:1])
-            previous = [_product(_ints(layer.get("n"))[:1]), *(shape or [1])]
-        elif class_name in ("Flatten", "Reshape"):
-            output = inputs
-            previous = [output] if class_name == "Flatten" else (_ints(layer.get("target_shape")) or [output])
-        elif sizes:  # any other layer that has sizes of its own: as if every size multiplied both
-            parameters += _product(sizes) * last
-            output = inputs * _product(sizes)
-            previous = [output]
-        else:  # activations, dropout, normalisation: the same numbers out, a few parameters per input
-            parameters += 4 * last
-            output = inputs
-            previous = shape or [1]
-        if output > MAX_OUTPUT:
-            return (f"its layer {name} outputs {output:,} numbers for one observation (the grader rebuilds layers "
-                    f"of at most {MAX_OUTPUT:,})")
-        if parameters > MAX_PARAMETERS:
-            return (f"its layers add up to more than {MAX_PARAMETERS:,} parameters (the exercise's network has "
-                    "about a thousand)")
-    if not isinstance(weights, list) or len(weights) > 8 * MAX_LAYERS:
-        return "its weights are not a list of arrays of its layers"
-    sent = sum(int(getattr(weight, "size", 0)) for weight in weights)
-    if sent > MAX_PARAMETERS:
-        return f"its weights hold {sent:,} numbers (at most {MAX_PARAMETERS:,})"
-    return None
 
 
 # -- the grader's side -------------------------------------------------------------------------------------
@@ -207,7 +71,7 @@ KIT_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__fil
 
 def memory_limit() -> int:
     """Resident bytes the rebuild process may use: the child's limit (GRADER_MEMORY_LIMIT_MB, see
-    grader.sandbox.runner.memory_limit), at most 2 GB (Keras alone takes about 0.4)."""
+    grader.sandbox.processes.memory_limit), at most 2 GB (Keras alone takes about 0.4)."""
     return min(int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024, 2 * 1024**3)
 
 
@@ -225,11 +89,6 @@ class ServerFailed(Exception):
 
 class ServerTimedOut(ServerFailed):
     """The rebuild process did not answer within the request's time (it has been stopped)."""
-
-
-def _write_frame(stream, data: bytes) -> None:
-    stream.write(len(data).to_bytes(4, "big") + data)
-    stream.flush()
 
 
 class _Server:
@@ -269,8 +128,9 @@ class _Server:
                 "workdir": self.home, "submission": [],
                 "python": containment.python_folders(KIT_ROOT, [os.path.expanduser("~"), KIT_ROOT, os.getcwd()]),
                 "active": chosen != "off" and sys.platform.startswith("linux")}
-        setup = {"modules": self.sources, "plan": plan, "keras": self.keras}
-        _write_frame(self.process.stdin, json.dumps(setup).encode("utf-8"))
+        setup = {"modules": self.sources, "plan": plan, "keras": self.keras, "serve": rebuild_server.__name__,
+                 "network": rebuild_server.NETWORK}
+        write_frame(self.process.stdin, json.dumps(setup).encode("utf-8"))
         reply = self._reply(min(time.monotonic() + START_TIMEOUT, deadline))
         if reply != {"ready": True}:
             raise ServerFailed(f"it did not start ({reply!r:.200})")
@@ -336,7 +196,7 @@ class _Server:
     def _request(self, request: dict, deadline: float) -> dict:
         """Send one request to the running rebuild process; its answer (a dict)."""
         try:
-            _write_frame(self.process.stdin, wire.dumps(request))
+            write_frame(self.process.stdin, wire.dumps(request))
         except (OSError, ValueError):
             self.stop()
             raise ServerFailed("it was not there to ask") from None
@@ -511,109 +371,3 @@ def rebuild(config: str, weights: list, kept: dict | None = None, remaining: flo
     if kept is not None:
         kept[config] = True
     return RemoteNetwork(config, weights)
-
-
-# -- the rebuild process's side ----------------------------------------------------------------------------------
-
-BOOT = r"""
-import json, os, sys, types
-excluded = set(json.loads(sys.argv[1]))
-sys.path[:] = [entry for entry in sys.path if entry and os.path.realpath(entry) not in excluded]
-stdin = os.fdopen(os.dup(0), "rb")
-protocol = os.fdopen(os.dup(1), "wb")
-null = os.open(os.devnull, os.O_RDWR)
-os.dup2(null, 0)
-os.dup2(null, 1)
-header = stdin.read(4)
-setup = json.loads(stdin.read(int.from_bytes(header, "big")))
-for name, source in setup["modules"]:
-    parts = name.split(".")
-    for end in range(1, len(parts)):  # every package above the module, as an empty holder
-        above = ".".join(parts[:end])
-        if above not in sys.modules:
-            holder = types.ModuleType(above)
-            holder.__path__ = []
-            sys.modules[above] = holder
-            if end > 1:
-                setattr(sys.modules[".".join(parts[:end - 1])], parts[end - 1], holder)
-    package, _, leaf = name.rpartition(".")
-    module = types.ModuleType(name)
-    module.__file__ = "<" + name + ">"
-    sys.modules[name] = module
-    if package:
-        setattr(sys.modules[package], leaf, module)
-    exec(compile(source, "<" + name + ">", "exec"), module.__dict__)
-sys.modules[setup["modules"][-2][0]].serve(stdin, protocol, setup)
-"""
-"""The rebuild process's first lines: the sources handed over become modules (the last two: this module and
-grader.sandbox.network), then ``serve``."""
-
-
-def _read_frame(stream) -> bytes:
-    header = stream.read(4)
-    if len(header) < 4:
-        raise EOFError
-    size = int.from_bytes(header, "big")
-    data = stream.read(size)
-    if len(data) < size:
-        raise EOFError
-    return data
-
-
-def serve(stdin, out, setup: dict) -> None:
-    """The rebuild process: import gymnasium (and Keras, where ``setup["keras"]`` asks for it), confine itself, then
-    answer requests until the grader hangs up; a network only Keras can rebuild, where it was not imported, is
-    answered "needs_keras" (the grader starts it again with Keras)."""
-    import collections
-
-    network = sys.modules[setup["modules"][-1][0]]
-    keras_allowed = bool(setup.get("keras"))
-    try:
-        import gymnasium  # noqa: F401
-        if keras_allowed:  # a stack of Dense layers needs no Keras (network.dense_stack): imported only when asked
-            import keras  # noqa: F401
-    except Exception as error:  # noqa: BLE001
-        _write_frame(out, wire.dumps({"error": f"{type(error).__name__}: {error}"[:300]}))
-        return
-    plan = setup.get("plan") or {}
-    if plan.get("active"):
-        try:
-            containment.set_limits(containment.PROCESS_LIMIT + containment.tasks_of(os.getuid()))
-            containment.no_new_privileges()
-            if plan.get("landlock"):
-                containment.restrict_landlock(plan["landlock"], containment.read_rules(plan))
-            if plan.get("seccomp"):
-                containment.deny_calls()
-        except OSError:
-            pass  # the grader's own side: as contained as the kernel allows
-    _write_frame(out, wire.dumps({"ready": True}))
-    models: collections.OrderedDict = collections.OrderedDict()
-    while True:
-        try:
-            request = wire.loads(_read_frame(stdin))
-        except EOFError:
-            os._exit(0)
-        try:
-            reply = _answer(network, request, models, keras_allowed)
-        except Exception as error:  # noqa: BLE001 - whatever the network does, an answer
-            reply = {"error": f"{type(error).__name__}: {str(error)[:300]}"}
-        while len(models) > 8:
-            models.popitem(last=False)
-        _write_frame(out, wire.dumps(reply))
-
-
-def _answer(network, request: dict, models, keras_allowed: bool = True) -> dict:
-    try:
-        policy = network.rebuild_here(request["config"], request["weights"], models, keras_allowed)
-    except network.NeedsKeras:
-        return {"needs_keras": True}
-    except network.NetworkRefused as refusal:
-        return {"refused": str(refusal)}
-    models.move_to_end(request["config"])
-    if request["op"] == "rebuild":
-        return {"ok": True}
-    if request["op"] == "probabilities":
-        return {"probabilities": policy(request["observations"])}
-    if request["op"] == "many":
-        return network.play_many(policy, request["env_id"], request["count"], request["seed"], request["timeout"])
-    return network.play(policy, request["env_id"], request["seeds"], request["timeout"], request["give_up_below"])

@@ -158,21 +158,8 @@ def contain(user: dict | None, plan: dict | None = None) -> dict:
     return applied
 
 
-def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None,
-         operations: list[str] = (), plan: dict | None = None) -> None:
-    """Entry point of the child process (started with the spawn method).
-
-    ``user``: the unprivileged user to become ({"uid", "home", "path"}: its
-    id, its home, the copy of the file it can read), when the grader runs as
-    root. ``operations``: the keys of what the grader may ask it to run
-    (``grader.sandbox.runner.operation_key``). ``plan``: how to confine itself
-    (``grader.sandbox.containment``; None: not at all).
-    """
-    applied = contain(user, plan)
-    sys.dont_write_bytecode = True  # no __pycache__ beside the student's file
-    if user is not None and user["path"] != path:
-        shown_as[user["path"]] = path
-        path = user["path"]
+def quiet_the_process() -> None:
+    """TensorFlow's and SDL's settings, no display, and the process's own output and input nowhere."""
     os.environ["TF_CPP_MIN_LOG_LEVEL"] = "3"
     os.environ["TF_ENABLE_ONEDNN_OPTS"] = "0"
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -188,14 +175,19 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
             pass
     sys.stdin = open(os.devnull, encoding="utf-8")
     builtins.input = no_input
+
+
+def set_the_path(kit_root: str, path: str) -> None:
+    """The kit first on sys.path, then the submission's folder (and, for a copy, the original's)."""
     if kit_root not in sys.path:
         sys.path.insert(0, kit_root)
     for folder in dict.fromkeys(os.path.dirname(os.path.abspath(name)) for name in (path, *shown_as.values())):
         if folder not in sys.path:  # the file's own folder (and, for a copy, the original's), for its helpers
             sys.path.insert(1, folder)
-    channel = Channel(connection)
-    output = BoundedOutput()
-    sys.stdout = sys.stderr = output
+
+
+def import_tensorflow() -> None:
+    """TensorFlow and Keras, one thread each, before any student code (and before the rules narrow reading)."""
     import warnings
 
     warnings.simplefilter("ignore")
@@ -207,16 +199,10 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
         import keras  # noqa: F401 - read now, before the filesystem's rules narrow what can be read
     except Exception:  # the import error is reported when the submission needs it
         pass
-    table = resolve_operations(list(operations))  # the kit's modules, read before the rules narrow what can be
-    if plan:
-        # Before any student code: Landlock, seccomp and the limits, told to the grader while nothing of the
-        # submission has run that could change what is said.
-        began = time.perf_counter()
-        applied = containment.confine(plan, applied)
-        applied["seconds"] = applied.get("seconds", 0.0) + time.perf_counter() - began
-        channel.send(("contained", applied))
-    child = Child(channel, path, seed)
-    child.operations = table
+
+
+def import_report(child: Child, path: str, output: BoundedOutput) -> dict:
+    """Import the submission into ``child``: the "ready" message's report (its counts, or its error)."""
     load: dict[str, Any] = {}
     start = time.perf_counter()
     try:
@@ -229,6 +215,41 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
     load["seconds"] = time.perf_counter() - start
     load["output"] = output.text()
     load["output_chars"] = output.total_chars
+    return load
+
+
+def main(connection, path: str, seed: int, kit_root: str, user: dict | None = None,
+         operations: list[str] = (), plan: dict | None = None) -> None:
+    """Entry point of the child process (started with the spawn method).
+
+    ``user``: the unprivileged user to become ({"uid", "home", "path"}: its
+    id, its home, the copy of the file it can read), when the grader runs as
+    root. ``operations``: the keys of what the grader may ask it to run
+    (``grader.sandbox.runner.operation_key``). ``plan``: how to confine itself
+    (``grader.sandbox.containment``; None: not at all).
+    """
+    applied = contain(user, plan)
+    sys.dont_write_bytecode = True  # no __pycache__ beside the student's file
+    if user is not None and user["path"] != path:
+        shown_as[user["path"]] = path
+        path = user["path"]
+    quiet_the_process()
+    set_the_path(kit_root, path)
+    channel = Channel(connection)
+    output = BoundedOutput()
+    sys.stdout = sys.stderr = output
+    import_tensorflow()
+    table = resolve_operations(list(operations))  # the kit's modules, read before the rules narrow what can be
+    if plan:
+        # Before any student code: Landlock, seccomp and the limits, told to the grader while nothing of the
+        # submission has run that could change what is said.
+        began = time.perf_counter()
+        applied = containment.confine(plan, applied)
+        applied["seconds"] = applied.get("seconds", 0.0) + time.perf_counter() - began
+        channel.send(("contained", applied))
+    child = Child(channel, path, seed)
+    child.operations = table
+    load = import_report(child, path, output)
     sys.stdout = sys.stderr = BoundedOutput()
     channel.send(("ready", load))
     if "error" not in load:

@@ -59,6 +59,7 @@ def test_the_summary_and_the_artifact_come_whatever_the_grade():
 def test_a_budget_past_githubs_six_hours_is_refused():
     assert actions.budget_refusal(600.0) is None
     assert "at most" in actions.budget_refusal(6 * 3600.0)
+    assert "never ends" in actions.budget_refusal(float("inf"))  # refused in words, not an OverflowError
     with pytest.raises(ValueError):
         actions.workflow(6 * 3600.0)
 

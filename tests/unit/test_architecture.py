@@ -25,26 +25,38 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
-PROCESS_LAYER = ("grader.sandbox.runner", "grader.sandbox.wire", "grader.sandbox.worker", "grader.sandbox.child")
 ANYONE = ("*",)
+VERDICT = ("grader.check", "grader.checks", "grader.engine", "grader.registry", "grader.report", "grader.cli",
+           "grader.plots")
+"""What decides and shows a student's verdict."""
 
 NEVER = [
     # who                  never imports                                  because
-    (("kitcore",),         ("grader", "teaching"),                        "kitcore is the neutral core: the grader "
-                                                                          "and the lecture's tooling both import it"),
+    (("kitcore",),         ("grader", "teaching", "agent_solution", "agent_template", "benchmarks", "tests"),
+                                                                          "kitcore is the neutral core: the grader "
+                                                                          "and the lecture's tooling both import it, "
+                                                                          "and it imports nothing of the kit"),
     (("teaching",),        ("grader",),                                   "the lecture's tooling shares only kitcore "
                                                                           "with the grader"),
     (("grader",),          ("teaching",),                                 "the grader shares only kitcore with the "
                                                                           "lecture's tooling"),
     (ANYONE,               ("gym_basics",),                               "gym_basics.py is a handout that stands "
                                                                           "alone: the kit keeps its own copies"),
-    (PROCESS_LAYER,        ("grader.registry", "grader.engine", "grader.checks", "grader.report",
-                            "grader.hosting.class_report", "grader.hosting.batch", "grader.cli"),
-                                                                          "the process layer runs what it is handed: "
-                                                                          "it knows no list of checks and no report"),
-    (("grader.checks",),   ("grader.report", "grader.hosting.class_report", "grader.hosting.batch", "grader.cli", "grader.engine",
-                            "grader.plots"),                              "a check says what it found, by id; how "
+    (("grader.sandbox",),  (*VERDICT, "grader.hosting", "grader.evidence"),
+                                                                          "the sandbox runs what it is handed: it "
+                                                                          "knows no list of checks, no report and no "
+                                                                          "platform"),
+    (("grader.evidence",), ("grader.checks", "grader.hosting", "grader.engine", "grader.cli", "grader.report"),
+                                                                          "the evidence reads what the checks "
+                                                                          "recorded; what is done with it is theirs "
+                                                                          "and the report's"),
+    (("grader.checks",),   ("grader.report", "grader.hosting", "grader.cli", "grader.engine", "grader.plots"),
+                                                                          "a check says what it found, by id; how "
                                                                           "that is run and shown is not its business"),
+    (("grader.check", "grader.checks", "grader.engine", "grader.registry", "grader.messages", "grader.report",
+      "grader.plots", "grader.seed", "grader.notebook"),
+                           ("grader.hosting",),                           "the platforms drive the grader from "
+                                                                          "outside: only the command line knows them"),
     (ANYONE,               ("matplotlib.pyplot",),                        "pyplot's global state is not thread-safe: "
                                                                           "kitcore.plots draws a Figure of its own"),
 ]
@@ -204,11 +216,14 @@ def write(root: Path, files: dict[str, str]) -> None:
 def test_the_walk_catches_a_forbidden_import_inside_a_function_and_through_a_chain(tmp_path):
     write(tmp_path, {
         "kitcore/__init__.py": "", "grader/__init__.py": "", "teaching/__init__.py": "",
-        "grader/checks/__init__.py": "",
+        "grader/checks/__init__.py": "", "grader/sandbox/__init__.py": "", "grader/hosting/__init__.py": "",
+        "grader/evidence/__init__.py": "",
         "kitcore/plots.py": "def draw():\n    from grader import report\n    from grader.report import lines\n",
-        "grader/report.py": "", "grader/registry.py": "",
+        "grader/report.py": "", "grader/registry.py": "", "grader/hosting/batch.py": "",
         "grader/check.py": "import grader.registry\n",
-        "grader/sandbox/runner.py": "from grader.check import thing\n",
+        "grader/sandbox/runner.py": "from grader.seed import thing\n",
+        "grader/seed.py": "from grader.check import thing\n",
+        "grader/evidence/lineage.py": "def later():\n    from grader.hosting import batch\n",
         "grader/checks/solved.py": "from .. import report\n",
         "teaching/run.py": "import gym_basics\nfrom matplotlib import pyplot\n",
         "gym_basics.py": "", "agent_template.py": "import os\nimport numpy\n\ndef f():\n    import grader.check\n",
@@ -216,7 +231,8 @@ def test_the_walk_catches_a_forbidden_import_inside_a_function_and_through_a_cha
     found = "\n".join(violations(Kit.walk(tmp_path)))
     assert "kitcore/plots.py:2: imports grader.report: kitcore never imports grader" in found
     assert "kitcore/plots.py:3: imports grader.report: kitcore never imports grader" in found  # the module, not .lines
-    assert "grader/sandbox/runner.py:1: imports grader.check -> grader.registry: grader.sandbox.runner" in found
+    assert "grader/sandbox/runner.py:1: imports grader.seed -> grader.check: grader.sandbox" in found
+    assert "grader/evidence/lineage.py:2: imports grader.hosting.batch: grader.evidence never imports" in found
     assert "grader/checks/solved.py:1: imports grader.report: grader.checks never imports" in found
     assert "teaching/run.py:1: imports gym_basics: * never imports gym_basics" in found
     assert "teaching/run.py:2: imports matplotlib.pyplot" in found

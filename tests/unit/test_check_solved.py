@@ -9,7 +9,8 @@ import pytest
 from grader.check import ERRORS, Result
 from grader.checks import solved, train, training
 from grader.checks.solved import check_solved, not_attempted, solved_score
-from grader.checks.training import STALL_ROUNDS, export_model
+from grader.checks.trainee import export_model, new_agent
+from grader.checks.training import STALL_ROUNDS
 from tests.unit.fakes import fake_context, timed_out
 from tests.unit.test_training_rounds import Round, Trainee, ids
 
@@ -88,7 +89,7 @@ def test_a_round_cut_off_by_the_grades_deadline_evaluates_the_network_of_the_rou
 def test_a_training_that_stalls_with_budget_left_gets_one_fresh_start(monkeypatch):
     trainee = Trainee(monkeypatch, [Round(110)] * (1 + STALL_ROUNDS) + [Round(120), Round(200)])
     result = graded(trainee, budget=300.0)
-    assert len(trainee.sandbox.called(training.new_agent)) == 2  # the first agent, and one fresh start
+    assert len(trainee.sandbox.called(new_agent)) == 2  # the first agent, and one fresh start
     assert trainee.trained == 1 + STALL_ROUNDS + 2 and result.score == 25
     assert any(line.startswith("No check-up passed in the first part of the budget") for line in result.details)
 

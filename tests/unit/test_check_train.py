@@ -7,7 +7,7 @@ import pytest
 from grader.check import ERRORS, Result
 from grader.checks import train
 from grader.checks.train import LEARNING_SHARE, TRAIN_ROUNDS, check_train, not_attempted
-from grader.checks.training import describe_train_result, new_agent
+from grader.checks.trainee import describe_train_result, new_agent
 from tests.unit.fakes import fake_context, raised
 from tests.unit.test_training_rounds import Round, Trainee, ids
 

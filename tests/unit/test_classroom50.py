@@ -14,7 +14,7 @@ import pytest
 
 from grader.messages import Messages
 from grader import registry, seed as grader_seed
-from grader.hosting import classroom50, packaging
+from grader.hosting import classroom50, classroom50_runner, packaging
 from grader.check import GRADE_MARGIN, Result
 from tests.classroom50_contract import problems
 
@@ -39,7 +39,8 @@ def test_the_folder_holds_the_autograder_its_grader_requirements_runtime_and_the
     folder = tmp_path / "config" / "cartpole-class" / "autograders" / "cartpole"
     names = {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
     assert {"autograder.py", "settings.json", "requirements.txt", "runtime.json", "README.md",
-            "grader/cli.py", "grader/hosting/classroom50.py"} <= names
+            "grader/cli.py", "grader/hosting/classroom50.py", "grader/hosting/classroom50_runner.py",
+            "grader/hosting/templates/classroom50-README.md"} <= names
     assert not any(name.startswith((".github", "tests", "benchmarks")) or "solution" in name for name in names)
     for path in folder.rglob("*"):
         if path.is_file():
@@ -113,8 +114,8 @@ def results_of(scores: dict[str, float]) -> list[Result]:
 
 def test_result_json_is_classroom50s_schema_with_whole_points_rounded_down(tmp_path):
     results = results_of({"solved": 25 * 0.924, "train": 5.0, "play": 0.0})
-    fields = classroom50.identity(ENVIRONMENT, SETTINGS, tmp_path)
-    document = classroom50.result_document(fields, classroom50.tests_of(results))
+    fields = classroom50_runner.identity(ENVIRONMENT, SETTINGS, tmp_path)
+    document = classroom50_runner.result_document(fields, classroom50_runner.tests_of(results))
     assert problems(document) == []
     assert set(document) <= set(classroom50_top_fields())
     by_name = {test["test-name"]: test for test in document["tests"]}
@@ -140,15 +141,15 @@ def test_without_classroom50s_environment_the_fields_are_stand_ins_that_still_va
     subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=s", "-c", "user.email=s@example.org", "commit",
                     "-q", "-m", "work", "--date", "2026-12-01T10:00:00+01:00"],
                    check=True, env={"GIT_COMMITTER_DATE": "2026-12-01T10:00:00+01:00", "PATH": "/usr/bin:/bin"})
-    fields = classroom50.identity({}, SETTINGS, tmp_path)
+    fields = classroom50_runner.identity({}, SETTINGS, tmp_path)
     assert fields["datetime"] == "2026-12-01T09:00:00Z"  # the commit's committer date, in UTC
     assert len(fields["sha"]) == 40 and fields["submission"] == f"submit/local-{fields['sha'][:7]}"
-    document = classroom50.result_document(fields, classroom50.tests_of(results_of({})))
+    document = classroom50_runner.result_document(fields, classroom50_runner.tests_of(results_of({})))
     assert problems(document) == [] and document["classroom"] == "cartpole-class"
 
 
 def test_the_install_command_is_pip_for_this_python_with_the_kits_ranges():
-    command = classroom50.install_command(Path("/bundle/requirements.txt"), python="/opt/python3.11")
+    command = classroom50_runner.install_command(Path("/bundle/requirements.txt"), python="/opt/python3.11")
     assert command[:4] == ["/opt/python3.11", "-m", "pip", "install"]
     assert command[-2:] == ["-r", "/bundle/requirements.txt"] and "--quiet" in command
 
@@ -173,7 +174,7 @@ class Runs:
 def test_the_install_is_skipped_when_the_packages_are_there_and_run_otherwise(tmp_path, requirement, mode, runs):
     (tmp_path / "requirements.txt").write_text(requirement + "\n")
     pip = Runs(0)
-    said = classroom50.install(tmp_path, {classroom50.INSTALL_VARIABLE: mode}, FakeOut(), run=pip)
+    said = classroom50_runner.install(tmp_path, {classroom50_runner.INSTALL_VARIABLE: mode}, FakeOut(), run=pip)
     assert bool(pip.commands) == runs
     assert ("installed the kit's packages" in said) == runs
 
@@ -181,10 +182,11 @@ def test_the_install_is_skipped_when_the_packages_are_there_and_run_otherwise(tm
 def test_a_failed_install_is_an_infrastructure_error_naming_the_runtime_block(tmp_path):
     (tmp_path / "requirements.txt").write_text("surely-not-a-package-of-this-kit>=1\n")
     (tmp_path / "settings.json").write_text(json.dumps({**SETTINGS, "python": classroom50.PYTHON}))
-    with pytest.raises(classroom50.InstallFailed, match="runtime block"):
-        classroom50.install(tmp_path, {}, FakeOut(), run=Runs(1))
+    with pytest.raises(classroom50_runner.InstallFailed, match="runtime block"):
+        classroom50_runner.install(tmp_path, {}, FakeOut(), run=Runs(1))
     out = FakeOut()
-    assert classroom50.autograde(tmp_path, {classroom50.INSTALL_VARIABLE: "sometimes"}, tmp_path, out) == 1
+    assert classroom50_runner.autograde(tmp_path, {classroom50_runner.INSTALL_VARIABLE: "sometimes"}, tmp_path,
+                                        out) == 1
     assert "::error::" in out.text and not (tmp_path / "result.json").exists()
 
 
@@ -201,12 +203,12 @@ class FakeOut:
 
 def test_the_release_body_is_what_a_student_reads(tmp_path):
     results = results_of({"solved": 25 * 0.924})
-    fields = classroom50.identity(ENVIRONMENT, SETTINGS, tmp_path)
-    document = classroom50.result_document(fields, classroom50.tests_of(results))
+    fields = classroom50_runner.identity(ENVIRONMENT, SETTINGS, tmp_path)
+    document = classroom50_runner.result_document(fields, classroom50_runner.tests_of(results))
     report = "Grading agent_template.py\n```\nstudent output with a fence\n````\nNext step: fix solved: more."
-    body = classroom50.release_body(document, results, report, 0x0123456, ENVIRONMENT["GITHUB_SHA"],
-                                    "agent_template.py", True, "Training ... ▁▂▃▄▅ ▆▇███",
-                                    "Next step: fix solved: more.", 360.0)
+    body = classroom50_runner.release_body(document, results, report, 0x0123456, ENVIRONMENT["GITHUB_SHA"],
+                                           "agent_template.py", True, "Training ... ▁▂▃▄▅ ▆▇███",
+                                           "Next step: fix solved: more.", 360.0)
     assert body.startswith("## CartPole grade: 98/100")
     assert "| `solved` | FAIL | 23/25 | solved fell short \\| with a pipe |" in body
     assert "| `init` | PASS | 10/10 |  |" in body
@@ -219,8 +221,9 @@ def test_the_release_body_is_what_a_student_reads(tmp_path):
 def test_the_next_step_is_the_reports_own_line_unwrapped():
     report = "table\nNext step: fix init: For Acrobot-v1 (6 observations, 3 actions): self.observations is 4\n" \
              "  (env.observation_space.shape[0]).\n"
-    assert classroom50.told_next_step(report) == ("Next step: fix init: For Acrobot-v1 (6 observations, 3 actions): "
-                                                  "self.observations is 4 (env.observation_space.shape[0]).")
+    assert classroom50_runner.told_next_step(report) == (
+        "Next step: fix init: For Acrobot-v1 (6 observations, 3 actions): "
+        "self.observations is 4 (env.observation_space.shape[0]).")
 
 
 def test_handout_classroom_is_a_classroom50_template_without_the_reserved_workflow():
@@ -241,21 +244,22 @@ def test_what_autograder_py_imports_first_needs_only_the_standard_library():
     from tests.conftest import ROOT
 
     completed = subprocess.run([sys.executable, "-S", "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
-                                "import grader.hosting.classroom50 as c; assert 'numpy' not in sys.modules; "
+                                "import grader.hosting.classroom50_runner as c; assert 'numpy' not in sys.modules; "
                                 "print(c.grader_seed.from_commit('abcdef1'), callable(c.autograde))", str(ROOT)],
                                capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
     assert completed.stdout.split() == [str(0xABCDEF1), "True"]
+    assert "\nfrom grader.hosting.classroom50_runner import autograde  " in classroom50.AUTOGRADER_PY  # what autograder.py imports
 
 
 def test_result_json_replaces_a_link_planted_there_and_leaves_its_target_alone(tmp_path, monkeypatch):
     (tmp_path / "settings.json").write_text(json.dumps({**SETTINGS, "python": classroom50.PYTHON}))
-    monkeypatch.setattr(classroom50, "install", lambda *arguments, **keywords: "nothing to install")
-    monkeypatch.setattr(classroom50, "grade_checkout",
+    monkeypatch.setattr(classroom50_runner, "install", lambda *arguments, **keywords: "nothing to install")
+    monkeypatch.setattr(classroom50_runner, "grade_checkout",
                         lambda *arguments: ({"score": 1, "max-score": 2}, "the body"))
     target = tmp_path / "outside.txt"
     target.write_text("untouched")
     (tmp_path / "result.json").symlink_to(target)
-    assert classroom50.autograde(tmp_path, {}, tmp_path, FakeOut()) == 0
+    assert classroom50_runner.autograde(tmp_path, {}, tmp_path, FakeOut()) == 0
     assert target.read_text() == "untouched" and not (tmp_path / "result.json").is_symlink()
     assert json.loads((tmp_path / "result.json").read_text()) == {"score": 1, "max-score": 2}

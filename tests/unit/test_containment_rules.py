@@ -13,6 +13,8 @@ import pytest
 
 from grader import check, seed as grader_seed
 from grader.sandbox import containment, rebuild_process, runner as sandbox
+from grader.sandbox.frames import Frames
+from grader.sandbox.outcome import shape
 from grader.report import write_json
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Landlock and seccomp are Linux's")
@@ -135,12 +137,12 @@ def test_required_refuses_to_grade_where_something_is_not_contained(monkeypatch,
 def test_a_childs_malformed_messages_are_protocol_errors_never_exceptions():
     for message in (7, "ready", [], [7], ("ready", 7), ("result", None), ("env", "x", 1, 2), ("env", 1, "step"),
                     ("contained",), ("op", "x", {})):
-        assert sandbox._shape(message) is None, message
-    kind, report = sandbox._shape(("result", {"value": [1], "error": {"message": 5, "functions": "f"},
-                                              "seconds": "slow", "output": None, "output_chars": "many"}))
+        assert shape(message) is None, message
+    kind, report = shape(("result", {"value": [1], "error": {"message": 5, "functions": "f"},
+                                      "seconds": "slow", "output": None, "output_chars": "many"}))
     assert report["error"]["message"] == "5" and report["error"]["functions"] == []
     assert report["seconds"] == 0.0 and report["output"] == "" and report["output_chars"] == 0
-    frames = sandbox._Frames(-1, 10)
+    frames = Frames(-1, 10)
     frames.buffer += (1000).to_bytes(4, "big")
     with pytest.raises(ValueError):
         frames._complete()  # larger than the limit: refused before it is read
@@ -198,11 +200,13 @@ def test_seeds_the_child_sees_are_128_bits_from_an_scrypt_key_and_short_secrets_
 
 
 def test_the_rules_read_python_and_the_submission_and_write_only_the_working_folder(tmp_path):
+    from grader.sandbox.containment import _linux, reading
+
     home = os.path.expanduser("~")
     folders = containment.python_folders(sandbox.KIT_ROOT, [home, sandbox.KIT_ROOT, os.getcwd()])
     assert os.path.realpath(os.path.dirname(os.__file__)) in folders or any(
         os.path.realpath(os.path.dirname(os.__file__)).startswith(folder + os.sep) for folder in folders)
-    assert not any(containment._inside(place, folder) for folder in folders
+    assert not any(_linux._inside(place, folder) for folder in folders
                    for place in (home, sandbox.KIT_ROOT) if not folder.startswith(sandbox.KIT_ROOT + os.sep))
     plan = {"python": folders, "submission": [str(tmp_path / "agent.py")], "workdir": str(tmp_path / "work")}
     rules = dict(containment.read_rules(plan))
@@ -212,7 +216,7 @@ def test_the_rules_read_python_and_the_submission_and_write_only_the_working_fol
     (tmp_path / "other.py").write_text("class Agent: pass")
     assert not containment.folder_is_its_own(str(tmp_path / "agent.py"))  # a class's folder: the file alone
     (tmp_path / "other.py").write_text("def helper(): pass")
-    containment._NEIGHBOURS.clear()
+    reading._NEIGHBOURS.clear()
     assert containment.folder_is_its_own(str(tmp_path / "agent.py"))
 
 
@@ -230,14 +234,16 @@ def test_a_rebuild_never_takes_longer_than_the_grade_has_left(monkeypatch):
     with pytest.raises(rebuild_process.NetworkRefused, match="time limit came before"):
         rebuild_process.rebuild(small, [], remaining=0.5)  # not even asked
     assert len(asked) == 2
-    # A rebuild process that never answers: stopped when the grade's time is up, not 120 s later.
+    # A rebuild process that never answers: stopped when the grade's time is up, not 120 s later (the least time
+    # worth asking for made small, so that the test waits 0.3 s of it, not 1.5).
+    monkeypatch.setattr(rebuild_process, "LEAST_REBUILD_SECONDS", 0.1)
     server = rebuild_process._Server()
     server.process = subprocess.Popen(["sleep", "60"], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     server.answers = queue.Queue()
     monkeypatch.setattr(rebuild_process, "SERVER", server)
     began = time.monotonic()
     with pytest.raises(rebuild_process.NetworkRefused, match="within the grade's time limit"):
-        rebuild_process.rebuild(small, [], remaining=1.5)
+        rebuild_process.rebuild(small, [], remaining=0.3)
     assert time.monotonic() - began < 5.0 and server.process is None  # stopped
     # Its start (Keras' import) counts in the same time.
     started = []
@@ -270,7 +276,7 @@ def test_a_warm_start_runs_once_and_a_rebuild_waits_for_it_no_longer_than_its_ti
     time.sleep(0.1)
     began = time.monotonic()
     with pytest.raises(rebuild_process.ServerTimedOut):
-        server.ask({"op": "rebuild"}, 0.5)  # the warm start holds the process: not waited on past 0.5 s
+        server.ask({"op": "rebuild"}, 0.3)  # the warm start holds the process: not waited on past 0.3 s
     assert time.monotonic() - began < 2.0
     release.set()
     warming.join(10)

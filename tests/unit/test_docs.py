@@ -25,8 +25,7 @@ DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "
 README_LIMIT = 250
 """Lines: a README each reader can finish."""
 FOREIGN_FLAGS = {
-    "--no-cache-dir": "pip's, in the fresh install the Classroom benchmark times",
-    "--quiet": "pip's, in the Classroom step's setup-command",
+    "--no-cache-dir": "pip's, in the fresh install the Classroom 50 benchmark times",
     "--dry-run": "pip's, in platforms.md's check of the wheels for a Python",
     "--only-binary": "pip's, likewise",
     "--python-version": "pip's, likewise",
@@ -218,3 +217,37 @@ def test_the_students_readme_is_docs_student_md_with_its_classroom_section_only_
     assert on_classroom.index("## Your grade on Classroom 50") < on_classroom.index("## CartPole-v0, as the env itself says")
     shown = [line for line in source.splitlines() if line not in packaging.CLASSROOM_ONLY]
     assert on_classroom.splitlines() == shown
+
+
+# The map of the grader: docs/grader.md's "How the grader is built".
+
+def map_rows(text: str) -> list[str]:
+    """The first cells of the map's table, each a backticked path."""
+    section = text.split("## How the grader is built", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"^\| `([^`]+)` \|", section, flags=re.M)
+
+
+def grader_rooms(root: Path = ROOT) -> set[str]:
+    """Every module of the grader (``__init__.py`` aside) and every package, as the map names them."""
+    modules = {path.relative_to(root).as_posix() for path in (root / "grader").rglob("*.py")
+               if path.name != "__init__.py" and "__pycache__" not in path.parts}
+    packages = {path.parent.relative_to(root).as_posix() + "/" for path in (root / "grader").rglob("__init__.py")
+                if path.parent != root / "grader"}
+    return modules | packages
+
+
+def test_the_map_of_the_grader_lists_every_module_once_and_nothing_that_is_gone():
+    rows = map_rows((ROOT / "docs" / "grader.md").read_text(encoding="utf-8"))
+    assert len(rows) == len(set(rows)), "a module listed twice"
+    missing, gone = sorted(grader_rooms() - set(rows)), sorted(set(rows) - grader_rooms())
+    assert not missing, f"docs/grader.md's map does not list {missing}"
+    assert not gone, f"docs/grader.md's map lists what is not there: {gone}"
+
+
+def test_the_maps_check_sees_a_new_module(tmp_path):
+    (tmp_path / "grader" / "sandbox").mkdir(parents=True)
+    for name in ("grader/__init__.py", "grader/cli.py", "grader/sandbox/__init__.py", "grader/sandbox/new.py"):
+        (tmp_path / name).write_text("", encoding="utf-8")
+    assert grader_rooms(tmp_path) == {"grader/cli.py", "grader/sandbox/", "grader/sandbox/new.py"}
+    table = "## How the grader is built\n\n| module | what |\n|---|---|\n| `grader/cli.py` | the command line |\n"
+    assert map_rows(table + "\n## Next\n| `grader/x.py` | elsewhere |\n") == ["grader/cli.py"]

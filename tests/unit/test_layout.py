@@ -9,42 +9,20 @@ from pathlib import Path
 
 import pytest
 
+from tests.unit.test_architecture import the_kit
+
 ROOT = Path(__file__).resolve().parents[2]
 STANDALONE_ALLOWED = {"gymnasium", "keras", "numpy"}
 """Besides the standard library: what a student's file (and the lecture's Agent) may import."""
 
 
-def module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    if parts[-1] == "__init__":
-        parts.pop()
-    return ".".join(parts)
-
-
-def kit_modules() -> dict[str, Path]:
-    paths = [*ROOT.glob("grader/**/*.py"), *ROOT.glob("teaching/**/*.py"), ROOT / "agent_solution.py",
-             ROOT / "agent_template.py", ROOT / "gym_basics.py"]
-    return {module_name(path): path for path in paths if "__pycache__" not in path.parts}
-
-
-def imported(path: Path, modules: dict[str, Path]) -> set[str]:
-    """The kit's modules that ``path`` imports anywhere (inside functions too)."""
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [f"{node.module}.{alias.name}" for alias in node.names] + [node.module]
-        else:
-            continue
-        found.update(name for name in names if name in modules)
-    found.discard(module_name(path))
-    return found
-
-
 def test_no_import_cycles_in_the_kit_including_imports_inside_functions():
-    modules = kit_modules()
-    graph = {name: imported(path, modules) for name, path in modules.items()}
+    """On the import walk test_architecture makes once (relative imports resolved, those inside functions too).
+    The modules an import names count, not the packages above them: a package's module importing its sibling
+    through the package is no cycle."""
+    kit = the_kit()
+    graph = {name: {target for statement in kit.imports[name] for target in statement.names if target in kit.files}
+             - {name} for name in kit.files}
     state: dict[str, str] = {}
 
     def visit(name: str, trail: list[str]) -> None:

@@ -25,7 +25,7 @@ from grader.report import next_step
 from tests.unit.fakes import FakeSandbox, raised
 
 GRADER = Path(__file__).resolve().parents[2] / "grader"
-PRESENTATION = {"report.py", "batch.py", "gradescope.py", "classroom50.py"}
+PRESENTATION = {"report.py", "batch.py", "gradescope.py", "classroom50_runner.py"}
 """The modules that show a result's lines (the report, the CSV's reason column, results.json's output, Classroom
 50's result.json and release body)."""
 FIELD = re.compile(r"\{[a-z_][a-z0-9_]*[^{}]*\}")

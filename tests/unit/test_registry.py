@@ -34,7 +34,8 @@ def with_extra_check(monkeypatch):
 
 
 def test_every_check_module_defines_one_check_and_is_registered():
-    modules = sorted(p.stem for p in (GRADER / "checks").glob("*.py") if p.stem not in ("__init__", "training"))
+    helpers = ("__init__", "training", "rounds", "trainee")  # what train and solved share: no check of their own
+    modules = sorted(p.stem for p in (GRADER / "checks").glob("*.py") if p.stem not in helpers)
     assert sorted(check.function.__module__.rsplit(".", 1)[1] for check in registry.CHECKS) == modules
     assert len(set(registry.check_ids())) == len(registry.CHECKS)
     assert sum(check.points for check in registry.CHECKS) == 100

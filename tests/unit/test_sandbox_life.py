@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from grader.sandbox import runner
 from grader.sandbox.runner import Sandbox, Unregistered, operation_key
 from tests.unit import scripted_child
 from tests.unit.scripted_child import echo, env, exit, sleep, unknown
@@ -39,7 +40,7 @@ def test_a_hang_is_stopped_and_the_next_call_gets_a_fresh_child():
     box = sandbox()
     try:
         box.start()
-        outcome = box.call(sleep, {}, timeout=0.5)
+        outcome = box.call(sleep, {}, timeout=0.2)
         assert outcome.error["kind"] == "timeout" and outcome.error["message"].startswith("did not finish within")
         assert box.call(echo, {"again": True}, timeout=10).value == {"again": True} and box.starts == 2
     finally:
@@ -73,11 +74,12 @@ def test_an_operation_outside_the_table_is_refused_before_the_child_is_asked():
     assert box.process is None
 
 
-def test_an_operation_is_cut_at_the_grades_deadline_and_nothing_runs_after_it():
+def test_an_operation_is_cut_at_the_grades_deadline_and_nothing_runs_after_it(monkeypatch):
+    monkeypatch.setattr(runner, "LEAST_OPERATION_SECONDS", 0.1)  # so that the test waits 0.4 s, not 1.3
     box = sandbox()
     try:
         box.start()
-        box.deadline = time.monotonic() + 1.3  # within the operation's own 10 s: the deadline decides
+        box.deadline = time.monotonic() + 0.4  # within the operation's own 10 s: the deadline decides
         assert box.call(sleep, {}, timeout=10).error["kind"] == "deadline"
         assert box.call(echo, {}, timeout=10).error["kind"] == "deadline" and not box.alive
     finally:
@@ -97,7 +99,7 @@ def test_a_stop_ends_the_running_operation():
 def test_the_fields_the_checks_read_of_an_error_survive_the_cleaning():
     """The parent keeps only what it reads of a child's error, each as its type: the student's line and the
     frames' functions are read (the contract's call hint, 'fix X first'), anything else is dropped."""
-    from grader.sandbox.runner import clean_error
+    from grader.sandbox.outcome import clean_error
 
     cleaned = clean_error({"type": "TypeError", "kind": "error", "message": "m", "traceback": "t",
                            "functions": ["play", "get_action"], "line": "action = self.get_action()",

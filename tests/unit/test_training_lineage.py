@@ -1,4 +1,4 @@
-"""Training in rounds follows every network train() hands over (grader.evidence.lineage), with a scripted agent.
+"""Training in rounds follows every network train() hands over (grader.evidence.following), with a scripted agent.
 
 The networks are NumPy weights of the solution's shape; the grader's episodes are played by the stand-ins of
 tests/unit/test_training_rounds.py (each total the round's level), so nothing is trained and no Keras is imported.
@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from grader.checks import training
+from grader.evidence import following
 from tests.unit.test_lineage import glorot, step
 from tests.unit.test_training_rounds import Round, Trainee, rounds_of
 
@@ -86,7 +87,7 @@ def four_rounds_of_learning(monkeypatch) -> Networks:
 
 def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_points(monkeypatch):
     seen = []  # each round's networks and episodes, as the grader hands them to lineage.elite_changes
-    monkeypatch.setattr(training.lineage, "elite_changes",
+    monkeypatch.setattr(following.lineage, "elite_changes",
                         lambda networks_, episodes_, percentile, probabilities: seen.append(
                             (len(networks_), len(episodes_), percentile)) or [(-0.1, 30.0)])
     outcome, result, _means = rounds_of(four_rounds_of_learning(monkeypatch))
@@ -103,6 +104,6 @@ def test_later_iterations_that_lower_the_elite_a_little_are_not_flagged(monkeypa
     # iteration and a drop of more than AWAY_AT_ONCE count
     trainee = four_rounds_of_learning(monkeypatch)
     changes = iter([[(0.02, 20.0)], [(-0.1, 40.0)], [(-0.1, 50.0)], [(-0.1, 60.0)]])
-    monkeypatch.setattr(training.lineage, "elite_changes", lambda *arguments: next(changes))
+    monkeypatch.setattr(following.lineage, "elite_changes", lambda *arguments: next(changes))
     outcome, _result, _means = rounds_of(trainee)
     assert outcome.passed and outcome.flags == []

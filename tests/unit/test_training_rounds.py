@@ -1,4 +1,4 @@
-"""Training in rounds (grader/checks/training.py): the rounds, the grade's time limit, the stall stop, the fresh bar.
+"""Training in rounds (grader/checks/rounds.py): the rounds, the grade's time limit, the stall stop, the fresh bar.
 
 The agent is a script (``Trainee``): what each round of train() plays and
 returns, and what its network then averages on the grader's episodes. The
@@ -16,8 +16,9 @@ import pytest
 
 from grader.check import Result
 from grader.checks import training
-from grader.checks.training import (FRESH_BAR, STALL_ROUNDS, TRAIN_SETTINGS, CheckupResult, check_train_return,
-                                    describe_train_result, export_model, new_agent, train_in_rounds, train_round)
+from grader.checks.rounds import train_in_rounds
+from grader.checks.trainee import describe_train_result, export_model, new_agent, train_round
+from grader.checks.training import FRESH_BAR, STALL_ROUNDS, TRAIN_SETTINGS, CheckupResult, check_train_return
 from grader.sandbox.runner import Outcome
 from tests.unit.fakes import FakeSandbox, fake_context, raised, timed_out
 
@@ -284,7 +285,7 @@ def test_what_train_returns_is_checked_against_the_contract(returned, expected):
 
 
 def test_the_sampler_reads_the_weights_at_every_episode_and_for_every_new_model_never_by_a_counter():
-    from grader.checks.training import GraderSampler
+    from grader.checks.trainee import GraderSampler
 
     sampler = GraderSampler(agent=None, rng=None)
     model, other = object(), object()

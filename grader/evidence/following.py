@@ -1,0 +1,160 @@
+"""Following the networks of a training in rounds: whether each one train() hands over was learned from the one
+before it (grader.evidence.lineage), and whether its steps fitted its own best episodes.
+
+``LineageFollowing`` is an observer of the rounds (grader.checks.rounds): it
+is shown each fresh agent's network before any training (``started``), then
+after every round the networks the grader's sampler read while train() ran,
+the episodes they played and the network handed over (``round_played``), and
+at the end it writes what it found onto the outcome (``finished``).
+
+It is evidence, not a check: it computes no points and says nothing to the
+student. What it finds is a fact for the checks to act on (a network put in
+place of the one before it, which the rounds turn into the student's
+message and the end of the training) or for a person to look at (the
+suspicious networks, the elite moving away: flags for the review list,
+grader.evidence.review), with the price of looking (``review_seconds``).
+Every network it measures is rebuilt and played in the grader's process
+(grader.sandbox.network), where no student code runs; one that cannot be
+rebuilt is simply not measured, quietly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Protocol
+
+import numpy as np
+
+from grader.evidence import lineage
+from grader.sandbox import network
+from kitcore.envs import ENV_ID
+
+
+class Grading(Protocol):
+    """What the follower uses of the grade's context (grader.check.Context)."""
+
+    networks: dict
+
+    def remaining(self) -> float: ...
+
+    def derived_seed(self, purpose: str) -> int: ...
+
+
+class LineageFollowing:
+    """An observer of the training rounds that follows every network train() hands over from the fresh one.
+
+    ``check`` (train, solved) labels the flags and seeds the episodes a
+    possible new start is played on; ``percentile`` is the rounds' (the
+    elite's bound, lineage.elite_changes); a network is a new start when, on
+    ``fresh_episodes`` of the grader's episodes, it averages no more than
+    ``fresh_bar`` (it plays like an untrained one).
+    """
+
+    def __init__(self, ctx: Grading, check: str, percentile: float, fresh_episodes: int, fresh_bar: float):
+        self.ctx, self.check, self.percentile = ctx, check, percentile
+        self.fresh_episodes, self.fresh_bar = fresh_episodes, fresh_bar
+        self.lineage: lineage.Lineage | None = None
+        self.replaced: dict | None = None
+        self.flags: list[dict] = []
+        self.review_seconds = 0.0
+        """Spent on following the networks (round_played): the review's price, in results.json."""
+        self.elite_changes: list[tuple[float, float]] = []
+        """Per network that played episodes: the change in its elite actions' log-probability to the next one, and
+        the mean of its episodes."""
+        self.first_steps: list[float] = []
+        """The elite change of each trained agent's first iteration (lineage.moved_away)."""
+        self.agent_rounds = 0
+        """Rounds followed of the agent trained now (a fresh start begins again at 0)."""
+
+    def started(self, fresh: dict) -> None:
+        """A fresh agent's network, as exported before any training ({"config", "weights"}): the lineage the
+        agent's networks must keep (the first agent, or its fresh start)."""
+        self.lineage = lineage.Lineage([np.asarray(weight) for weight in fresh["weights"]], fresh["config"])
+        self.agent_rounds = 0
+
+    def round_played(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
+                     cut: bool = False) -> dict | None:
+        """Whether the network handed over after the round (exported by its check-up) was learned from the network
+        before it: None when it was, else the network put in its place ({"round", "where", "share", "z"}), where
+        the training ends. Suspicious networks are kept for a person (self.flags), the points stay; so are the
+        changes of each network's elite actions (self.elite_changes)."""
+        started = time.perf_counter()
+        try:
+            return self.follow(round_number, handed, played, episodes, cut)
+        finally:
+            self.review_seconds += time.perf_counter() - started
+
+    def follow(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
+               cut: bool) -> dict | None:
+        networks, config = [], self.lineage.config
+        for network_data in [*(played or []), handed]:
+            config = network_data.get("config") or config
+            networks.append({"weights": network_data["weights"], "config": config})
+        found = lineage.elite_changes(networks, episodes, self.percentile,
+                                      lambda data, observations: self.probabilities(data, observations))
+        if self.agent_rounds == 0 and found and sum(episode["network"] == 0 for episode in episodes) >= 2:
+            self.first_steps.append(found[0][0])  # the fresh network's first iteration (elite_changes' order)
+        self.agent_rounds += 1
+        self.elite_changes += found
+        finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut)
+        self.flags += [{"kind": "suspicious", "check": self.check, **flag} for flag in finding.suspicious]
+        if finding.replaced is not None:
+            self.replaced = finding.replaced
+        return finding.replaced
+
+    def finished(self, outcome, handed: dict | None) -> None:
+        """Write what was followed onto the rounds' outcome (grader.checks.training.TrainingOutcome): the network put
+        in place, the flags (with the elite's, away_flag), the review's price, and, when the training did not
+        crash, the weights it started from and ``handed``, the ones handed over last (None: no network read)."""
+        self.flags += self.away_flag()
+        outcome.replaced, outcome.flags, outcome.review_seconds = self.replaced, self.flags, self.review_seconds
+        if not outcome.crashed:
+            outcome.network = None if handed is None else {"fresh": self.lineage.start, "trained": handed["weights"],
+                                                           "elite_changes": self.elite_changes}
+
+    def rebuilt_quietly(self, network_data: dict):
+        """A network of the sampler's record rebuilt where no student code runs (grader.sandbox.network), or None when
+        it is refused: what grader.evidence.lineage only looks at says nothing to the student."""
+        try:
+            return network.rebuild(network_data["config"], list(network_data["weights"]),
+                                   self.ctx.networks.setdefault("rebuilt", {}), self.ctx.remaining())
+        except network.NetworkRefused:
+            return None
+
+    def plays_untrained(self, network_data: dict) -> bool | None:
+        """Whether a network plays like an untrained one on the fresh agent's number of the grader's episodes (a new
+        start of train(), for grader.evidence.lineage); None when it cannot be rebuilt or played."""
+        if not network_data.get("config"):
+            return None
+        policy = self.rebuilt_quietly(network_data)
+        if policy is None:
+            return None
+        seeds = [self.ctx.derived_seed(f"{self.check}:new start:{i}") for i in range(self.fresh_episodes)]
+        played = network.play(policy, ENV_ID, seeds, min(60.0, self.ctx.remaining()))
+        if "error" in played:
+            return None
+        return not float(np.mean(played["totals"])) > self.fresh_bar
+
+    def probabilities(self, network_data: dict, observations: np.ndarray) -> np.ndarray | None:
+        """A network's action probabilities, computed where no student code runs (grader.sandbox.network); None when it
+        cannot be rebuilt."""
+        if not network_data.get("config") or self.ctx.remaining() < 5:
+            return None
+        policy = self.rebuilt_quietly(network_data)
+        return None if policy is None else network.probabilities(policy, observations,
+                                                                 min(60.0, self.ctx.remaining()))
+
+    def away_flag(self) -> list[dict]:
+        """The flag for a person when the networks moved away from their best episodes' own actions too often for
+        training (grader.evidence.lineage.moved_away): trained toward other labels than the elite's."""
+        away = lineage.moved_away(self.elite_changes, self.first_steps)
+        if away is None:
+            return []
+        how, change = away
+        why = (f"one iteration before it balanced made the actions of its best episodes {math.exp(-change):.3g} "
+               "times less likely, where fitting them makes them more likely" if how == "at once" else
+               f"the fresh network's first iteration made the actions of its best episodes less likely (by "
+               f"{change:.3f} in log-probability), where fitting them makes them more likely")
+        return [{"kind": "suspicious", "check": self.check, "round": None, "where": "the training episodes",
+                 "share": None, "z": None, "why": why + " (labels other than the elite's own actions?)"}]
