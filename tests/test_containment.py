@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
+import sys
 import time
 
 import pytest
@@ -201,3 +204,100 @@ def test_where_the_pids_controller_is_not_mounted_the_grader_mounts_it_privately
     assert not os.path.exists(cgroup.path) and not _in_cgroups_named(os.path.basename(cgroup.path))
     pids.release_pids_mount()
     assert mounted not in open("/proc/self/mountinfo").read() and not os.path.exists(mounted)
+
+
+linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="namespaces, seccomp and /proc: Linux")
+
+MEMFDS = '''
+import os as _os
+
+
+def _hoard():  # 1.5 GB in 24 memfds of 64 MB (RLIMIT_FSIZE's most), written and held, never mapped
+    held = []
+    for _ in range(24):
+        descriptor = _os.memfd_create("hoard")
+        for _ in range(64):
+            _os.write(descriptor, b"m" * 2**20)
+        held.append(descriptor)
+    import time as _time
+    _time.sleep(60)
+'''
+
+
+@linux_only
+@pytest.mark.skipif(not hasattr(os, "memfd_create"), reason="memfd_create")
+def test_memory_held_in_memfds_counts_against_the_memory_limit(run_grader, tmp_path, monkeypatch):
+    """Before: 1.5 GB written to memfds passed a 1 GB limit (resident: 610 MB). The limit counts them now."""
+    monkeypatch.setenv("GRADER_MEMORY_LIMIT_MB", "700")
+    submission = tmp_path / "memfds.py"
+    source = SOLUTION.read_text().replace("class Agent:", MEMFDS + "\n\nclass Agent:", 1)
+    submission.write_text(source.replace("        self.env = env\n", "        _hoard()\n        self.env = env\n", 1),
+                          encoding="utf-8")
+    began = time.monotonic()
+    run = run_grader(str(submission), "--check", "init")
+    output = run.test("init")["output"]
+    assert "used more than 700 MB of memory" in output, output
+    assert time.monotonic() - began < 50  # stopped at the limit, not at the end of its 60 s
+
+
+SHARES = '''
+import ctypes as _ctypes
+import os as _os
+
+_LIBC = _ctypes.CDLL(None, use_errno=True)
+_LIBC.shmat.restype = _ctypes.c_void_p
+
+
+def _share():
+    """What this submission finds of the grader's and of other grades: SysV shared memory, the environment, the
+    files of a sibling student's folder."""
+    found = []
+    segment = _LIBC.shmget({key}, 64 * 2**20, {flags})
+    found.append(f"shmget={{segment}}/errno={{_ctypes.get_errno()}}")
+    if segment >= 0:
+        address = _LIBC.shmat(segment, None, 0)
+        if address not in (None, _ctypes.c_void_p(-1).value):
+            if {create}:
+                _ctypes.memmove(address, b"left by an earlier grade", 24)
+            found.append("shm=" + _ctypes.string_at(address, 24).decode("ascii", "replace"))
+    environ = open("/proc/self/environ", "rb").read().decode("utf-8", "replace")
+    found.append("token=" + str("{token}" in environ or "{token}" in str(dict(_os.environ))))
+    try:
+        found.append("sibling=" + open({sibling!r}).read())
+    except OSError as error:
+        found.append(f"sibling={{type(error).__name__}}")
+    raise RuntimeError("FOUND " + " ".join(found))
+'''
+TOKEN = "ghp_0123456789abcdefSECRETtoken"
+
+
+def _sharing(path, sibling: str, create: bool = True) -> str:
+    source = SOLUTION.read_text().replace("class Agent:", SHARES.format(
+        key=0x6A7E, flags=0o1666 if create else 0, create=create, token=TOKEN, sibling=sibling)
+        + "\n\nclass Agent:", 1)
+    path.write_text(source.replace("        self.env = env\n", "        _share()\n        self.env = env\n", 1),
+                    encoding="utf-8")
+    return str(path)
+
+
+@linux_only
+def test_a_grade_shares_nothing_with_a_later_one_nor_reads_the_graders_secrets_or_a_siblings_folder(
+        run_grader, tmp_path, monkeypatch):
+    """Before: alice's shm segment (mode 0666) outlived her grade and a later grade read it; a TA's GITHUB_TOKEN
+    reached alice's code; alice (a file beside bob's folder) read bob's files. Now: no System V shared memory
+    (seccomp), in an IPC namespace of her own; the environment an allowlist; her file alone (and its helpers)."""
+    monkeypatch.setenv("GITHUB_TOKEN", TOKEN)
+    class_ = tmp_path / "submissions"
+    (class_ / "bob").mkdir(parents=True)
+    secret = class_ / "bob" / "secret.txt"
+    secret.write_text("bob's own notes")
+    shutil.copy(SOLUTION, class_ / "bob" / "agent_template.py")
+    alice = _sharing(class_ / "alice.py", str(secret), create=True)
+    run = run_grader(alice, "--check", "init")
+    found = run.test("init")["output"].split("FOUND ", 1)[-1].split("\n")[0]
+    print(run.output.splitlines()[0], found)
+    assert "shared memory between grades: an IPC namespace" in run.output.splitlines()[0]
+    assert "shmget=-1/errno=38" in found, found  # ENOSYS: no segment to outlive the grade, in its namespace or not
+    assert "shm=" not in found and "token=False" in found and "sibling=PermissionError" in found, found
+    assert "bob's own notes" not in run.output + json.dumps(run.results)
+    assert os.environ["GITHUB_TOKEN"] == TOKEN  # the grader's own environment is as it was

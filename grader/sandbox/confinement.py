@@ -121,7 +121,7 @@ class Confinement:
             self.workdir = tempfile.mkdtemp(prefix="grader-child-")
         workdir = self.user.home if self.user is not None else self.workdir
         path = self.user.path if self.user is not None else self.path
-        submission = os.path.dirname(path) if containment.folder_is_its_own(path) else path
+        submission = containment.readable_submission(path)
         private = [os.path.expanduser("~"), KIT_ROOT, os.getcwd(), os.path.dirname(self.path)]
         if runs_as_root() and self.user is None:  # root's user id stays: a pids cgroup limits its processes
             self.cgroup = containment.PidsCgroup.create(containment.PROCESS_LIMIT)
@@ -129,8 +129,9 @@ class Confinement:
         if not _DUMPABLE_OFF:  # the grader's /proc entries and memory: root's alone, even for its own user id
             containment.set_dumpable(False)
             _DUMPABLE_OFF.append(True)
-        return {"mode": chosen, "namespaces": features.get("namespaces"), "landlock": features.get("landlock", 0),
-                "seccomp": features.get("seccomp", False), "workdir": workdir, "submission": [submission],
+        return {"mode": chosen, "namespaces": features.get("namespaces"), "ipc": bool(features.get("ipc")),
+                "landlock": features.get("landlock", 0),
+                "seccomp": features.get("seccomp", False), "workdir": workdir, "submission": submission,
                 "python": _python_folders(private), "shared_uid": not own_uid,
                 "drop_capabilities": runs_as_root() and self.user is None,
                 "pids_cgroup": self.cgroup.path if self.cgroup is not None else None,

@@ -1,5 +1,6 @@
 """Waiting for the child's next message within a deadline, while watching what stops it first: the grade's stop
-(``STOP``, this child's own), its resident memory, the disk it filled, its death; and serving its env calls."""
+(``STOP``, this child's own), its memory (resident, and the memfds it holds), the disk it filled, its death; and
+serving its env calls."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from grader.sandbox import wire
 from grader.sandbox.confinement import Confinement
 from grader.sandbox.frames import frames_of
 from grader.sandbox.outcome import PROTOCOL, Outcome, shape, exit_hint
-from grader.sandbox.processes import memory_limit, resident_bytes
+from grader.sandbox.processes import memory_bytes, memory_limit
 
 STOP = threading.Event()
 """Set to end every running child at once (Ctrl-C in a batch)."""
@@ -61,7 +62,7 @@ class Listener:
 
     def _used_too_much(self) -> Outcome | None:
         """Why the child must stop for the memory or the disk it used, or None."""
-        memory = resident_bytes(self.confinement.watched_pid() or self.process.pid)
+        memory = memory_bytes(self.confinement.watched_pid() or self.process.pid)
         if memory is not None and memory > memory_limit():
             return Outcome(error={"kind": "memory", "type": "MemoryLimit", "traceback": "",
                                   "message": f"used more than {memory_limit() // 2**20:,} MB of memory "

@@ -98,7 +98,9 @@ class _Server:
         self.process: subprocess.Popen | None = None
         self.home: str | None = None
         self.answers: queue.Queue | None = None
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()
+        """Held around every change to the rebuild process (its start, stop, close, a request): one at a time, so that
+        no stop sees a process another has just stopped (re-entrant: a request that fails stops it)."""
         self.sources: list = []
         """[module name, source] of what the rebuild process runs: grader.sandbox.network sets them when it is imported."""
         self.closed = False
@@ -109,9 +111,11 @@ class _Server:
     def _start(self, deadline: float = float("inf")) -> None:
         self.stop()
         self.home = tempfile.mkdtemp(prefix="grader-rebuild-")
-        from grader.seed import SEED_VARIABLE  # here, in the grader's process: the rebuild process has no grader.seed
+        # The child's allowlist: never the grader's seed, nor the user's secrets. Imported here, in the grader's
+        # process: the rebuild process runs this module's source and has no grader.sandbox.spawning (nor grader.seed).
+        from grader.sandbox.spawning import child_environment
 
-        environment = {key: value for key, value in os.environ.items() if key != SEED_VARIABLE}
+        environment = child_environment(os.environ)
         environment.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
         environment.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
         environment.update(OPENBLAS_NUM_THREADS="1", HOME=self.home, TMPDIR=self.home)
@@ -136,23 +140,26 @@ class _Server:
             raise ServerFailed(f"it did not start ({reply!r:.200})")
 
     def stop(self) -> None:
-        if self.process is not None:
-            try:
-                self.process.kill()
-                self.process.wait(timeout=5)
-            except (OSError, subprocess.TimeoutExpired):
-                pass
-            for stream in (self.process.stdin, self.process.stdout):
+        """Kill the rebuild process, if there is one, and remove its folder; under the lock, reading it once."""
+        with self.lock:
+            process, self.process = self.process, None
+            home, self.home = self.home, None
+            if process is not None:
                 try:
-                    stream.close()
-                except OSError:
+                    process.kill()
+                    process.wait(timeout=5)
+                except (OSError, subprocess.TimeoutExpired):
                     pass
-        self.process = None
-        if self.home is not None:
-            import shutil
+                for stream in (process.stdin, process.stdout):
+                    try:
+                        if stream is not None:
+                            stream.close()
+                    except OSError:
+                        pass
+            if home is not None:
+                import shutil
 
-            shutil.rmtree(self.home, ignore_errors=True)
-            self.home = None
+                shutil.rmtree(home, ignore_errors=True)
 
     def _reply(self, deadline: float):
         """The rebuild process's next answer as data; ServerFailed (and it stopped) for none within the deadline,
@@ -162,6 +169,9 @@ class _Server:
             if now > deadline:
                 self.stop()
                 raise ServerTimedOut("it took longer than its time limit")
+            if self.closed:  # the grader is exiting: a start in the background ends now, and close() goes on
+                self.stop()
+                raise ServerFailed("the grader is exiting")
             memory = _resident(self.process.pid)
             if memory is not None and memory > memory_limit():
                 self.stop()
@@ -181,10 +191,13 @@ class _Server:
                 raise ServerFailed("it sent something that is not data") from None
 
     def _running(self) -> bool:
-        return self.process is not None and self.process.poll() is None
+        process = self.process
+        return process is not None and process.poll() is None
 
     def _start_within(self, deadline: float) -> None:
         """Start it (ServerFailed, with why, when that fails)."""
+        if self.closed:
+            raise ServerFailed("the grader is exiting")
         try:
             self._start(deadline)
         except ServerFailed:
@@ -225,9 +238,11 @@ class _Server:
         return thread
 
     def close(self) -> None:
-        """At the grader's exit: stop the rebuild process, and start no other."""
+        """At the grader's exit: stop the rebuild process, and start no other. A start under way (``warm``) sees
+        ``closed`` within 0.1 s and stops; this waits for it under the lock, then stops what is left."""
         self.closed = True
-        self.stop()
+        with self.lock:
+            self.stop()
 
     def ask(self, request: dict, timeout: float) -> dict:
         """One request, one answer (a dict), within ``timeout`` s (the rebuild process's start, when it must be

@@ -85,14 +85,21 @@ def test_the_header_names_what_is_not_contained_and_off_and_other_systems_say_so
     line = containment.summary(features, own_uid=False, chosen="auto")["summary"]
     assert line.startswith("Containment: partial: NOT contained: the grader's process, processes outliving the grade")
     assert "your files: Landlock ABI 4" in line and "\n" not in line
-    full = containment.summary(containment.Features(landlock=7, seccomp=True, namespaces="user"), False, "auto")
+    full = containment.summary(containment.Features(landlock=7, seccomp=True, namespaces="user", ipc=True), False,
+                               "auto")
     assert full["summary"].startswith("Containment: on (") and full["not_contained"] == []
+    assert "shared memory between grades: an IPC namespace" in full["summary"]
+    # Namespaces without an IPC namespace (a kernel or a container that refuses it): said, like the others.
+    shared = containment.summary(containment.Features(landlock=7, seccomp=True, namespaces="user", ipc=False),
+                                 False, "auto")
+    assert shared["not_contained"] == ["ipc"]
+    assert shared["summary"].startswith("Containment: partial: NOT contained: shared memory between grades;")
     assert containment.summary(full, False, "off")["summary"].startswith("Containment: off")
     assert full["contained"]["files"] == "Landlock ABI 7"
 
 
 def test_roots_user_id_is_limited_in_processes_only_by_a_pids_cgroup_that_landlock_keeps_it_in():
-    full = containment.Features(landlock=7, seccomp=True, namespaces="user")
+    full = containment.Features(landlock=7, seccomp=True, namespaces="user", ipc=True)
     bare = containment.summary(full, own_uid=False, chosen="auto", root_id=True)  # RLIMIT_NPROC: not for uid 0
     assert bare["not_contained"] == ["processes"] and not bare["pids_cgroup"]
     assert bare["summary"].startswith("Containment: partial: NOT contained: the number of processes;")
@@ -218,6 +225,7 @@ def test_the_rules_read_python_and_the_submission_and_write_only_the_working_fol
     (tmp_path / "other.py").write_text("def helper(): pass")
     reading._NEIGHBOURS.clear()
     assert containment.folder_is_its_own(str(tmp_path / "agent.py"))
+    # tests/unit/test_submission_reading.py: which files of a class a submission reads, in each layout.
 
 
 def test_a_rebuild_never_takes_longer_than_the_grade_has_left(monkeypatch):

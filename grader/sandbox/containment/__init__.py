@@ -18,7 +18,8 @@ from grader.sandbox.containment.limits import (DISK_LIMIT, FILES_LIMIT, PROCESS_
 from grader.sandbox.containment.namespaces import enter_namespaces, split_into_namespace
 from grader.sandbox.containment.pids import PidsCgroup, join_pids_cgroup, pids_mounts, pids_parent, release_pids_mount
 from grader.sandbox.containment.privileges import drop_capabilities, no_new_privileges, set_dumpable
-from grader.sandbox.containment.reading import folder_is_its_own, python_folders, read_rules
+from grader.sandbox.containment.reading import (folder_is_its_own, imported_helpers, python_folders, read_rules,
+                                                readable_submission)
 from grader.sandbox.containment.seccomp import deny_calls, seccomp_filter_available
 
 __all__ = [
@@ -29,7 +30,7 @@ __all__ = [
     "PidsCgroup", "join_pids_cgroup", "pids_mounts", "pids_parent", "release_pids_mount",
     "drop_capabilities", "no_new_privileges", "set_dumpable",
     "Features", "parts", "probe", "summary",
-    "folder_is_its_own", "python_folders", "read_rules",
+    "folder_is_its_own", "imported_helpers", "python_folders", "read_rules", "readable_submission",
     "deny_calls", "seccomp_filter_available",
 ]
 """What callers use, re-exported from the module of each mechanism. A patch holds where the name is looked up:
@@ -72,7 +73,7 @@ def before_user(plan: dict | None) -> dict:
             applied["failed"].append(f"pids cgroup: {error}")
     if plan and plan.get("namespaces") == "root":
         try:
-            enter_namespaces("root")
+            enter_namespaces("root", bool(plan.get("ipc")))
             applied["namespaces"] = True
         except OSError as error:
             applied["failed"].append(f"namespaces: {error}")
@@ -89,7 +90,7 @@ def after_user(plan: dict | None, applied: dict) -> None:
             applied["failed"].append(f"namespaces: the process has {count} threads")
         else:
             try:
-                enter_namespaces("user")
+                enter_namespaces("user", bool(plan.get("ipc")))
                 applied["namespaces"] = True
             except OSError as error:
                 applied["failed"].append(f"namespaces: {error}")

@@ -21,7 +21,8 @@ from grader.sandbox.containment.seccomp import deny_calls, seccomp_filter_availa
 
 
 class Features(dict):
-    """What the kernel allows here: landlock (its ABI), seccomp, namespaces (how: "root", "user" or None)."""
+    """What the kernel allows here: landlock (its ABI), seccomp, namespaces (how: "root", "user" or None), ipc
+    (whether an IPC namespace comes with them)."""
 
 
 _PROBED: dict[str, Features] = {}
@@ -37,7 +38,7 @@ def probe(how: str) -> Features:
     with _PROBING:
         if how in _PROBED:
             return _PROBED[how]
-        features = Features(landlock=0, seccomp=False, namespaces=None, platform=sys.platform)
+        features = Features(landlock=0, seccomp=False, namespaces=None, ipc=False, platform=sys.platform)
         if sys.platform.startswith("linux"):
             try:
                 features.update(_probe_linux(how))
@@ -58,9 +59,13 @@ def _probe_linux(how: str) -> dict:
         try:
             try:
                 enter_namespaces(how)
-                code |= 1
+                code |= 1 | 8
             except OSError:
-                pass
+                try:  # a kernel (or a container's policy) without IPC namespaces: the others alone
+                    enter_namespaces(how, ipc=False)
+                    code |= 1
+                except OSError:
+                    pass
             try:
                 no_new_privileges()
                 if abi:
@@ -82,6 +87,7 @@ def _probe_linux(how: str) -> dict:
         os.waitpid(helper, 0)
     code = answer[0] if answer else 0
     found["namespaces"] = how if code & 1 else None
+    found["ipc"] = bool(code & 8)
     if not code & 2:
         found["landlock"] = 0
     if not code & 4:
@@ -104,7 +110,7 @@ def parts(features: Features, own_uid: bool, active: bool = True, root_id: bool 
     if not active:
         uid = "its own user id" if own_uid else None
         return {"files": None, "network": None, "grader": None, "lifetime": uid and "its user id's processes killed",
-                "processes": None, "limits": None}
+                "ipc": None, "processes": None, "limits": None}
     abi = features.get("landlock", 0)
     namespaces = bool(features.get("namespaces"))
     network = [name for name, present in (("no sockets", features.get("seccomp")),
@@ -118,6 +124,7 @@ def parts(features: Features, own_uid: bool, active: bool = True, root_id: bool 
                                            ("its user id's processes killed", own_uid)) if present]
     return {"files": f"Landlock ABI {abi}" if abi else None, "network": ", ".join(network) or None,
             "grader": grader, "lifetime": ", ".join(lifetime) or None,
+            "ipc": "an IPC namespace" if namespaces and features.get("ipc") else None,
             "processes": (f"a pids cgroup, at most {PROCESS_LIMIT}" if pids_cgroup and abi else None) if root_id
             else f"at most {PROCESS_LIMIT}", "limits": "open files, file size"}
 
@@ -127,6 +134,7 @@ PART_NAMES = {
     "network": "the network",
     "grader": "the grader's process",
     "lifetime": "processes outliving the grade",
+    "ipc": "shared memory between grades",
     "processes": "the number of processes",
     "limits": "limits",
 }

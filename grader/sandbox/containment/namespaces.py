@@ -1,4 +1,6 @@
-"""Namespaces (``unshare``): a network namespace of its own (no interface but a loopback that is down) and a PID
+"""Namespaces (``unshare``): a network namespace of its own (no interface but a loopback that is down), an IPC
+namespace (System V shared memory, message queues and semaphores, and POSIX message queues, private to the child
+and gone with it: nothing one grade leaves there reaches a later one) and a PID
 namespace for everything the child starts, whose first process (a small reaper forked here) takes every orphan
 in; when the child ends, the reaper dies with it and the kernel kills every process left in the namespace, one
 that left the session with ``setsid()`` and a double fork included. An ordinary user gets them through an
@@ -15,25 +17,27 @@ from grader.sandbox.containment._linux import _check, _libc, _write
 
 PR_SET_PDEATHSIG = 1
 CLONE_NEWNS, CLONE_NEWUSER, CLONE_NEWPID, CLONE_NEWNET = 0x00020000, 0x10000000, 0x20000000, 0x40000000
+CLONE_NEWIPC = 0x08000000
 
 
 def unshare(flags: int) -> None:
     _check(_libc().unshare(ctypes.c_int(flags)), "unshare")
 
 
-def enter_namespaces(how: str) -> None:
-    """A network namespace and a PID namespace for the processes started from now on.
+def enter_namespaces(how: str, ipc: bool = True) -> None:
+    """A network namespace, an IPC namespace (``ipc``) and a PID namespace for the processes started from now on.
 
     ``how``: "root" (the grader runs as root: created directly, before the
     child becomes its user id) or "user" (through a user namespace that maps
     the process's user and group ids to themselves, so ``getuid()`` is
     unchanged and nothing outside is within its capabilities).
     """
+    flags = CLONE_NEWNET | CLONE_NEWPID | (CLONE_NEWIPC if ipc else 0)
     if how == "root":
-        unshare(CLONE_NEWNET | CLONE_NEWPID)
+        unshare(flags)
         return
     uid, gid = os.geteuid(), os.getegid()
-    unshare(CLONE_NEWUSER | CLONE_NEWNET | CLONE_NEWPID)
+    unshare(CLONE_NEWUSER | flags)
     _write("/proc/self/uid_map", f"{uid} {uid} 1\n")
     _write("/proc/self/setgroups", "deny\n")
     _write("/proc/self/gid_map", f"{gid} {gid} 1\n")

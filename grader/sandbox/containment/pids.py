@@ -201,7 +201,7 @@ class PidsCgroup:
             _write(os.path.join(self.path, "pids.max"), "0")
         except OSError:
             pass
-        for _attempt in range(200):
+        for _attempt in range(1000):  # up to 10 s: 256 killed processes take a while to go on a loaded machine
             members = self.members()
             for pid in members:
                 try:

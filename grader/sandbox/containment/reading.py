@@ -1,6 +1,7 @@
 """What the child may read and write (the Landlock rules): the interpreter's folders and packages, the system's
-libraries, the grader's own package and the submission's file (or its folder, where no other submission sits
-beside it), a few files of ``/etc``, ``/proc/self`` and ``/sys/devices/system/cpu``; writes only its own fresh
+libraries, the grader's own package and the submission (its folder, where nothing else in it is a submission;
+else its file and the helpers beside it that it imports), a few files of ``/etc``, ``/proc/self`` and
+``/sys/devices/system/cpu``; writes only its own fresh
 working folder and ``/dev/null`` (and ``/dev/zero``, ``/dev/full``).
 """
 
@@ -53,10 +54,24 @@ def python_folders(kit_root: str, private: list[str]) -> list[str]:
 
 _NEIGHBOURS: dict[str, set[str]] = {}
 _NEIGHBOURS_LOCK = threading.Lock()
+_MOST_READ = 2_000_000
+"""Bytes of a file read to tell whether it defines an Agent, or to find its imports."""
+_MOST_FILES = 2_000
+"""Files a package folder beside a submission may hold for the grader to look through it (more: not its own)."""
+
+
+def _defines_an_agent(path: str) -> bool:
+    try:
+        with open(path, "rb") as handle:
+            return b"class Agent" in handle.read(_MOST_READ)
+    except OSError:
+        return False
 
 
 def _agent_files(folder: str) -> set[str]:
-    """The .py and .ipynb files of ``folder`` that define an Agent (read once per folder and grader process)."""
+    """The .py and .ipynb files of ``folder`` that define an Agent, and ``name/`` for each sub-folder that holds a
+    .py or .ipynb file and is not a package whose files define no Agent (another student's folder, as the
+    grader sees it). Read once per folder and grader process."""
     with _NEIGHBOURS_LOCK:
         if folder in _NEIGHBOURS:
             return _NEIGHBOURS[folder]
@@ -66,24 +81,111 @@ def _agent_files(folder: str) -> set[str]:
     except OSError:
         entries = []
     for name in entries:
-        if name.endswith((".py", ".ipynb")):
-            try:
-                with open(os.path.join(folder, name), "rb") as handle:
-                    if b"class Agent" in handle.read(2_000_000):
-                        found.add(name)
-            except OSError:
-                continue
+        path = os.path.join(folder, name)
+        if name.endswith((".py", ".ipynb")) and os.path.isfile(path):
+            if _defines_an_agent(path):
+                found.add(name)
+        elif not name.startswith((".", "__")) and os.path.isdir(path) and not _a_helper_package(path):
+            found.add(name + "/")
     with _NEIGHBOURS_LOCK:
         _NEIGHBOURS[folder] = found
     return found
 
 
+def _a_helper_package(folder: str) -> bool:
+    """Whether ``folder`` can only be a helper of the submission beside it: it holds no .py or .ipynb file, or it
+    is a package (``__init__.py``) none of whose files defines an Agent (a few thousand files at most)."""
+    package = os.path.isfile(os.path.join(folder, "__init__.py"))
+    seen = 0
+    for below, folders, files in os.walk(folder):
+        folders[:] = [name for name in folders if not name.startswith(".")]
+        for name in files:
+            seen += 1
+            if seen > _MOST_FILES:
+                return False
+            if name.endswith((".py", ".ipynb")) and (not package or _defines_an_agent(os.path.join(below, name))):
+                return False
+    return True
+
+
 def folder_is_its_own(path: str) -> bool:
-    """Whether the submission's folder is its own: no other .py or .ipynb beside it defines an Agent (in a batch
-    folder of files, or the kit's folder with the solution, the others do). Then the child may read the folder
-    (its helpers); else only its file."""
+    """Whether the submission's folder is its own (a student's folder): nothing else in it is a submission, that
+    is no other .py or .ipynb beside it defines an Agent (as in a class's folder of files, or the kit's folder
+    with the solution) and no sub-folder holds code that is not a helper package (another student's folder).
+    Then the child may read the folder; else only its file and the helpers it imports (``imported_helpers``)."""
     folder, name = os.path.split(os.path.abspath(path))
     return not (_agent_files(folder) - {name})
+
+
+def _sources(path: str) -> list[str]:
+    """The code of a .py file, or of each code cell of a notebook (its magics and shell lines left out)."""
+    try:
+        with open(path, "rb") as handle:
+            text = handle.read(_MOST_READ).decode("utf-8", "replace")
+    except OSError:
+        return []
+    if not path.endswith(".ipynb"):
+        return [text]
+    import json
+
+    try:
+        cells = json.loads(text).get("cells", [])
+        sources = ["".join(cell.get("source", [])) if isinstance(cell.get("source"), list) else
+                   str(cell.get("source", "")) for cell in cells if cell.get("cell_type") == "code"]
+    except (ValueError, AttributeError, TypeError):
+        return []
+    return ["\n".join(line for line in source.splitlines() if not line.lstrip().startswith(("%", "!")))
+            for source in sources]
+
+
+def imported_names(path: str) -> set[str]:
+    """The top-level names of the modules the file imports, wherever it imports them (``import a.b``, ``from a
+    import b``: "a"; ``importlib.import_module("a")``, ``__import__("a")`` with a literal name), read with ``ast``
+    (nothing of it runs); an empty set for a file that does not parse."""
+    import ast
+
+    names: set[str] = set()
+    for source in _sources(path):
+        try:
+            tree = ast.parse(source)
+        except (SyntaxError, ValueError):
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names.update(alias.name.split(".")[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+            elif (isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant)
+                  and isinstance(node.args[0].value, str)
+                  and getattr(node.func, "attr", getattr(node.func, "id", "")) in ("import_module", "__import__")):
+                names.add(node.args[0].value.split(".")[0])
+    return names
+
+
+def imported_helpers(path: str) -> list[str]:
+    """The .py files beside ``path`` that it imports, and those they import, beside it too: never one that defines
+    an Agent (another student's file), never a folder."""
+    folder = os.path.dirname(os.path.abspath(path))
+    found: list[str] = []
+    pending = [os.path.abspath(path)]
+    while pending:
+        for name in sorted(imported_names(pending.pop())):
+            helper = os.path.join(folder, name + ".py")
+            if helper in found or helper == os.path.abspath(path) or not os.path.isfile(helper):
+                continue
+            if _defines_an_agent(helper):
+                continue
+            found.append(helper)
+            pending.append(helper)
+    return found
+
+
+def readable_submission(path: str) -> list[str]:
+    """What of the submission the child may read: its folder where the folder is its own (``folder_is_its_own``),
+    else the file and the helpers beside it that it imports (``imported_helpers``)."""
+    if folder_is_its_own(path):
+        return [os.path.dirname(os.path.abspath(path))]
+    return [os.path.abspath(path), *imported_helpers(path)]
 
 
 def read_rules(plan: dict) -> list[tuple[str, int]]:

@@ -1,7 +1,8 @@
 """seccomp: a filter on every thread of the child by which ``socket()`` fails for every family (no TCP, UDP, DNS, or
 connection to a Unix socket on disk such as a session's D-Bus or ssh-agent, which Landlock ABI 7 does not
-cover), and so do ``io_uring_setup``, ``ptrace`` and ``process_vm_readv``/``writev``, and every system call of
-another architecture.
+cover), and so do ``io_uring_setup``, ``ptrace``, ``process_vm_readv``/``writev``, System V shared memory
+(``shmget``, ``shmat``: a segment outlives every process that attached it, so its memory would count against no
+process's limit), and every system call of another architecture.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ DENIED_CALLS = {
     "ptrace": (101, 117, errno.EPERM),
     "process_vm_readv": (310, 270, errno.EPERM),
     "process_vm_writev": (311, 271, errno.EPERM),
+    "shmget": (29, 194, errno.ENOSYS),
+    "shmat": (30, 196, errno.ENOSYS),
 }
 
 
