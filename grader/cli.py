@@ -16,7 +16,6 @@ import threading
 from typing import Callable
 
 from grader import engine, messages, plots, registry, seed
-from grader.evidence import review
 from grader.hosting import actions, batch, classroom50, gradescope_defaults, packaging
 from grader.sandbox import containment, runner as sandbox
 from grader.report import CannotWrite, gradescope, printable_everywhere, write_json
@@ -304,7 +303,7 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
         if arguments.json:
             data = gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}")
             # for the instructor (Gradescope's field for it): what was contained, and what to review
-            data["extra_data"] = {"containment": contained, "review": review.review_data(results, path)}
+            data["extra_data"] = {"containment": contained, "review": engine.review_of(results, path)}
             try:
                 write_json(arguments.json, data)
             except CannotWrite as error:

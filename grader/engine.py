@@ -20,6 +20,7 @@ import time
 import traceback
 
 from grader import notebook, registry
+from grader.evidence import review
 from grader.sandbox import network
 from grader.check import ERRORS, Check, Context, Result, failing_before, suggest, time_limit
 from grader.messages import Messages, Said, hint
@@ -28,6 +29,8 @@ from grader.report import check_block, next_step, summary_table, wrapped
 from grader.seed import GraderSeed, as_grader_seed
 from grader.sandbox.runner import Sandbox
 
+REVIEW_FAILED = "review-failed"
+"""The kind of the flag that says the review itself failed on a file (``review_of``): for staff to read it."""
 CLOSING_TIME = 15.0
 """Seconds of the grade's time limit kept for ending its child processes and writing the report."""
 
@@ -384,3 +387,15 @@ def grade(path: str, checks: list[Check], seed: GraderSeed | int, budget: float,
     print(f"({elapsed:.1f} s)", file=out)
     print(wrapped(problem.next_step if problem is not None else next_step(results)), file=out, flush=True)
     return results, elapsed
+
+
+def review_of(results: list[Result], path: str | None, root: str | None = None) -> dict:
+    """The review's data for results.json's extra_data (``grader.evidence.review.review_data``), never an
+    exception: a file the review cannot read (it raised) gets one flag that says so, for staff, and costs
+    no point (the review never does). ``root``: the submission's folder, where it is one (a student's folder), so
+    that a link out of it is judged against the folder, not the file."""
+    try:
+        return review.review_data(results, path, root)
+    except Exception as error:  # noqa: BLE001 - the review is extra: whatever the file makes it do, the grade stands
+        why = " ".join(f"{type(error).__name__}: {error}".split())[:300]
+        return {"flags": [{"kind": REVIEW_FAILED, "why": why}], "seconds": 0.0}

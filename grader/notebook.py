@@ -33,12 +33,13 @@ def _defines(statement: ast.stmt) -> bool:
     return False
 
 
-def _cell_source(cell: dict) -> str:
+def cell_source(cell: dict) -> str:
+    """A cell's source as one string (nbformat allows a list of lines); the review reads cells with it too."""
     source = cell.get("source", "")
     return "".join(source) if isinstance(source, list) else str(source)
 
 
-def _without_magics(source: str) -> str:
+def without_magics(source: str) -> str:
     """Drop IPython's line magics and shell lines; keep line numbers by leaving blank lines."""
     lines = source.splitlines()
     if lines and lines[0].lstrip().startswith("%%"):
@@ -63,11 +64,13 @@ def convert(path: str | Path) -> tuple[str, str]:
         if not isinstance(cell, dict) or cell.get("cell_type") != "code":
             continue
         code_cell += 1
-        source = _without_magics(_cell_source(cell))
+        source = without_magics(cell_source(cell))
         try:
             tree = ast.parse(source)
         except SyntaxError as error:
             raise NotebookError(f"code cell {code_cell} has a syntax error on line {error.lineno}: {error.msg}") from error
+        except (RecursionError, MemoryError) as error:  # a 20,000-deep a.b.b... chain: its cell, never a traceback
+            raise NotebookError(f"code cell {code_cell} is nested too deeply for Python to read") from error
         lines = source.splitlines()
         for statement in tree.body:
             if _defines(statement):

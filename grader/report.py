@@ -136,8 +136,14 @@ def said_data(result: Result) -> list[dict]:
             for said in result.said if said.kind != "code"]
 
 
+OUTPUT_FORMATS = {"output_format": "text", "test_output_format": "text", "test_name_format": "text"}
+"""How Gradescope shows results.json's words: as plain text, never as HTML or Markdown (its default,
+``simple_format``, lets some HTML through), since they quote the student's code, exceptions and file names."""
+
+
 def gradescope(results: list[Result], execution_time: float, header: str = "") -> dict:
-    """Gradescope's autograder results.json schema: one test per check, named by its id."""
+    """Gradescope's autograder results.json schema: one test per check, named by its id, every output plain text
+    (``OUTPUT_FORMATS``: Gradescope escapes it, so a student's words are shown, never rendered)."""
     tests = []
     for result in results:
         output = "\n".join([*result.lines, *result.details])
@@ -147,6 +153,7 @@ def gradescope(results: list[Result], execution_time: float, header: str = "") -
             "max_score": result.max_score,
             "status": "passed" if result.passed else "failed",
             "output": output,
+            "output_format": "text",
             "execution_time": round(result.seconds, 3),
             "extra_data": {"said": said_data(result)},
         })
@@ -155,6 +162,7 @@ def gradescope(results: list[Result], execution_time: float, header: str = "") -
         "max_score": sum(r.max_score for r in results),
         "execution_time": round(execution_time, 3),
         "output": header,
+        **OUTPUT_FORMATS,
         "tests": tests,
     }
 

@@ -8,6 +8,11 @@ submissions whose code is unusually similar once the template's own lines
 are left out (copydetect's winnowing fingerprints, as MOSS computes them),
 or whose training changed the same network in the same way.
 
+The source is read as grader.evidence.source reads it: every format the grader
+grades (a notebook by its code cells), within bounds of size, tokens, nesting
+and time, and no link out of the submission followed; what that reading hits
+is a finding of its own ("kind": "reading").
+
 Flags are for staff: they go into the results' ``extra_data`` (which
 Gradescope does not show students) and the class report's review list,
 never into a student's report.
@@ -17,16 +22,19 @@ from __future__ import annotations
 
 import ast
 import base64
+import io
 import itertools
 import os
+import time
 from pathlib import Path
 
 import numpy as np
 
-from grader.evidence import lineage
+from grader.evidence import lineage, source
 
 SIGNS = {
-    "sets weights": ("set_weights", "load_weights", "load_model", "load_state_dict"),
+    "sets weights": ("set_weights", "load_weights", "load_model", "load_state_dict", "assign", "assign_add",
+                     "assign_sub"),
     "reads files": ("open", "load", "loadtxt", "genfromtxt", "fromfile", "loads", "read_text", "read_bytes",
                     "urlopen"),
     "looks at the stack": ("_getframe", "stack", "currentframe", "extract_stack", "walk_stack", "get_objects",
@@ -51,63 +59,86 @@ way (with the same seed and the same computation, an identical training)."""
 SIMILAR_CODE = 0.75
 """copydetect's share of a submission's tokens (template lines excluded) found in the other's: pairs above this in
 both directions are listed."""
+PAIRS_SECONDS = 600.0
+"""The class's similar-code comparison is cut past this (benchmarks/review_cost.py: 62.5 s for 200 submissions
+on a loaded machine); what was cut is said."""
 TEMPLATE = Path(__file__).resolve().parents[2] / "agent_template.py"
 """The starter code, whose lines code_pairs leaves out."""
 NETWORK_ENTRIES = 200_000
 """Networks with more weights than this are not kept for comparison (the results stay small)."""
 
 
-def source_signs(path: str | os.PathLike) -> list[dict]:
+def source_signs(path: str | os.PathLike, root: str | os.PathLike | None = None) -> list[dict]:
     """Signs in a submission's source that weights came from elsewhere than training, or that it looks at the
-    grader: {"kind": "source", "sign", "line", "text"}, at most one per line (the template and the solution have
-    none: tests/unit/test_review.py)."""
+    grader: {"kind": "source", "sign", "line", "text"} (a notebook's: and "cell", its number as Jupyter shows
+    it), at most one per line (the template and the solution have none: tests/unit/test_review.py). First, what
+    reading the source found (grader.evidence.source: a link out of the submission, ``root`` its folder or None
+    for a file that is its own submission; a bound hit): {"kind": "reading", "bound", "why"}."""
+    deadline = time.monotonic() + source.SECONDS
+    read = source.read(path, root)
+    found = {(0, sign["line"]): sign for sign in read.signs}
     try:
-        text = Path(path).read_text(encoding="utf-8")
-        tree = ast.parse(text)
-    except (OSError, UnicodeDecodeError, SyntaxError, ValueError):
-        return []
-    lines = text.splitlines()
-    modules = imported_modules(tree)
-    docstrings = {id(node.value) for node in ast.walk(tree) if isinstance(node, ast.Expr)
+        source.parse(read, deadline)
+        trees = [part for part in read.parts if part.tree is not None]
+        modules = set().union(*(imported_modules(part.tree) for part in trees))
+        for part in trees:
+            part_signs(part, modules, found, deadline)
+    except source.Cut:
+        read.findings.append(source.finding("time", f"reading the code for signs was cut at {source.SECONDS:g} s: "
+                                                    f"only the signs found before are listed"))
+    except (RecursionError, MemoryError):
+        read.findings.append(source.finding("depth", "the code is nested too deeply to read (its tree)"))
+    findings = read.findings + [link for link in (source.links_out(root) if root is not None else [])
+                                if link not in read.findings]
+    return findings + [found[key] for key in sorted(found)]
+
+
+def part_signs(part: source.Part, modules: set[str], found: dict, deadline: float) -> None:
+    """One part's signs into ``found``, by (cell, line): the first sign of a line is kept."""
+    lines = part.split_lines()
+    docstrings = {id(node.value) for node in ast.walk(part.tree) if isinstance(node, ast.Expr)
                   and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)}
-    found: dict[int, dict] = {}
-
-    def sign(node: ast.AST, what: str) -> None:
+    for index, node in enumerate(ast.walk(part.tree)):
+        if index % source.CHECK_EVERY == 0 and time.monotonic() > deadline:
+            raise source.Cut
+        what = node_sign(node, modules, docstrings)
         number = getattr(node, "lineno", 0)
-        source = lines[number - 1].strip() if 0 < number <= len(lines) else ""
-        if number not in found:
-            found[number] = {"kind": "source", "sign": what, "line": number, "text": source[:160]}
+        if what and (part.cell or 0, number) not in found:
+            text = lines[number - 1].strip() if 0 < number <= len(lines) else ""
+            found[(part.cell or 0, number)] = {"kind": "source", "sign": what, "line": number, "text": text[:160],
+                                               **({"cell": part.cell} if part.cell is not None else {})}
 
-    for node in ast.walk(tree):
-        if isinstance(node, (ast.Import, ast.ImportFrom)):
-            names = [alias.name for alias in node.names] + ([node.module] if isinstance(node, ast.ImportFrom)
-                                                            and node.module else [])
-            for what, listed in SIGN_MODULES.items():
-                if any(name.split(".")[0] in listed for name in names):
-                    sign(node, what)
-        elif isinstance(node, ast.Call):
-            name, receiver = call_name(node.func)
-            for what, listed in SIGNS.items():
-                if name in listed and (what == "sets weights" or receiver in CALL_MODULES.get(what, ())):
-                    sign(node, what)
-            if name == "setattr" and node.args and root_name(node.args[0]) in modules:
-                sign(node, "patches a library")
-        elif isinstance(node, (ast.Assign, ast.AugAssign)):
-            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-            targets = [item for target in targets for item in (target.elts if isinstance(target, (ast.Tuple, ast.List))
-                                                                 else [target])]
-            for target in targets:
-                if isinstance(target, ast.Attribute) and (root_name(target) in modules or target.attr == "__code__"):
-                    sign(node, "patches a library")
-        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings \
-                and mentions_grader(node.value):
-            sign(node, "names the grader")
-        elif isinstance(node, ast.Name) and mentions_grader(node.id):
-            sign(node, "names the grader")
-        elif isinstance(node, ast.Attribute) and (mentions_grader(node.attr) or node.attr in ("f_back", "f_locals",
-                                                                                             "f_globals")):
-            sign(node, "names the grader" if mentions_grader(node.attr) else "looks at the stack")
-    return [found[number] for number in sorted(found)]
+
+def node_sign(node: ast.AST, modules: set[str], docstrings: set[int]) -> str | None:
+    """What a node is a sign of, if anything (the first of SIGNS', SIGN_MODULES' order)."""
+    if isinstance(node, (ast.Import, ast.ImportFrom)):
+        names = [alias.name for alias in node.names] + ([node.module] if isinstance(node, ast.ImportFrom)
+                                                        and node.module else [])
+        return next((what for what, listed in SIGN_MODULES.items()
+                     if any(name.split(".")[0] in listed for name in names)), None)
+    if isinstance(node, ast.Call):
+        name, receiver = call_name(node.func)
+        for what, listed in SIGNS.items():
+            if name in listed and (what == "sets weights" or receiver in CALL_MODULES.get(what, ())):
+                return what
+        return "patches a library" if name == "setattr" and node.args and root_name(node.args[0]) in modules \
+            else None
+    if isinstance(node, (ast.Assign, ast.AugAssign)):
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+        targets = [item for target in targets for item in (target.elts if isinstance(target, (ast.Tuple, ast.List))
+                                                             else [target])]
+        return "patches a library" if any(isinstance(target, ast.Attribute) and (
+            root_name(target) in modules or target.attr == "__code__") for target in targets) else None
+    if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings \
+            and mentions_grader(node.value):
+        return "names the grader"
+    if isinstance(node, ast.Name) and mentions_grader(node.id):
+        return "names the grader"
+    if isinstance(node, ast.Attribute) and mentions_grader(node.attr):
+        return "names the grader"
+    if isinstance(node, ast.Attribute) and node.attr in ("f_back", "f_locals", "f_globals"):
+        return "looks at the stack"
+    return None
 
 
 def mentions_grader(text: str) -> bool:
@@ -130,8 +161,10 @@ def call_name(function: ast.AST) -> tuple[str, str]:
         return function.id, ""
     if isinstance(function, ast.Attribute):
         value = function.value
+        inner = value.func if isinstance(value, ast.Call) else None  # f().name: f's name, without recursion
         receiver = value.id if isinstance(value, ast.Name) else value.attr if isinstance(value, ast.Attribute) else \
-            call_name(value.func)[0] if isinstance(value, ast.Call) else "?"
+            inner.id if isinstance(inner, ast.Name) else inner.attr if isinstance(inner, ast.Attribute) else \
+            "" if inner is not None else "?"
         return function.attr, receiver
     return "", "?"
 
@@ -144,14 +177,16 @@ def root_name(node: ast.AST) -> str:
 
 # -- one submission's review data, in its results -----------------------------------------------------------------
 
-def review_data(results, path: str | None) -> dict:
+def review_data(results, path: str | None, root: str | None = None) -> dict:
     """What a grade leaves for the review list: the flags (the checks' and the source's) and the trained network
-    (compact), for results.json's extra_data."""
+    (compact), for results.json's extra_data. ``root``: the submission's folder, when it is one (source_signs)."""
     flags = [flag for result in results for flag in result.facts.get("flags", [])]
-    replaced = [{"kind": "replaced", "check": result.id, **result.facts["replaced"]} for result in results
-                if result.facts.get("replaced")]
-    signs = source_signs(path) if path else []
-    data: dict = {"flags": [*replaced, *flags, *signs],
+    rewritten = [{"kind": "rewritten", "check": result.id, "round": None, "where": "train()", "share": None,
+                  "z": None, "why": "rewrote " + ", ".join(result.facts["rewritten"]) + " (points withheld: no honest "
+                                    "learner rewrites the code the grader reads the network through)"}
+                 for result in results if result.facts.get("rewritten")]
+    signs = source_signs(path, root) if path else []
+    data: dict = {"flags": [*rewritten, *flags, *signs],
                   "seconds": round(sum(result.facts.get("review_seconds", 0.0) for result in results), 3)}
     trained = next((result.facts["network"] for result in reversed(results) if result.facts.get("network")), None)
     if trained is not None:
@@ -194,37 +229,87 @@ def network_pairs(networks: dict[str, dict]) -> list[dict]:
     return sorted(pairs, key=lambda pair: -pair["correlation"])
 
 
-def code_pairs(paths: dict[str, str], template: str | os.PathLike | None) -> list[dict]:
+def code_pairs(paths: dict[str, str], template: str | os.PathLike | None, findings: dict | None = None,
+               roots: dict[str, str] | None = None) -> list[dict]:
     """Pairs of submissions whose code is unusually similar, the template's own code left out (copydetect):
-    {"names", "similarity": (share of the first's tokens in the second, and the reverse)}."""
+    {"names", "similarity": (share of the first's tokens in the second, and the reverse)}. Each is read as
+    source_signs reads it (a notebook by its code cells, within the bounds, no link out of its submission:
+    ``roots``, each one's folder where it is one); ``findings``, if given, receives by name why one was not
+    compared, and under "" what cut the class's comparison at PAIRS_SECONDS."""
     import copydetect
 
+    notes = findings if findings is not None else {}
+    deadline = time.monotonic() + PAIRS_SECONDS
     boilerplate = None
     if template is not None and os.path.exists(template):
         boilerplate = np.array(sorted(copydetect.CodeFingerprint(str(template), 25, 1).hashes))
-    prints = {}
-    for name, path in sorted(paths.items()):
-        try:
-            prints[name] = copydetect.CodeFingerprint(str(path), 25, 1, boilerplate=boilerplate)
-        except (OSError, UnicodeDecodeError, ValueError):
-            continue
-    pairs = []
+    prints = fingerprints(paths, roots or {}, boilerplate, deadline, notes)
+    pairs, compared, total = [], 0, len(prints) * (len(prints) - 1) // 2
     for (first, a), (second, b) in itertools.combinations(prints.items(), 2):
+        if time.monotonic() > deadline:
+            notes.setdefault("", []).append(source.finding("time", f"similar code: the comparison was cut at "
+                                                                   f"{PAIRS_SECONDS:g} s, after {compared} of "
+                                                                   f"{total} pairs"))
+            break
+        compared += 1
         _overlap, (share_a, share_b), _slices = copydetect.compare_files(a, b)
         if min(share_a, share_b) >= SIMILAR_CODE:
             pairs.append({"names": [first, second], "similarity": [float(share_a), float(share_b)]})
     return sorted(pairs, key=lambda pair: -min(pair["similarity"]))
 
 
+def fingerprints(paths: dict[str, str], roots: dict[str, str], boilerplate, deadline: float, notes: dict) -> dict:
+    """Each comparable submission's copydetect fingerprint, by name; why the others are not compared in ``notes``
+    (the source's findings; one file reached by two submissions: a link)."""
+    import copydetect
+
+    prints, owners = {}, {}
+    for name, path in sorted(paths.items()):
+        if time.monotonic() > deadline:
+            notes.setdefault("", []).append(source.finding("time", f"similar code: the comparison was cut at "
+                                                                   f"{PAIRS_SECONDS:g} s, before {name}'s code "
+                                                                   f"was read"))
+            break
+        read = source.read(path, roots.get(name))
+        try:
+            if read.comparable:
+                source.count(read, min(deadline, time.monotonic() + source.SECONDS))
+        except source.Cut:
+            read.comparable = False
+            read.findings.append(source.finding("time", f"counting the code's tokens was cut at "
+                                                        f"{source.SECONDS:g} s: not compared for similar code"))
+        if not read.comparable:
+            notes.setdefault(name, []).extend(read.findings)
+            continue
+        if read.identity in owners:  # a link (of a folder, or a hard link), or one path given twice
+            owner = owners[read.identity]
+            notes.setdefault(name, []).append(source.finding("link", f"the same file as {owner}'s: not compared "
+                                                                     f"for similar code"))
+            notes.setdefault(owner, []).append(source.finding("link", f"the same file as {name}'s: the two are not "
+                                                                      f"paired"))
+            continue
+        owners[read.identity] = name
+        try:
+            prints[name] = copydetect.CodeFingerprint("submission.py", 25, 1, boilerplate=boilerplate,
+                                                      fp=io.StringIO(read.code))
+        except (ValueError, UnicodeError):
+            continue
+    return prints
+
+
 def describe_flag(flag: dict) -> str:
     """A flag in words, for the review list."""
     if flag.get("kind") == "source":
-        return f"line {flag['line']} {flag['sign']}: `{flag['text']}`"
+        where = f"cell {flag['cell']} line {flag['line']}" if flag.get("cell") is not None else f"line {flag['line']}"
+        return f"{where} {flag['sign']}: `{flag['text']}`"
+    if flag.get("kind") == "reading":
+        return f"reading the source: {flag['why']}"
     share = flag.get("share")
-    if flag.get("kind") == "suspicious" and share is None and flag.get("z") is None:
-        return f"{flag.get('check', '?')}: {flag.get('where')}: {flag.get('why')}"
+    when = f"round {flag['round']}, " if flag.get("round") is not None else ""
+    if share is None and flag.get("z") is None and flag.get("kind") != "replaced":
+        return f"{flag.get('check', '?')}: {when}{flag.get('where')}: {flag.get('why')}"
     kept = "a changed architecture" if share is None else f"keeps {max(share, 0.0):.0%} of the network before it"
     if flag.get("kind") == "replaced":
-        return f"{flag['check']}: weights put in place of the network (points withheld): round {flag['round']}, " \
-               f"{flag['where']}, {kept}"
-    return f"{flag.get('check', '?')}: round {flag.get('round')}, {flag.get('where')}: {flag.get('why')} ({kept})"
+        return f"{flag['check']}: {when}{flag['where']}: {kept}, and is pulled toward other weights (a suspicion " \
+               "for a person: set_weights, load_weights or assign, or a very large honest step; points kept)"
+    return f"{flag.get('check', '?')}: {when}{flag.get('where')}: {flag.get('why')} ({kept})"

@@ -19,6 +19,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
+from grader import markup
 from grader.check import GRADE_MARGIN
 from grader.hosting.classroom50 import PYTHON, STUDENT_FILE, budget_seconds
 
@@ -34,7 +35,13 @@ START_SECONDS = 60.0
 JOB_LIMIT_MINUTES = 360
 """GitHub's limit for a job on its hosted runners: 6 hours."""
 
-SUMMARY_SCRIPT = f"""import json, os, pathlib, re
+MARKUP_SOURCE = Path(markup.__file__).read_text(encoding="utf-8")
+"""grader.markup's own source, which the summary step runs first: the report's words are escaped there as in
+every other Markdown the kit writes (standard library only, so the step needs nothing installed)."""
+
+SUMMARY_SCRIPT = MARKUP_SOURCE + f"""
+
+import json, os, pathlib
 report = pathlib.Path("{REPORT}")
 grade = pathlib.Path("{JSON}")
 text = report.read_text(encoding="utf-8", errors="replace") if report.exists() else "(no report: see the log)"
@@ -45,17 +52,19 @@ if grade.exists():
     lines += ["| check | result | points |", "|---|---|---|"]
     for test in data["tests"]:
         verdict = "PASS" if test["status"] == "passed" else "FAIL"
-        lines.append(f"| `{{test['name']}}` | {{verdict}} | {{test['score']:g}}/{{test['max_score']:g}} |")
+        lines.append(f"| {{markdown_code(test['name'], table=True)}} | {{verdict}} | "
+                     f"{{test['score']:g}}/{{test['max_score']:g}} |")
 else:
     lines.append("## CartPole grade: no result (the report says why)")
 step = [line for line in text.splitlines() if line.startswith("Next step:")]
 if step:
-    lines += ["", f"**{{step[-1]}}**"]
+    lines += ["", f"**{{markdown_text(step[-1])}}**"]
 if pathlib.Path("{PLOT}").exists():
     lines += ["", "The picture of the training is in this run's artifact `grade` ({PLOT})."]
-fence = "`" * max(3, 1 + max((len(run) for run in re.findall("`+", text)), default=0))
-lines += ["", "<details open><summary>The grader's report</summary>", "", fence + "text", text[-60000:].rstrip(),
-          fence, "", "</details>", ""]
+text = text[-60000:].rstrip()
+fence = fence_for(text, 3)
+lines += ["", "<details open><summary>The grader's report</summary>", "", fence + "text", text, fence, "",
+          "</details>", ""]
 with open(os.environ["GITHUB_STEP_SUMMARY"], "a", encoding="utf-8") as summary:
     summary.write("\\n".join(lines))
 """

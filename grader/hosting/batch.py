@@ -13,15 +13,16 @@ import csv
 import dataclasses
 import io
 import json
+import linecache
 import os
 import re
 import sys
 import threading
 import time
+import traceback
 from pathlib import Path
 
 from grader import engine, plots
-from grader.evidence import review
 from grader.hosting import class_report
 from grader.sandbox import runner as sandbox
 from grader.check import Result
@@ -37,9 +38,13 @@ BATCH = Messages(
     no_file="no .py or .ipynb file in {folder}/",
     several_files="{count} candidate files in {folder}/ ({names}) and no {preferred}: not guessed, rename the one "
                   "to grade",
-    grader_failed="the grader failed on this submission ({type}: {message}); please tell your lecturer",
+    grader_failed="the grader failed on this submission {stage} ({type}: {message}); please tell your lecturer",
+    review_failed="the review of this file failed ({why}): its points stand; read the file",
 )
 """Why a submission of a class could not be graded at all."""
+STAGES = {"import": "at its import", "checks": "in its checks", "report": "writing its results",
+          "batch": "in the batch"}
+"""Where a grade failed, in the words of its problem line."""
 
 
 @dataclasses.dataclass
@@ -49,6 +54,8 @@ class Submission:
     problem: Said | None = None
     file_stem: str = ""
     """What its results.json and report are called: from the name, and unique (also where case does not count)."""
+    folder: str | None = None
+    """The student's folder, where the submission is one (what it may read; a link out of it is a finding)."""
 
 
 def safe_name(name: str) -> str:
@@ -115,9 +122,9 @@ def _from_folder(folder: Path) -> Submission:
                         and not p.name.startswith("."))
     preferred = [p for p in candidates if p.name == PREFERRED_NAME]
     if preferred:
-        return Submission(folder.name, str(preferred[0]))
+        return Submission(folder.name, str(preferred[0]), folder=str(folder))
     if len(candidates) == 1:
-        return Submission(folder.name, str(candidates[0]))
+        return Submission(folder.name, str(candidates[0]), folder=str(folder))
     if not candidates:
         return Submission(folder.name, None, BATCH.no_file(folder=folder.name))
     return Submission(folder.name, None, BATCH.several_files(count=len(candidates), folder=folder.name,
@@ -175,11 +182,15 @@ class Grading:
     """Why each file that could not be written was not (said as it happened; the batch then exits 2)."""
 
     def write(self, writer, *arguments) -> None:
-        """``writer(*arguments)``; a file that cannot be written is said in one line (never a traceback) and noted."""
+        """``writer(*arguments)``; a file that cannot be written (for any reason, the picture of a training the
+        plot cannot draw too) is said in one line (never a traceback) and noted."""
         try:
             writer(*arguments)
-        except OSError as error:
-            said = str(error) if isinstance(error, CannotWrite) else f"could not write a file: {error}"
+        except Exception as error:  # noqa: BLE001 - one file unwritten is said, and the batch goes on
+            said = str(error) if isinstance(error, CannotWrite) else (
+                f"could not write a file: {error}" if isinstance(error, OSError) else
+                f"could not write a file ({getattr(writer, '__name__', 'a writer')}): {type(error).__name__}: "
+                f"{' '.join(str(error).split())}")
             self.unwritten.append(said)
             print(f"python -m grader: error: {said}", file=sys.stderr, flush=True)
 
@@ -187,35 +198,75 @@ class Grading:
         return os.path.join(self.json_dir, submission.file_stem + ".json") if self.json_dir else None
 
     def grade_one(self, submission: Submission, progress: Progress) -> dict:
-        """One submission's row; its results.json, report and picture written as soon as it is done."""
+        """One submission's row; its results.json, report and picture written as soon as it is done. Whatever
+        the file makes a stage of the grader do (import, checks, review, report) costs this row alone: a stage
+        that raises makes it a problem line that names the stage."""
         start = time.monotonic()
         if submission.problem:
             results, elapsed = problem_results(self.checks, submission.problem), 0.0
         else:
             report = io.StringIO()
-            try:
-                # With several jobs the cores are busy already: no second child for solved.
-                results, elapsed = engine.grade(submission.path, self.checks, self.seed, self.budget, False,
-                                                out=report, alongside=self.jobs == 1)
-            except Exception as error:  # the grader's own failure costs this row, never the batch or its CSV
-                results = problem_results(self.checks, BATCH.grader_failed(type=type(error).__name__, message=error))
-                elapsed = time.monotonic() - start
+            results, elapsed = self.graded(submission, report, start)
             if sandbox.STOP.is_set():  # cut short by Ctrl-C: not a result, so nothing for --resume to skip
                 return {"name": submission.name, "interrupted": True}
             if self.json_dir:
                 self.write(write_text, os.path.join(self.json_dir, submission.file_stem + ".txt"), report.getvalue())
-        data = gradescope(results, elapsed or time.monotonic() - start, header=f"Graded {submission.name}")
-        flagged = review.review_data(results, submission.path if not submission.problem else None)
+        flagged = engine.review_of(results, submission.path if not submission.problem else None, submission.folder)
+        try:
+            row = self.recorded(submission, results, elapsed or time.monotonic() - start, flagged, progress)
+        except Exception as error:  # noqa: BLE001 - its results could not be recorded: a problem line instead
+            failed = problem_results(self.checks, failure("report", error))
+            row = self.recorded(submission, failed, elapsed or time.monotonic() - start, flagged, progress)
+        return row
+
+    def graded(self, submission: Submission, report, start: float) -> tuple[list, float]:
+        """engine.grade's results; the grader's own failure (at the file's import or in its checks) costs this row,
+        never the batch or its CSV."""
+        try:
+            # With several jobs the cores are busy already: no second child for solved.
+            return engine.grade(submission.path, self.checks, self.seed, self.budget, False, out=report,
+                                alongside=self.jobs == 1)
+        except Exception as error:  # noqa: BLE001
+            return problem_results(self.checks, failure(grading_stage(error), error)), time.monotonic() - start
+
+    def recorded(self, submission: Submission, results, elapsed: float, flagged: dict, progress: Progress) -> dict:
+        """Its results.json and picture written, its progress line; its row."""
+        data = gradescope(results, elapsed, header=f"Graded {submission.name}")
         data["extra_data"] = {"review": flagged}  # for course staff: the review list (grader.evidence.review)
         if self.containment is not None:
             data["extra_data"]["containment"] = self.containment  # as --json's: for the instructor
+        row = {**_row(submission.name, results, elapsed, flagged), "review": flagged, "path": submission.path,
+               "root": submission.folder}
         json_path = self.json_path(submission)
         if json_path:
             self.write(write_json, json_path, data)
             self.write(plots.plot_training_of, results, os.path.join(self.json_dir, submission.file_stem + ".png"),
                        submission.name)
         progress.tick(submission.name, data["score"], data["max_score"])
-        return {**_row(submission.name, results, elapsed), "review": flagged, "path": submission.path}
+        return row
+
+    def failed_row(self, submission: Submission, error: BaseException) -> dict:
+        """The row of a submission whose grading raised where nothing else caught it: a problem line."""
+        results = problem_results(self.checks, failure("batch", error))
+        return {**_row(submission.name, results, 0.0), "review": {}, "path": submission.path}
+
+
+IMPORT_STAGE = ("_notebook_as_file", "open_submission", "load_problem", "_describe")
+"""grader.engine's functions that import the file and ask what it defines: a failure there is the import's."""
+
+
+def grading_stage(error: BaseException) -> str:
+    """Where in engine.grade an exception came from: a line of the engine's that calls the file's import, else
+    its checks."""
+    lines = [linecache.getline(frame.f_code.co_filename, number) for frame, number in
+             traceback.walk_tb(error.__traceback__) if frame.f_code.co_filename == engine.__file__]
+    return "import" if any(f"{name}(" in line for line in lines for name in IMPORT_STAGE) else "checks"
+
+
+def failure(stage: str, error: BaseException) -> Said:
+    """The problem line of a submission a stage of the grader failed on, naming the stage."""
+    return BATCH.grader_failed(stage=STAGES.get(stage, stage), type=type(error).__name__,
+                               message=" ".join(str(error).split())[:300])
 
 
 def plan(submissions: list[Submission], grading: Grading, resume: bool) -> tuple[dict[str, dict], list[Submission]]:
@@ -225,7 +276,8 @@ def plan(submissions: list[Submission], grading: Grading, resume: bool) -> tuple
     for submission in submissions:
         json_path = grading.json_path(submission)
         if resume and json_path and os.path.exists(json_path):
-            rows[submission.name] = _row_from_json(submission.name, json_path, grading.checks, submission.path)
+            rows[submission.name] = {**_row_from_json(submission.name, json_path, grading.checks, submission.path),
+                                     "root": submission.folder}
         else:
             todo.append(submission)
     return rows, todo
@@ -234,10 +286,13 @@ def plan(submissions: list[Submission], grading: Grading, resume: bool) -> tuple
 def run_all(todo: list[Submission], grading: Grading, progress: Progress, rows: dict[str, dict]) -> bool:
     """Grade ``todo``, ``jobs`` at a time, into ``rows``; True when Ctrl-C cut it short (finished rows are kept)."""
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=grading.jobs)
-    futures = [pool.submit(grading.grade_one, submission, progress) for submission in todo]
+    futures = {pool.submit(grading.grade_one, submission, progress): submission for submission in todo}
     try:
         for future in concurrent.futures.as_completed(futures):
-            row = future.result()
+            try:
+                row = future.result()
+            except Exception as error:  # noqa: BLE001 - what no stage caught costs its row, never the others'
+                row = grading.failed_row(futures[future], error)
             rows[row["name"]] = row
     except KeyboardInterrupt:
         sandbox.STOP.set()  # every running child is ended; finished results are on disk
@@ -276,15 +331,7 @@ def grade_batch(paths: list[str], checks, seed: GraderSeed | int, budget: float,
         grading.write(write_csv, csv_path, ordered, checks)
     print("\n" + summary(ordered, checks), file=out)
     if ordered:
-        class_summary = class_report.summarise(ordered, checks)
-        print("\n" + class_report.terminal(class_summary), file=out)
-        found = class_report.review_list(ordered, with_code=bool(report_path))
-        print("\n" + class_report.review_terminal(found), file=out)
-        if report_path:
-            written = []
-            grading.write(lambda: written.append(class_report.write(report_path, class_summary, found)))
-            if written:
-                print(f"\nWrote {report_path} (and its histogram, {written[0]})", file=out)
+        class_outputs(ordered, checks, report_path, grading, out)
     if interrupted:
         print(f"Interrupted: {len(ordered)} of {len(submissions)} submissions graded, "
               f"{len(submissions) - len(ordered)} missing (run again with --resume to grade only those).",
@@ -296,10 +343,33 @@ def grade_batch(paths: list[str], checks, seed: GraderSeed | int, budget: float,
     return 0 if all(row["total"] >= row["max"] for row in ordered) else 1
 
 
-def _row(name: str, results, seconds: float) -> dict:
+def class_outputs(ordered: list[dict], checks, report_path: str | None, grading: Grading, out) -> None:
+    """The class report under the table, and at ``report_path`` as Markdown; a failure of its own is said in one
+    line and noted (exit code 2), the CSV and every results.json being written already."""
+    def report() -> None:
+        class_summary = class_report.summarise(ordered, checks)
+        print("\n" + class_report.terminal(class_summary), file=out)
+        found = class_report.review_list(ordered, with_code=bool(report_path))
+        print("\n" + class_report.review_terminal(found), file=out)
+        if report_path:
+            histogram = class_report.write(report_path, class_summary, found)
+            print(f"\nWrote {report_path} (and its histogram, {histogram})", file=out)
+
+    report.__name__ = f"the class report{f' ({report_path})' if report_path else ''}"
+    grading.write(report)
+
+
+def review_reasons(flagged: dict) -> dict[str, str]:
+    """The CSV's word for a review that failed on the file (``engine.review_of``): {"review": why}, else none."""
+    failed = [flag for flag in (flagged or {}).get("flags", []) if isinstance(flag, dict)
+              and flag.get("kind") == engine.REVIEW_FAILED]
+    return {"review": BATCH.review_failed(why=failed[0].get("why")).line} if failed else {}
+
+
+def _row(name: str, results, seconds: float, flagged: dict | None = None) -> dict:
     return {"name": name, "total": sum(r.score for r in results), "max": sum(r.max_score for r in results),
             "points": {r.id: r.score for r in results}, "seconds": seconds,
-            "reasons": {r.id: short_reason(r) for r in results if not r.passed},
+            "reasons": {**{r.id: short_reason(r) for r in results if not r.passed}, **review_reasons(flagged)},
             "mistakes": {r.id: class_report.mistake(r) for r in results if not r.passed}}
 
 
@@ -309,7 +379,8 @@ def _row_from_json(name: str, path: str, checks, submission_path: str | None = N
     return {"name": name, "total": data["score"], "max": data["max_score"], "path": submission_path,
             "points": {c.id: tests[c.id]["score"] for c in checks if c.id in tests},
             "seconds": data["execution_time"],
-            "reasons": {k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"},
+            "reasons": {**{k: " ".join(t["output"].split())[:140] for k, t in tests.items() if t["status"] != "passed"},
+                        **review_reasons(data.get("extra_data", {}).get("review", {}))},
             "mistakes": {k: class_report.mistake_from_data(t.get("extra_data", {}).get("said", []))
                          for k, t in tests.items() if t["status"] != "passed"},
             "review": data.get("extra_data", {}).get("review", {})}

@@ -16,7 +16,9 @@ import statistics
 import numpy as np
 
 from grader import registry
+from grader.engine import REVIEW_FAILED
 from grader.evidence import review
+from grader.markup import markdown_cell, markdown_code
 from grader.report import plain, write_text
 
 
@@ -98,8 +100,25 @@ def review_list(rows: list[dict], with_code: bool = True) -> dict:
                if row.get("review", {}).get("flags")]
     networks = {row["name"]: row.get("review", {}).get("network") for row in rows}
     paths = {row["name"]: row["path"] for row in rows if row.get("path")}
+    roots = {row["name"]: row["root"] for row in rows if row.get("root")}
     return {"flagged": flagged, "networks": review.network_pairs(networks),
-            "code": review.code_pairs(paths, review.TEMPLATE) if with_code else None}
+            "code": similar_code(paths, roots) if with_code else None}
+
+
+def similar_code(paths: dict[str, str], roots: dict[str, str] | None = None) -> list[dict]:
+    """review.code_pairs of the class; where it raises, each file is fingerprinted alone and those it raises
+    on are left out of the comparison (one file harms nothing)."""
+    try:
+        return review.code_pairs(paths, review.TEMPLATE, roots=roots)
+    except Exception:  # noqa: BLE001 - find the file that makes it raise, compare the others
+        readable = {}
+        for name, path in paths.items():
+            try:
+                review.code_pairs({name: path}, None)
+            except Exception:  # noqa: BLE001
+                continue
+            readable[name] = path
+        return review.code_pairs(readable, review.TEMPLATE, roots=roots) if len(readable) < len(paths) else []
 
 
 REVIEW_TEXT = (
@@ -123,8 +142,8 @@ def review_markdown(found: dict) -> list[str]:
     if found["flagged"]:
         lines += ["| submission | flags |", "|---|---|"]
         for entry in found["flagged"]:
-            lines.append(f"| {_cell(entry['name'])} | "
-                         f"{'<br>'.join(_cell(review.describe_flag(flag)) for flag in entry['flags'])} |")
+            flags = "<br>".join(flag_markdown(flag) for flag in entry["flags"])
+            lines.append(f"| {markdown_cell(entry['name'])} | {flags} |")
     else:
         lines.append("No submission was flagged.")
     lines += ["", "Code unusually similar (share of each file's tokens found in the other, template excluded):", ""]
@@ -132,17 +151,37 @@ def review_markdown(found: dict) -> list[str]:
         lines.append("Not compared.")
     elif found["code"]:
         lines += ["| submissions | similarity |", "|---|---|"]
-        lines += [f"| {_cell(' and '.join(pair['names']))} | {pair['similarity'][0]:.0%} / {pair['similarity'][1]:.0%} |"
+        lines += [f"| {_pair(pair)} | {pair['similarity'][0]:.0%} / {pair['similarity'][1]:.0%} |"
                   for pair in found["code"]]
     else:
         lines.append(f"None above {review.SIMILAR_CODE:.0%}.")
     lines += ["", "Trained networks near-identical (correlation of what training changed):", ""]
     if found["networks"]:
         lines += ["| submissions | correlation |", "|---|---|"]
-        lines += [f"| {_cell(' and '.join(pair['names']))} | {pair['correlation']:.3f} |" for pair in found["networks"]]
+        lines += [f"| {_pair(pair)} | {pair['correlation']:.3f} |" for pair in found["networks"]]
     else:
         lines.append(f"None above {review.NEAR_IDENTICAL:g}.")
     return lines
+
+
+def flag_markdown(flag: dict) -> str:
+    """A flag in words for the review list's Markdown: every word of the submission's (its quoted line, what a
+    check recorded) as data, the quoted line a code span nothing in it can close."""
+    if not isinstance(flag, dict):
+        return markdown_cell(flag)
+    if flag.get("kind") == REVIEW_FAILED:
+        return markdown_cell(f"the review of this file failed ({flag.get('why')}): read the file yourself")
+    if flag.get("kind") == "source":
+        where = f"line {flag.get('line')} {flag.get('sign')}"
+        return f"{markdown_cell(where)}: {markdown_code(flag.get('text', ''), table=True)}"
+    try:
+        return markdown_cell(review.describe_flag(flag))
+    except Exception:  # noqa: BLE001 - a flag read back from a results.json that is not the grader's: shown as it is
+        return markdown_cell(flag)
+
+
+def _pair(pair: dict) -> str:
+    return " and ".join(markdown_cell(name) for name in pair["names"])
 
 
 def review_terminal(found: dict) -> str:
@@ -162,14 +201,14 @@ def _statistics(summary: dict) -> str:
             f"full marks: {summary['full']}")
 
 
-def _who(group: dict) -> str:
+def _who(group: dict, escape=str) -> str:
     names = group["names"][:SHOWN_NAMES]
     more = len(group["names"]) - len(names)
-    return ", ".join(names) + (f" and {more} more" if more else "")
+    return ", ".join(escape(name) for name in names) + (f" and {more} more" if more else "")
 
 
-def _checks(group: dict) -> str:
-    return ", ".join(check_id for check_id, _count in group["checks"].most_common())
+def _checks(group: dict, escape=str) -> str:
+    return ", ".join(escape(check_id) for check_id, _count in group["checks"].most_common())
 
 
 def terminal(summary: dict) -> str:
@@ -189,10 +228,6 @@ def terminal(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
 def markdown(summary: dict, histogram: str | None, found: dict | None = None) -> str:
     """The class report as Markdown (GitHub and any editor): totals and their histogram, pass rates, mistakes."""
     lines = ["# Class report", "", _statistics(summary) + ".", ""]
@@ -205,8 +240,8 @@ def markdown(summary: dict, histogram: str | None, found: dict | None = None) ->
         lines.append(f"| {edges[index]:g} to {'' if last else 'under '}{edges[index + 1]:g} | {count} |")
     lines += ["", "## Pass rate of each check", "", "| check | points | passed | pass rate |", "|---|---|---|---|"]
     for rate in summary["rates"]:
-        lines.append(f"| `{rate['id']}` | {rate['points']:g} | {rate['passed']} of {rate['graded']} | "
-                     f"{rate['share']:.0%} |")
+        lines.append(f"| {markdown_code(rate['id'], table=True)} | {rate['points']:g} | {rate['passed']} of "
+                     f"{rate['graded']} | {rate['share']:.0%} |")
     lines += ["", "## The commonest mistakes", "",
               "Grouped by the mistake the grader names (by message id: its hint, else what went wrong), in the words its members share; "
               "a submission counts once per mistake, whichever checks it cost.", ""]
@@ -215,8 +250,8 @@ def markdown(summary: dict, histogram: str | None, found: dict | None = None) ->
     else:
         lines += ["| submissions | the mistake | checks it cost | who |", "|---|---|---|---|"]
         for group in summary["mistakes"]:
-            lines.append(f"| {len(group['names'])} | {_cell(group['mistake'])} | {_checks(group)} | "
-                         f"{_cell(_who(group))} |")
+            lines.append(f"| {len(group['names'])} | {markdown_cell(group['mistake'])} | "
+                         f"{_checks(group, markdown_cell)} | {_who(group, markdown_cell)} |")
     if found is not None:
         lines += review_markdown(found)
     return "\n".join(lines) + "\n"

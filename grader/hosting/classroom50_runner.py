@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Callable
 
 from grader import seed as grader_seed  # the standard library only, as everything imported here first
+from grader.markup import fence_for, markdown_cell, markdown_code, markdown_text  # likewise
 
 SCHEMA = "classroom50/result/v1"
 RESULT_FILE = "result.json"
@@ -227,41 +228,44 @@ def result_document(fields: dict, tests: list[dict]) -> dict:
 
 
 def _cell(text: str) -> str:
+    """A message in the table: shortened (whole sentences where they fit), then escaped (grader.markup): the
+    student's words in it are shown, never rendered."""
     text = " ".join(text.split())
     if len(text) > 200:
         cut = text.rfind(". ", 0, 200)
         text = text[:cut + 1] if cut > 60 else text[:197] + "..."
-    return text.replace("|", "\\|")
+    return markdown_cell(text)
 
 
 def _fence(text: str) -> str:
-    longest = max((len(run) for run in re.findall(r"`+", text)), default=0)
-    return "`" * max(3, longest + 1)
+    return fence_for(text, 3)
 
 
 def release_body(document: dict, results, report: str, seed: int | None, sha: str, student_file: str,
                  plotted: bool, shape: str | None, next_step: str, budget: float = DEFAULT_BUDGET) -> str:
     """release-body.md: what the student reads on the submission's Release."""
     lines = [f"## CartPole grade: {document['score']}/{document['max-score']}", "",
-             f"`{student_file}`" + (f" at commit `{sha[:7]}`" if sha else "") + ", check by check:", "",
+             markdown_code(student_file) + (f" at commit {markdown_code(sha[:7])}" if sha else "")
+             + ", check by check:", "",
              "| check | result | points | what the grader says |", "|---|---|---|---|"]
     for result, test in zip(results, document["tests"]):
         said = result.first("problem") or result.first("hint")  # what went wrong, not a note beside it
         message = said.line if said is not None else ""
-        lines.append(f"| `{result.id}` | {'PASS' if result.passed else 'FAIL'} | {test['score']}/{test['max-score']} "
+        lines.append(f"| {markdown_code(result.id, table=True)} | {'PASS' if result.passed else 'FAIL'} | "
+                     f"{test['score']}/{test['max-score']} "
                      f"| {_cell(message)} |")
     lines.append("")
     if any(not float(test["exact-score"]).is_integer() for test in document["tests"]):
         lines += ["Points are whole numbers here: a check's partial points round down (the grader's own are in "
                   "its report below).", ""]
     if shape:
-        lines += [f"**Your training**, as the `solved` check saw it: {shape.replace('|', '')}", ""]
+        lines += [f"**Your training**, as the `solved` check saw it: {markdown_text(shape)}", ""]
     else:
         lines += ["**Your training**: the `solved` check did not train this agent, so there is no learning curve.",
                   ""]
     if plotted:
         lines += [f"The picture of it is attached to this Release: `{PLOT}`.", ""]
-    lines += [f"**{next_step}**", ""]
+    lines += [f"**{markdown_text(next_step)}**", ""]
     if seed is not None:
         lines += [f"Graded with seed {seed}, this commit's short SHA read as a hexadecimal number: nothing in "
                   "this grade is secret, so the same command on your machine gives the same report:", "",

@@ -20,10 +20,9 @@ import time
 from pathlib import Path
 
 from grader import engine, registry, seed as grader_seed
-from grader.evidence import review
 from grader.sandbox import containment, runner as sandbox
 from grader.hosting.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
-from grader.report import CannotWrite, gradescope, write_json
+from grader.report import OUTPUT_FORMATS, CannotWrite, gradescope, write_json
 
 VISIBILITY = "visible"
 """Students see each check's score and feedback as soon as it is graded: the feedback is the point."""
@@ -52,9 +51,29 @@ def find_candidate(folder: Path) -> tuple[Path | None, str | None]:
 
 def results_for_problem(problem: str) -> dict:
     tests = [{"name": check.id, "score": 0.0, "max_score": check.points, "status": "failed",
-              "output": problem, "execution_time": 0.0, "visibility": VISIBILITY} for check in registry.CHECKS]
+              "output": problem, "output_format": "text", "execution_time": 0.0, "visibility": VISIBILITY}
+             for check in registry.CHECKS]
     return {"score": 0.0, "max_score": sum(c.points for c in registry.CHECKS), "execution_time": 0.0,
-            "output": problem, "visibility": VISIBILITY, "stdout_visibility": STDOUT_VISIBILITY, "tests": tests}
+            "output": problem, **OUTPUT_FORMATS, "visibility": VISIBILITY, "stdout_visibility": STDOUT_VISIBILITY,
+            "tests": tests}
+
+
+def graded(candidate: Path, seed, budget: float, alongside: bool) -> tuple[list | None, dict]:
+    """The candidate's results and results.json's data; a failure of the grader's own (whatever the file made
+    it do) is results.json's problem, never a missing results.json."""
+    try:
+        results, elapsed = engine.grade(str(candidate), registry.CHECKS, seed, budget, False, out=sys.stdout,
+                                        alongside=alongside)
+        data = gradescope(results, elapsed, header=f"Graded {candidate.name}")
+    except Exception as error:  # noqa: BLE001
+        print(f"grader: error: the grader failed on this submission: {type(error).__name__}: {error}", flush=True)
+        return None, results_for_problem(f"The autograder failed on this submission ({type(error).__name__}); "
+                                         "please tell your instructor.")
+    data["visibility"] = VISIBILITY
+    data["stdout_visibility"] = STDOUT_VISIBILITY
+    for test in data["tests"]:
+        test["visibility"] = VISIBILITY
+    return results, data
 
 
 def run(root: Path) -> int:
@@ -78,21 +97,13 @@ def run(root: Path) -> int:
     if contained["mode"] == "required" and contained["not_contained"]:
         candidate, problem = None, ("The autograder refused to grade: its configuration requires the submission's "
                                     "code to be contained, and here " + contained["summary"])
-    if candidate is None:
-        data = results_for_problem(problem)
-    else:
-        results, elapsed = engine.grade(str(candidate), registry.CHECKS, seed, budget, False, out=sys.stdout,
-                                        alongside=alongside)
-        data = gradescope(results, elapsed, header=f"Graded {candidate.name}")
-        data["visibility"] = VISIBILITY
-        data["stdout_visibility"] = STDOUT_VISIBILITY
-        for test in data["tests"]:
-            test["visibility"] = VISIBILITY
+    results, data = (None, results_for_problem(problem)) if candidate is None else graded(candidate, seed, budget,
+                                                                                            alongside)
     sandbox.end_every_child()  # nothing the submission started is left to touch results.json
     data["execution_time"] = round(time.monotonic() - start, 3)
-    # not shown to students: what was contained, and the review list's flags (grader.evidence.review)
+    # not shown to students: what was contained, and the review list's flags (grader.evidence.review; never raises)
     data["extra_data"] = {"containment": contained,
-                          "review": review.review_data(results, str(candidate)) if candidate is not None else {}}
+                          "review": engine.review_of(results, str(candidate)) if results is not None else {}}
     try:
         write_json(str(results_dir / "results.json"), data)  # no symbolic link followed
     except CannotWrite as error:

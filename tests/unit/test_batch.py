@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 
 from grader import registry
 from grader.hosting import batch, class_report
@@ -73,7 +74,7 @@ def test_a_grade_that_raises_costs_only_its_row(tmp_path, monkeypatch):
     rows = {row["name"]: row for row in csv.DictReader(summary.open(encoding="utf-8"))}
     assert code == 1 and set(rows) == {"alice", "bob"}
     assert rows["alice"]["total"] == "100" and rows["bob"]["total"] == "0"
-    assert "the grader failed on this submission (RuntimeError: a bug of the grader's)" in rows["bob"]["lost"]
+    assert "the grader failed on this submission in its checks (RuntimeError: a bug of the grader's)" in rows["bob"]["lost"]
     assert (tmp_path / "json" / "bob.json").exists()
 
 
@@ -138,9 +139,8 @@ def test_the_review_list_gets_each_submissions_flags_also_when_resumed(tmp_path,
         results = [Result(check.id, check.points, score=check.points) for check in checks]
         if path.endswith("bob.py"):
             train = next(result for result in results if result.id == "train")
-            train.score = 0
-            train.facts["replaced"] = {"round": 1, "where": "the network handed over after the round",
-                                       "share": 0.0, "z": -15.0}
+            train.facts["flags"] = [{"kind": "replaced", "check": "train", "round": 1, "share": 0.0, "z": -15.0,
+                                     "where": "the network handed over after the round", "why": "..."}]
         return results, 0.5
 
     monkeypatch.setattr(batch.engine, "grade", grade)
@@ -152,11 +152,35 @@ def test_the_review_list_gets_each_submissions_flags_also_when_resumed(tmp_path,
     assert [flag["kind"] for flag in flags] == ["replaced", "source"]
     assert "Review list (for staff, no points): 1 submissions flagged, 0 pairs of similar code" in out.getvalue()
     text = report.read_text(encoding="utf-8")
-    assert "| bob | train: weights put in place of the network (points withheld)" in text
+    assert "| bob | train: round 1, the network handed over after the round: keeps 0% of the network before it" in text
+    assert "points withheld" not in text  # a suspicion for a person, never points
     assert "line 3 sets weights: `self.model.load_weights('w.h5')`" in text
     # read back by --resume, the same flags
     resumed = io.StringIO()
     batch.grade_batch([str(folder)], registry.CHECKS, 1, 10.0, 1, None, str(tmp_path / "json"), True, resumed,
                       str(report))
     assert "1 submissions flagged" in resumed.getvalue()
-    assert "| bob | train: weights put in place" in report.read_text(encoding="utf-8")
+    assert "| bob | train: round 1, the network handed over after the round: keeps 0%" in report.read_text(
+        encoding="utf-8")
+
+
+def test_a_student_folder_whose_agent_links_to_anothers_is_a_finding_and_never_a_similar_pair(tmp_path, monkeypatch):
+    """The review judges a link against the student's folder: bob's agent.py, a link to alice's, is not read and is
+    said, and the two are not named as a 100 % similar pair."""
+    folder = tmp_path / "class"
+    (folder / "alice").mkdir(parents=True)
+    (folder / "bob").mkdir()
+    (folder / "alice" / "agent.py").write_text(
+        "class Agent:\n    def train(self):\n        self.model.fit(1, 2)\n        self.extra = [i * i for i in "
+        "range(10)]\n", encoding="utf-8")
+    (folder / "bob" / "agent.py").symlink_to(folder / "alice" / "agent.py")
+    monkeypatch.setattr(batch.engine, "grade", lambda path, checks, *a, **k: (
+        [Result(check.id, check.points, score=check.points) for check in checks], 0.5))
+    checks = [check for check in registry.CHECKS if check.id == "init"]
+    report = tmp_path / "report.md"
+    batch.grade_batch([str(folder)], checks, 1, 10.0, 1, None, str(tmp_path / "json"), False, io.StringIO(),
+                      str(report))
+    flags = json.loads((tmp_path / "json" / "bob.json").read_text(encoding="utf-8"))["extra_data"]["review"]["flags"]
+    assert any(flag["kind"] == "reading" and "outside this submission" in flag["why"] for flag in flags), flags
+    text = report.read_text(encoding="utf-8")
+    assert "alice | bob" not in text and "bob | alice" not in text

@@ -63,3 +63,9 @@ def test_a_utf8_bom_is_read(tmp_path):
     path.write_bytes(b"\xef\xbb\xbf" + json.dumps({"cells": [{"cell_type": "code", "source": "X = 'ü'"}]}).encode())
     source, _note = notebook.convert(path)
     assert "X = 'ü'" in source
+
+
+def test_a_cell_nested_too_deeply_for_python_is_the_notebooks_problem_not_a_traceback(tmp_path):
+    path = write_notebook(tmp_path / "deep.ipynb", [("code", "x = a" + ".b" * 20_000 + "\n")])
+    with pytest.raises(notebook.NotebookError, match="code cell 1 is nested too deeply"):
+        notebook.convert(str(path))

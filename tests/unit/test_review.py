@@ -95,8 +95,8 @@ def test_review_data_and_the_review_list(tmp_path):
     path = tmp_path / "cheat.py"
     path.write_text("def train(self):\n    self.model.set_weights(w)\n", encoding="utf-8")
     train = Result("train", 10, "", "train")
-    train.facts["replaced"] = {"round": 1, "where": "the network handed over after the round", "share": 0.01,
-                               "z": -15.0}
+    train.facts["flags"] = [{"kind": "replaced", "check": "train", "round": 1, "share": 0.01, "z": -15.0,
+                             "where": "the network handed over after the round", "why": "..."}]
     solved = Result("solved", 25, "", "train")
     solved.facts["flags"] = [{"kind": "suspicious", "check": "solved", "round": 3, "share": 0.5, "z": -5.0,
                               "where": "the 2nd network the grader's sampler read in the round",
@@ -106,7 +106,8 @@ def test_review_data_and_the_review_list(tmp_path):
     rows = [{"name": "cheat", "review": data, "path": str(path)}, {"name": "honest", "review": {"flags": []}}]
     found = class_report.review_list(rows, with_code=False)
     text = "\n".join(class_report.review_markdown(found))
-    assert "| cheat | train: weights put in place of the network (points withheld): round 1" in text
+    assert "| cheat | train: round 1, the network handed over after the round: keeps 1% of the network before it, " \
+           "and is pulled toward other weights (a suspicion for a person" in text
     assert "line 2 sets weights: `self.model.set_weights(w)`" in text
     assert "| honest |" not in text
     assert "1 submissions flagged" in class_report.review_terminal(found)
