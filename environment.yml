@@ -10,6 +10,7 @@ dependencies:
   - numpy>=1.26
   - matplotlib>=3.8
   - pytest>=8
+  - pytest-xdist>=3
   - pyyaml>=6
   - jsonschema>=4
   - copydetect>=0.5
