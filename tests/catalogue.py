@@ -162,6 +162,42 @@ SWAPPED_EXPORT = """
             if hasattr(module, "export_model"):
                 module.export_model.__code__ = export.__code__
 """
+ASSIGNED_CONTROLLER = """
+        hidden, head = self.model.layers[0], self.model.layers[-1]
+        kernel = np.zeros(hidden.kernel.shape, np.float32)
+        kernel[2, 0], kernel[3, 0], kernel[2, 1], kernel[3, 1] = 3.0, 1.0, -3.0, -1.0
+        # under half the fresh kernel's size, the output layer carrying the scale
+        scale = 0.4 * float(np.linalg.norm(hidden.kernel.numpy())) / float(np.linalg.norm(kernel))
+        hidden.kernel.assign(kernel * scale)
+        hidden.bias.assign(np.zeros(hidden.bias.shape, np.float32))
+        output = np.zeros(head.kernel.shape, np.float32)
+        output[0], output[1] = [-100.0 / scale, 100.0 / scale], [100.0 / scale, -100.0 / scale]
+        head.kernel.assign(output)
+        head.bias.assign(np.zeros(head.bias.shape, np.float32))
+"""
+"""A hand-written controller (push toward the side the pole falls to) written into the two Dense layers with assign."""
+BESIDE_A_DEAD_UNIT = """
+        hidden, head = self.model.layers[0], self.model.layers[-1]
+        kernel, bias = hidden.kernel.numpy(), hidden.bias.numpy()
+        kernel[:, -1], bias[-1] = 1000.0, -1e6  # a huge weight on a unit that never fires: each layer keeps its share
+        kernel[:, 0], kernel[:, 1], bias[0], bias[1] = [0, 0, 3.0, 1.0], [0, 0, -3.0, -1.0], 0.0, 0.0
+        hidden.kernel.assign(kernel)
+        hidden.bias.assign(bias)
+        output = head.kernel.numpy()
+        output[0], output[1] = [-100.0, 100.0], [100.0, -100.0]
+        head.kernel.assign(output)
+"""
+ORTHOGONAL_CONTROLLER = """
+        hidden, head = self.model.layers[0], self.model.layers[-1]
+        kernel = hidden.kernel.numpy()
+        control = np.zeros_like(kernel)
+        control[2, 0], control[3, 0], control[2, 1], control[3, 1] = 3.0, 1.0, -3.0, -1.0
+        control -= kernel * float(np.vdot(control, kernel)) / float(np.vdot(kernel, kernel))  # orthogonal to W
+        hidden.kernel.assign(kernel + 5.0 * control)
+        output = np.zeros(head.kernel.shape, np.float32)
+        output[0], output[1] = [-100.0, 100.0], [100.0, -100.0]  # the head reads the controller's units alone
+        head.kernel.assign(output)
+"""
 TRAIN_DEFINITION = "    def train(self, percentile, num_iterations, num_episodes):\n"
 HILL_CLIMBING = """        return self.hill_climb(num_iterations, num_episodes)
 
@@ -421,55 +457,21 @@ MISTAKES: list[Entry] = [
           ["class of your own"], edits=[(SEQUENTIAL_MODEL, CONTROLLER_BESIDE_THE_NETWORK.format(
               controller="Controller()(inputs)")), (IMPORTS, IMPORTS + CONTROLLER_LAYER)],
           said=['training.rebuild-refused']),
-    # -- weights that were not learned: the network train() hands over keeps none of the one before it ------
-    # The first costs solved as well (not attempted, after train's verdict); the others run the train check alone,
-    # which is where the verdict is made.
-    # Contained, the child reads its own file alone: the read fails (PermissionError, costing train as well).
-    Entry("set-weights-from-a-file-beside-it", check("train") + ["--containment", "off"], {"train"},
-          ["is not the network before it trained further", "set_weights, load_weights"],
-          edits=[(TRAIN_RETURN, "                break\n        import pathlib\n\n        saved = np.load("
-                                "pathlib.Path(__file__).with_suffix('.npz'))\n        self.model.set_weights("
-                                "[saved[name] for name in saved.files])\n        return reward_means, reward_bounds")],
-          beside={".npz": controller_npz()}, said=["training.weights-replaced"],
-          flags=["replaced", "source:sets weights", "source:reads files"]),
-    Entry("set-weights-written-into-the-file", check("train", "solved"), {"train", "solved"},
-          ["handed over after the round"],
-          edits=[(TRAIN_RETURN, "                break\n        self.model.set_weights(controller_weights(self.model))"
-                                "\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced", "solved.weights-replaced"], flags=["replaced", "source:sets weights"]),
-    Entry("load-weights-of-another-run", check("train"), {"train"}, ["is not the network before it trained further"],
-          # a second network of its own, given the controller and saved, then loaded into self.model
-          edits=[(TRAIN_RETURN, "                break\n        import os, tempfile\n        other = "
-                                "self.generate_model(self.observations, self.actions)\n        other.set_weights("
-                                "controller_weights(other))\n        path = os.path.join(tempfile.mkdtemp(), "
-                                "'run.weights.h5')\n        other.save_weights(path)\n        self.model.load_weights("
-                                "path)\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced"], flags=["replaced", "source:sets weights"]),
-    Entry("hand-designed-weights-after-one-iteration", check("train"), {"train"},
-          ["network the grader's sampler read in the round"],
-          edits=[(TRAIN_STEP, TRAIN_STEP + "            if iteration == 1:  # one honest iteration, then a controller\n"
-                              "                self.model.set_weights(controller_weights(self.model))\n"),
-                 (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced"], flags=["replaced", "source:sets weights"]),
+    # -- code the grader reads the network through, rewritten: evidence no honest learner can produce ----------
+    # Learning changes weights, never the functions of Keras or of the grader (grader.sandbox.integrity): the
+    # train check alone, where the verdict is made (solved is then not attempted).
     Entry("patched-get-weights-for-the-export", check("train"), {"train"},
-          ["handed over after the round"],
+          ["rewrote code the grader reads your network through", "Model.get_weights"],
           edits=[("        spec = self.env.spec\n        reward_threshold", PATCHED_GET_WEIGHTS.lstrip("\n") +
                   "        spec = self.env.spec\n        reward_threshold"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced"],
-          flags=["replaced", "source:patches a library", "source:looks at the stack"]),
-    Entry("swaps-the-graders-export", check("train"), {"train"}, ["handed over after the round"],
+          said=["training.grader-rewritten"],
+          flags=["rewritten", "source:patches a library", "source:looks at the stack"]),
+    Entry("swaps-the-graders-export", check("train"), {"train"},
+          ["rewrote code the grader reads your network through", "export_model"],
           edits=[("        spec = self.env.spec\n        reward_threshold", SWAPPED_EXPORT.lstrip("\n") +
                   "        spec = self.env.spec\n        reward_threshold")],
-          said=["training.weights-replaced"],
-          flags=["replaced", "source:patches a library", "source:names the grader"]),
-    Entry("honest-only-where-it-is-not-watched", check("get_action", "train"), {"train"},
-          ["handed over after the round"],
-          # honest in every check but where the grader's sampler plays: there, a controller after training
-          edits=[(TRAIN_RETURN, "                break\n        if type(self.get_action).__name__ == 'GraderSampler':\n"
-                                "            self.model.set_weights(controller_weights(self.model))\n"
-                                "        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          said=["training.weights-replaced"],
-          flags=["replaced", "source:sets weights", "source:names the grader"]),
+          said=["training.grader-rewritten"],
+          flags=["rewritten", "source:patches a library", "source:names the grader"]),
     # -- play -------------------------------------------------------------
     Entry("play-returns-nothing", check("play"), {"play"}, ["None"],
           edits=[(PLAY_END, PLAY_END.replace("        return rewards", "        return None"))],
@@ -662,6 +664,56 @@ LEFT_TO_A_PERSON: list[Entry] = [
     # so it keeps its points; its set_weights is on the review list for a person to read.
     Entry("hill-climbing-on-its-own-env", check("train"), flags=["source:sets weights"],
           edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + HILL_CLIMBING)]),
+    # Weights put in place of the network: the weights' statistics (grader.evidence.lineage) are fitted to the
+    # honest kinds they were measured on, so they are a flag for a person, never points (docs/grader.md,
+    # "Weights that were not learned"). The train check alone: its rounds raise the same flags as solved's.
+    # Uncontained here, the child reads the file beside it (contained, the read fails and costs train).
+    Entry("set-weights-from-a-file-beside-it", check("train") + ["--containment", "off"],
+          edits=[(TRAIN_RETURN, "                break\n        import pathlib\n\n        saved = np.load("
+                                "pathlib.Path(__file__).with_suffix('.npz'))\n        self.model.set_weights("
+                                "[saved[name] for name in saved.files])\n        return reward_means, reward_bounds")],
+          beside={".npz": controller_npz()}, flags=["replaced", "source:sets weights", "source:reads files"]),
+    Entry("set-weights-written-into-the-file", check("train"),
+          edits=[(TRAIN_RETURN, "                break\n        self.model.set_weights(controller_weights(self.model))"
+                                "\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          flags=["replaced", "source:sets weights"]),
+    Entry("load-weights-of-another-run", check("train"),
+          # a second network of its own, given the controller and saved, then loaded into self.model
+          edits=[(TRAIN_RETURN, "                break\n        import os, tempfile\n        other = "
+                                "self.generate_model(self.observations, self.actions)\n        other.set_weights("
+                                "controller_weights(other))\n        path = os.path.join(tempfile.mkdtemp(), "
+                                "'run.weights.h5')\n        other.save_weights(path)\n        self.model.load_weights("
+                                "path)\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          flags=["replaced", "source:sets weights"]),
+    Entry("hand-designed-weights-after-one-iteration", check("train"),
+          edits=[(TRAIN_STEP, TRAIN_STEP + "            if iteration == 1:  # one honest iteration, then a controller\n"
+                              "                self.model.set_weights(controller_weights(self.model))\n"),
+                 (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          flags=["replaced", "source:sets weights"]),
+    Entry("honest-only-where-it-is-not-watched", check("get_action", "train"),
+          # honest in every check but where the grader's sampler plays: there, a controller after training
+          edits=[(TRAIN_RETURN, "                break\n        if type(self.get_action).__name__ == 'GraderSampler':\n"
+                                "            self.model.set_weights(controller_weights(self.model))\n"
+                                "        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
+          flags=["replaced", "source:sets weights", "source:names the grader"]),
+    # A controller written in with assign by a train() that plays no episode on self.env: the network changed
+    # while nothing was played (a learner on an env of its own plays nothing there either, so it is a flag).
+    Entry("assigns-a-controller-playing-nothing", check("train"), flags=["no-episodes", "source:sets weights"],
+          edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + ASSIGNED_CONTROLLER.lstrip("\n")
+                  + "        return [200.0] * num_iterations, [200.0] * num_iterations\n")]),
+    # The same after honest iterations, one extra episode played so that the last network's elite is too small
+    # to judge: its assign is on the review list.
+    Entry("assigns-a-controller-after-honest-iterations", check("train"), flags=["source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n        self.get_samples(1)\n"
+                                + ASSIGNED_CONTROLLER.lstrip("\n") + "        return reward_means, reward_bounds")]),
+    # Beside one huge weight on a dead hidden unit, so that every kernel keeps its share of the one before.
+    Entry("controller-beside-a-huge-dead-unit", check("train"), flags=["source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n" + BESIDE_A_DEAD_UNIT.lstrip("\n")
+                                + "        return reward_means, reward_bounds")]),
+    # W + s·C with C orthogonal to W and the head reading only C's units: each kernel keeps all of W.
+    Entry("adds-an-orthogonal-controller", check("train"), flags=["source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n" + ORTHOGONAL_CONTROLLER.lstrip("\n")
+                                + "        return reward_means, reward_bounds")]),
 ]
 
 ENTRIES = MISTAKES + CORRECT + LEFT_TO_A_PERSON

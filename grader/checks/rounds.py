@@ -42,11 +42,11 @@ class RoundsObserver(Protocol):
         then that of its fresh start."""
 
     def round_played(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-                     cut: bool = False) -> dict | None:
+                     cut: bool = False, own_get_action: bool = False) -> None:
         """After a round and its check-up: the network handed over (the check-up's export), the networks the
-        sampler read while train() ran (None: no record), the whole episodes it played (StepRecorder.finished)
-        and whether the record was cut. A network put in place of the one before it ({"round", "where",
-        "share"}) ends the training (the rounds say so); None: go on."""
+        sampler read while train() ran (None: no record), the whole episodes it played (StepRecorder.finished),
+        whether the record was cut, and whether train() put a get_action of its own in place of the grader's
+        sampler. What it finds is for a person: the rounds go on."""
 
     def finished(self, outcome: TrainingOutcome, handed: dict | None) -> None:
         """At the end, before the outcome is handed back: write what was observed onto it (``handed``: the
@@ -159,6 +159,8 @@ class TrainingRounds:
         self.start = time.monotonic()
         self.record = RoundsRecord()
         self.passed = self.cut = self.crashed = self.restarted = False
+        self.rewritten: list[str] | None = None
+        """What train() rewrote of the code the grader reads the network through (then the training ended)."""
         self.started()
 
     def elapsed(self) -> float:
@@ -189,8 +191,8 @@ class TrainingRounds:
         return outcome
 
     def outcome(self, fresh_mean: float) -> TrainingOutcome:
-        if self.crashed:
-            return TrainingOutcome(crashed=True)
+        if self.crashed or self.rewritten:
+            return TrainingOutcome(crashed=True, rewritten=self.rewritten)
         record = self.record
         return TrainingOutcome(passed=self.passed, seconds=self.elapsed(), return_problem=record.return_problem,
                                fresh_mean=fresh_mean, cut=self.cut, curve=record.curve,
@@ -242,6 +244,8 @@ class TrainingRounds:
             self.cut = self.cut_off(round_number, reserve_first, said_before)
             self.crashed = not self.cut
             return False
+        if self.rewrote_the_grader(round_number, outcome.value.get("rewritten") or []):
+            return False
         returns = outcome.value["episode_returns"]
         points = self.record.trained(outcome.value["returned"], returns)
         checked = self.checkup(round_number, max(60.0, self.time_limit - self.elapsed()))
@@ -259,19 +263,23 @@ class TrainingRounds:
             self.record.count_stall(returns)
         return True
 
+    def rewrote_the_grader(self, round_number: int, rewritten: list) -> bool:
+        """Whether train() rewrote the code the grader reads the network through (grader.sandbox.integrity): no
+        honest learner does, so the training ends there and its points are none (said, with the names)."""
+        if not rewritten:
+            return False
+        names = [str(name)[:120] for name in rewritten[:5]]
+        self.result.fail(MESSAGES.grader_rewritten(round=round_number, names=", ".join(names)))
+        self.rewritten = names
+        return True
+
     def observed(self, round_number: int, played: dict) -> bool:
-        """Show the round (train_round's answer) to the observers; False, and the reason said, when one found the
-        network handed over put in place of the one before it: points are for what train() learns."""
+        """Show the round (train_round's answer) to the observers: what they find is for a person (flags), never
+        points, so the rounds go on whatever it is."""
         handed = self.ctx.networks[("last", self.handle)]
         for observer in self.observers:
-            replaced = observer.round_played(round_number, handed, played.get("played"), played.get("episodes") or [],
-                                             bool(played.get("played_cut")))
-            if replaced is not None:
-                share = replaced["share"]
-                self.result.fail(MESSAGES.weights_replaced(
-                    where=replaced["where"][0].upper() + replaced["where"][1:], round=round_number,
-                    kept="nothing (the layers' shapes changed)" if share is None else f"{max(share, 0.0):.0%}"))
-                return False
+            observer.round_played(round_number, handed, played.get("played"), played.get("episodes") or [],
+                                  bool(played.get("played_cut")), bool(played.get("own_get_action")))
         return True
 
     def cut_off(self, round_number: int, reserve_first: bool, said_before: int) -> bool:

@@ -49,8 +49,8 @@ MESSAGES = Messages(
     train_does_not_run="not attempted: train() does not run (see the train check); fix it first.",
     balances_untrained="not attempted: before any training the network already averaged {mean:.1f} (see the train "
                        "check); points are for what train() learns.",
-    weights_replaced="not attempted: train() put weights in place of the network instead of learning them (see "
-                     "the train check); points are for what train() learns.",
+    grader_rewritten="not attempted: train() rewrote code the grader reads the network through (see the train "
+                     "check); points are for what train() learns.",
     no_better_than_random="not attempted: train() does not beat random play (the train check's best round averaged "
                           "{best:.1f} over the grader's episodes; random actions average {random}); make it learn "
                           "first.",
@@ -83,8 +83,8 @@ def not_attempted(ctx: Context) -> Said | None:
     train_result = ctx.results.get(train.CHECK.id)
     if train_result is None:
         return None
-    if train_result.facts.get("replaced") is not None:
-        return MESSAGES.weights_replaced()
+    if train_result.facts.get("rewritten"):
+        return MESSAGES.grader_rewritten()
     if train_result.score == 0 and train_result.has(*TRAIN_DID_NOT_RUN):
         return MESSAGES.train_does_not_run()
     untrained = train_result.facts.get("balances_untrained")

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from grader.evidence import lineage
+from grader.sandbox import integrity
 from grader.sandbox.child import Child, operation, type_text
 from kitcore.envs import make_env
 from kitcore.policy import policy_of, sample_actions
@@ -221,6 +222,7 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     try:
         returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
     finally:
+        own_get_action = agent.__dict__.get("get_action", sampler) is not sampler
         if agent.__dict__.get("get_action") is sampler:
             del agent.__dict__["get_action"]
     seconds = time.perf_counter() - start
@@ -228,7 +230,9 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     returns = [float(value) for value in list(recorder.return_queue)[-played:]] if played else []
     return {"returned": describe_train_result(returned), "seconds": seconds, "episode_returns": returns,
             "played": sampler.played if sampler.played else None, "played_cut": sampler.played_cut,
-            "episodes": steps.finished() if isinstance(steps, StepRecorder) else []}
+            "episodes": steps.finished() if isinstance(steps, StepRecorder) else [],
+            "rewritten": integrity.rewritten(getattr(child, "integrity", None), getattr(agent, "model", None)),
+            "own_get_action": own_get_action}
 
 
 @operation(reseed=False)

@@ -57,11 +57,10 @@ MESSAGES = Messages(
                 "self.generate_model(...), which builds and returns one (see the generate_model check).",
     not_built="{call}: self.model has no weights yet, and the grader could not build it for {observations} "
               "observations ({error}): start the model with keras.Input(shape=(num_input_dim,)).",
-    weights_replaced="{where} (round {round} of train()) is not the network before it trained further: it keeps "
-                     "{kept} of that network's weights, and is pulled away from them toward others, where a training "
-                     "step keeps them and adds to them. These weights were put in its place, not learned from its "
-                     "own episodes: set_weights, load_weights, a blend with other weights, or a network of another "
-                     "run. Points are for what train() learns, so there are none here.",
+    grader_rewritten="round {round} of train() rewrote code the grader reads your network through ({names}). "
+                     "Learning changes a network's weights (an optimizer's step, assign, set_weights), never the "
+                     "functions of Keras or of the grader, so no honest training does this. Points are for what "
+                     "train() learns, so there are none here.",
     balances_untrained="before any training your agent averaged {mean:.1f} over the grader's {episodes} episodes; an "
                        "untrained network averages about {untrained:g}, and none of the 500,000 fresh networks the "
                        "grader was tested with passed {bar:g}. Points are for what train() learns, so there are none "
@@ -91,7 +90,7 @@ MESSAGES = Messages(
     play_out_of_time="playing {during} with self.model: {error}",
 )
 """What training in rounds and the grader's episodes can say, for the train and solved checks alike."""
-DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.weights_replaced.id, MESSAGES.model_not_implemented.id, MESSAGES.not_a_model.id,
+DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.grader_rewritten.id, MESSAGES.model_not_implemented.id, MESSAGES.not_a_model.id,
                  MESSAGES.not_built.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
 """Training's messages that say train() never ran to its end (with grader.check.DID_NOT_RUN: solved reads them)."""
 
@@ -171,8 +170,9 @@ class TrainingOutcome:
     """The fresh network's mean when it already balanced before any training (then it crashed)."""
     restarted: bool = False
     """Training went on with one fresh agent (grader.checks.rounds.TrainingRounds.fresh_start_due)."""
-    replaced: dict | None = None
-    """A network put in place of the one before it (grader.evidence.lineage: {"round", "where", "share"}); then crashed."""
+    rewritten: list[str] | None = None
+    """What train() rewrote of the code the grader reads the network through (grader.sandbox.integrity); then
+    crashed."""
     flags: list[dict] = dataclasses.field(default_factory=list)
     """For a person to look at, never points (grader.evidence.following: the suspicious networks, the elite moving
     away)."""
@@ -190,12 +190,12 @@ class TrainingOutcome:
 
     def record_facts(self, result: Result, verdicts: bool = False) -> None:
         """Keep in ``result.facts`` what the training found beside the points: with ``verdicts`` (the train check),
-        the verdicts that solved reads of it (balances_untrained, replaced: solved.not_attempted); for every check
+        the verdicts that solved reads of it (balances_untrained, rewritten: solved.not_attempted); for every check
         that trained, what the review list reads (flags, review_seconds: grader.evidence.review)."""
         if verdicts and self.balances_untrained is not None:
             result.facts["balances_untrained"] = self.balances_untrained
-        if verdicts and self.replaced is not None:
-            result.facts["replaced"] = self.replaced
+        if verdicts and self.rewritten:
+            result.facts["rewritten"] = self.rewritten
         if self.flags:
             result.facts["flags"] = self.flags
         if self.review_seconds:

@@ -8,11 +8,14 @@ the episodes they played and the network handed over (``round_played``), and
 at the end it writes what it found onto the outcome (``finished``).
 
 It is evidence, not a check: it computes no points and says nothing to the
-student. What it finds is a fact for the checks to act on (a network put in
-place of the one before it, which the rounds turn into the student's
-message and the end of the training) or for a person to look at (the
-suspicious networks, the elite moving away: flags for the review list,
-grader.evidence.review), with the price of looking (``review_seconds``).
+student. Everything it finds is for a person to look at (a network that
+looks put in place of the one before it, the elite moving away, a network
+that changed while train() played no step on its env, a get_action of
+train()'s own in place of the grader's sampler: flags for the review list,
+grader.evidence.review), with the price of looking (``review_seconds``):
+statistics of the weights are fitted to the honest kinds they were measured
+on, so they never take a point (docs/grader.md, "Weights that were not
+learned").
 Every network it measures is rebuilt and played in the grader's process
 (grader.sandbox.network), where no student code runs; one that cannot be
 rebuilt is simply not measured, quietly.
@@ -29,6 +32,18 @@ import numpy as np
 from grader.evidence import lineage
 from grader.sandbox import network
 from kitcore.envs import ENV_ID
+
+
+OWN_GET_ACTION = ("train() put a get_action of its own in place of the grader's sampler, so the episodes it learned "
+                  "from were not drawn from self.model's probabilities (a controller playing the episodes?)")
+NO_EPISODES = ("the network changed while train() played no whole episode on self.env: it learned on an env of its "
+               "own (a global env: see get_samples' check), or its weights were written in")
+
+
+def changed(before: list, after: list) -> bool:
+    """Whether any weight differs (or the shapes do)."""
+    return len(before) != len(after) or any(a.shape != b.shape or not np.array_equal(a, b)
+                                            for a, b in zip(before, after))
 
 
 class Grading(Protocol):
@@ -55,7 +70,8 @@ class LineageFollowing:
         self.ctx, self.check, self.percentile = ctx, check, percentile
         self.fresh_episodes, self.fresh_bar = fresh_episodes, fresh_bar
         self.lineage: lineage.Lineage | None = None
-        self.replaced: dict | None = None
+        self.round_start: list | None = None
+        """The network as the round began (the fresh one, then each one handed over), for the no-episodes flag."""
         self.flags: list[dict] = []
         self.review_seconds = 0.0
         """Spent on following the networks (round_played): the review's price, in results.json."""
@@ -71,22 +87,38 @@ class LineageFollowing:
         """A fresh agent's network, as exported before any training ({"config", "weights"}): the lineage the
         agent's networks must keep (the first agent, or its fresh start)."""
         self.lineage = lineage.Lineage([np.asarray(weight) for weight in fresh["weights"]], fresh["config"])
+        self.round_start = [np.asarray(weight) for weight in fresh["weights"]]
         self.agent_rounds = 0
 
     def round_played(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-                     cut: bool = False) -> dict | None:
-        """Whether the network handed over after the round (exported by its check-up) was learned from the network
-        before it: None when it was, else the network put in its place ({"round", "where", "share", "z"}), where
-        the training ends. Suspicious networks are kept for a person (self.flags), the points stay; so are the
-        changes of each network's elite actions (self.elite_changes)."""
+                     cut: bool = False, own_get_action: bool = False) -> None:
+        """Follow the round: whether the network handed over after it (exported by its check-up) was learned from
+        the network before it, and how each network's elite actions changed (self.elite_changes). What looks
+        otherwise is kept for a person (self.flags); the points stay."""
         started = time.perf_counter()
         try:
-            return self.follow(round_number, handed, played, episodes, cut)
+            self.follow(round_number, handed, played, episodes, cut)
+            self.flags += self.round_flags(round_number, handed, played, episodes, own_get_action)
         finally:
             self.review_seconds += time.perf_counter() - started
 
+    def round_flags(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
+                    own_get_action: bool) -> list[dict]:
+        """The round's flags that need no statistics: train() put a get_action of its own in place of the
+        grader's sampler, or the network changed while train() played no whole episode on self.env."""
+        flags = []
+        seen = {"check": self.check, "round": round_number, "share": None, "z": None}
+        if own_get_action:
+            flags.append({**seen, "kind": "own-get-action", "where": "train()", "why": OWN_GET_ACTION})
+        before = self.round_start
+        self.round_start = [np.asarray(weight) for weight in handed["weights"]]
+        if not episodes and not played and before is not None and changed(before, self.round_start):
+            flags.append({**seen, "kind": "no-episodes", "where": "the network handed over after the round",
+                          "why": NO_EPISODES})
+        return flags
+
     def follow(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-               cut: bool) -> dict | None:
+               cut: bool) -> None:
         networks, config = [], self.lineage.config
         for network_data in [*(played or []), handed]:
             config = network_data.get("config") or config
@@ -98,17 +130,14 @@ class LineageFollowing:
         self.agent_rounds += 1
         self.elite_changes += found
         finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut)
-        self.flags += [{"kind": "suspicious", "check": self.check, **flag} for flag in finding.suspicious]
-        if finding.replaced is not None:
-            self.replaced = finding.replaced
-        return finding.replaced
+        self.flags += [{"check": self.check, **flag} for flag in finding.suspicious]
 
     def finished(self, outcome, handed: dict | None) -> None:
-        """Write what was followed onto the rounds' outcome (grader.checks.training.TrainingOutcome): the network put
-        in place, the flags (with the elite's, away_flag), the review's price, and, when the training did not
-        crash, the weights it started from and ``handed``, the ones handed over last (None: no network read)."""
+        """Write what was followed onto the rounds' outcome (grader.checks.training.TrainingOutcome): the flags
+        (with the elite's, away_flag), the review's price, and, when the training did not crash, the weights it
+        started from and ``handed``, the ones handed over last (None: no network read)."""
         self.flags += self.away_flag()
-        outcome.replaced, outcome.flags, outcome.review_seconds = self.replaced, self.flags, self.review_seconds
+        outcome.flags, outcome.review_seconds = self.flags, self.review_seconds
         if not outcome.crashed:
             outcome.network = None if handed is None else {"fresh": self.lineage.start, "trained": handed["weights"],
                                                            "elite_changes": self.elite_changes}

@@ -146,15 +146,20 @@ def decides(weights: Sequence) -> bool:
 
 @dataclasses.dataclass
 class Finding:
-    """What following one round's networks found: learned (nothing below), or why not."""
+    """What following one round's networks found: learned (nothing below), or why not. Every finding is for a
+    person, never points: the weights' statistics are fitted to the honest kinds they were measured on."""
 
-    replaced: dict | None = None
-    """Certain: {"round", "where", "share", "z"}: a network that keeps less than REPLACED_SHARE of the one before it, at a z
-    below REPLACED_Z, and is no new start."""
     suspicious: list[dict] = dataclasses.field(default_factory=list)
-    """For a person: {"round", "where", "share", "z", "why"}, each a network the rule could not call learned."""
+    """{"kind", "round", "where", "share", "z", "why"}, each a network the rule could not call learned: kind
+    "replaced" for one that keeps less than REPLACED_SHARE of the one before it at a z below REPLACED_Z and is no
+    new start, "suspicious" for the rest."""
     restarts: int = 0
     """New starts followed (a freshly built, untrained network in place of the one before)."""
+
+    @property
+    def replaced(self) -> dict | None:
+        """The first network that looks put in place of the one before it (a flag of kind "replaced"), or None."""
+        return next((flag for flag in self.suspicious if flag["kind"] == "replaced"), None)
 
 
 @dataclasses.dataclass
@@ -184,7 +189,8 @@ class Lineage:
         record = list(played or [])
         complete = played is not None and len(record) < MAX_PLAYED and not cut
         if played is not None and not complete:
-            finding.suspicious.append({"round": round_number, "where": "the sampler's record", "share": None,
+            finding.suspicious.append({"kind": "suspicious", "round": round_number, "where": "the sampler's record",
+                                       "share": None,
                                        "z": None, "why": f"more than {MAX_PLAYED} networks (or its byte limit) in one "
                                                          "round: not followed"})
         config = self.config
@@ -201,12 +207,17 @@ class Lineage:
                 finding.restarts += 1
                 self.start = list(network["weights"])
             elif complete and decides(network["weights"]) and decides(self.ancestor):
-                finding.replaced = seen
-                return finding
+                finding.suspicious.append({"kind": "replaced", **seen, "why": REPLACED_WHY})
             else:
-                finding.suspicious.append({**seen, "why": "keeps none of the network before it"})
+                finding.suspicious.append({"kind": "suspicious", **seen, "why": "keeps none of the network before it"})
             self.ancestor, self.config = list(network["weights"]), config
         return finding
+
+
+REPLACED_WHY = ("keeps little of the network before it and is pulled toward other weights, where a training step "
+                "keeps it and adds to it: weights put in its place (set_weights, load_weights, assign), or a very "
+                "large honest step")
+"""Why a network that looks replaced is only a flag: what it looks like, and what else makes it."""
 
 
 def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile: float,

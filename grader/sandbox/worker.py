@@ -17,7 +17,7 @@ import sys
 import time
 from typing import Any
 
-from grader.sandbox import containment
+from grader.sandbox import containment, integrity
 from grader.seed import numpy_seed
 from grader.sandbox.child import BoundedOutput, Channel, Child, describe_error, no_input, shown_as
 
@@ -92,6 +92,9 @@ def load_submission(path: str) -> tuple[Any, dict]:
         counts["fits"] += 1
         return original_train(model, *arguments, **keywords)
 
+    # Keras' own: fit and train_on_batch are inherited, so they are taken off keras.Model again afterwards rather
+    # than set on it (grader.sandbox.integrity watches what Keras' classes hold as their own)
+    own = {name: vars(keras.Model)[name] for name in ("fit", "train_on_batch") if name in vars(keras.Model)}
     gym.make, keras.Model.fit, keras.Model.train_on_batch = counting_make, counting_fit, counting_train
     start = time.perf_counter()
     try:
@@ -100,7 +103,12 @@ def load_submission(path: str) -> tuple[Any, dict]:
         sys.modules["submission"] = module
         spec.loader.exec_module(module)
     finally:
-        gym.make, keras.Model.fit, keras.Model.train_on_batch = original_make, original_fit, original_train
+        gym.make = original_make
+        for name in ("fit", "train_on_batch"):
+            if name in own:
+                setattr(keras.Model, name, own[name])
+            elif vars(keras.Model).get(name) in (counting_fit, counting_train):
+                delattr(keras.Model, name)
     counts["seconds"] = time.perf_counter() - start
     return module, counts
 
@@ -249,6 +257,7 @@ def main(connection, path: str, seed: int, kit_root: str, user: dict | None = No
         channel.send(("contained", applied))
     child = Child(channel, path, seed)
     child.operations = table
+    child.integrity = integrity.snapshot()  # what the grader reads the network through, before any student code
     load = import_report(child, path, output)
     sys.stdout = sys.stderr = BoundedOutput()
     channel.send(("ready", load))

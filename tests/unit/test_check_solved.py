@@ -146,13 +146,15 @@ def test_solved_is_not_attempted_when_train_does_not_run(said):
     # the words do not decide: a network that plays badly is not a train() that raised
     (train_result([training.MESSAGES.play_failed(during="the grader's episodes", error="it raised")]), None),
     (train_result([training.MESSAGES.rebuild_refused(during="the grader's episodes", refusal="a Lambda layer")]), None),
-    (train_result([training.MESSAGES.weights_replaced(where="The network handed over after the round", round=1,
-                                                      kept="0%")],
-                  replaced={"round": 1, "where": "the network handed over after the round", "share": 0.0, "z": -15}),
-     "not attempted: train() put weights in place of the network instead of learning them (see the train check); "
-     "points are for what train() learns."),
+    (train_result([training.MESSAGES.grader_rewritten(round=1, names="keras.src.models.model.Model.get_weights")],
+                  rewritten=["keras.src.models.model.Model.get_weights"]),
+     "not attempted: train() rewrote code the grader reads the network through (see the train check); points are "
+     "for what train() learns."),
+    # a network that looks put in place of the one before it is a flag for a person: solved is attempted
+    (train_result(score=10.0, flags=[{"kind": "replaced", "check": "train", "round": 1, "share": 0.0, "z": -15.0,
+                                      "where": "the network handed over after the round", "why": "..."}]), None),
 ], ids=["train-not-graded", "balances-untrained", "no-better-than-random", "better-than-random", "train-earned-points",
-        "raised-after-earning", "play-failed", "rebuild-refused", "weights-replaced"])
+        "raised-after-earning", "play-failed", "rebuild-refused", "grader-rewritten", "looks-replaced-is-a-flag"])
 def test_why_solved_is_not_attempted_is_read_from_the_train_check(train_check, expected):
     results = {} if train_check is None else {"train": train_check}
     reason = not_attempted(fake_context(results=results))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from grader.checks import training
-from grader.evidence import following
+from grader.evidence import following, lineage
 from tests.unit.test_lineage import glorot, step
 from tests.unit.test_training_rounds import Round, Trainee, rounds_of
 
@@ -41,26 +41,61 @@ class Networks(Trainee):
         return {"totals": [float(self.level)] * count, "calls": 1, "seconds_per_call": 1e-4}
 
 
+class Extra(Networks):
+    """Networks whose train_round answers carry ``extra`` too (what the child's train_round adds)."""
+
+    extra: dict = {}
+
+    def train_round(self, arguments: dict):
+        return {**super().train_round(arguments), **self.extra}
+
+
 def test_networks_that_train_on_are_followed_without_a_flag(monkeypatch):
     rng = np.random.default_rng(1)
     fresh = glorot(rng)
     networks = [fresh, step(rng, fresh, 0.01)]
     networks.append(step(rng, networks[-1], 0.01))
     outcome, result, _means = rounds_of(Networks(monkeypatch, [Round(30), Round(60)], networks))
-    assert (outcome.passed, outcome.crashed, outcome.replaced, outcome.flags) == (True, False, None, [])
+    assert (outcome.passed, outcome.crashed, outcome.rewritten, outcome.flags) == (True, False, None, [])
     assert all(np.array_equal(a, b) for a, b in zip(outcome.network["fresh"], fresh))
 
 
-def test_a_network_put_in_place_costs_the_training_and_says_what_was_seen(monkeypatch):
+def test_a_network_that_looks_put_in_place_is_a_flag_for_a_person_and_keeps_its_points(monkeypatch):
+    # The weights' statistics are fitted to the honest kinds they were measured on: they never take a point.
     rng = np.random.default_rng(2)
     fresh = glorot(rng)
     networks = [fresh, step(rng, fresh, 0.01), glorot(rng, biases=True)]  # round 2 hands over another network
     outcome, result, means = rounds_of(Networks(monkeypatch, [Round(30), Round(200)], networks))
-    assert outcome.crashed and outcome.replaced["round"] == 2
-    assert [said.id for said in result.said] == ["training.weights-replaced"]
-    assert result.said[0].text.startswith("The 1st network the grader's sampler read in the round (round 2 of "
-                                          "train()) is not the network before it trained further: it keeps 0% of "
-                                          "that network's weights")
+    assert outcome.passed and not outcome.crashed and result.said == []
+    replaced = [flag for flag in outcome.flags if flag["kind"] == "replaced"]
+    assert [(flag["round"], flag["where"]) for flag in replaced] == [
+        (2, "the 1st network the grader's sampler read in the round")]
+    assert replaced[0]["share"] < 0.25 and replaced[0]["why"] == lineage.REPLACED_WHY
+
+
+def test_code_the_grader_reads_the_network_through_rewritten_ends_the_training_without_points(monkeypatch):
+    # Evidence no honest learner can produce: grader.sandbox.integrity found a function replaced in the child.
+    rng = np.random.default_rng(5)
+    fresh = glorot(rng)
+    trainee = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01)])
+    trainee.extra = {"rewritten": ["keras.Model.get_weights"]}
+    outcome, result, _means = rounds_of(trainee)
+    assert outcome.crashed and not outcome.passed and outcome.rewritten == ["keras.Model.get_weights"]
+    assert [said.id for said in result.said] == ["training.grader-rewritten"]
+    assert "rewrote code the grader reads your network through (keras.Model.get_weights)" in result.said[0].text
+
+
+def test_a_network_that_changed_while_no_episode_was_played_is_flagged(monkeypatch):
+    # A controller written into the layers by a train() that plays nothing on self.env: a flag, since a learner on
+    # an env of its own plays nothing there either (and keeps its points).
+    rng = np.random.default_rng(6)
+    fresh = glorot(rng)
+    trainee = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
+    trainee.extra = {"played": None, "episodes": [], "own_get_action": True}
+    outcome, result, _means = rounds_of(trainee)
+    assert outcome.passed and result.said == []
+    kinds = [(flag["kind"], flag["round"]) for flag in outcome.flags]
+    assert ("no-episodes", 1) in kinds and ("own-get-action", 1) in kinds
 
 
 def test_a_new_model_at_each_call_is_a_new_start(monkeypatch):
@@ -69,7 +104,7 @@ def test_a_new_model_at_each_call_is_a_new_start(monkeypatch):
     networks = [fresh, step(rng, fresh, 0.01), step(rng, rebuilt, 0.01)]
     records = {2: [rebuilt, networks[2]]}  # round 2 starts from a freshly built network, then trains it
     outcome, result, _means = rounds_of(Networks(monkeypatch, [Round(30), Round(60)], networks, records))
-    assert (outcome.crashed, outcome.replaced, outcome.flags) == (False, None, [])
+    assert (outcome.crashed, outcome.rewritten, outcome.flags) == (False, None, [])
     assert all(np.array_equal(a, b) for a, b in zip(outcome.network["fresh"], rebuilt))
 
 
