@@ -168,3 +168,18 @@ def test_closing_the_rebuild_process_while_it_starts_never_raises(monkeypatch):
         warming.join(5)
         assert server.process is None
     assert raised == []
+
+
+def test_a_student_folder_with_a_namespace_package_of_its_own_reads_it(tmp_path):
+    """``from envs.cartpole import ...`` with no __init__.py: the student's own code, never another student's."""
+    from grader.sandbox.containment import reading
+
+    student = tmp_path / "stud"
+    (student / "envs").mkdir(parents=True)
+    (student / "agent.py").write_text("from envs.cartpole import X\nclass Agent:\n    pass\n", encoding="utf-8")
+    (student / "envs" / "cartpole.py").write_text("X = 1\n", encoding="utf-8")
+    reading._NEIGHBOURS.clear()
+    assert reading.readable_submission(str(student / "agent.py")) == [str(student)]
+    (student / "envs" / "other.py").write_text("class Agent:\n    pass\n", encoding="utf-8")  # another's folder now
+    reading._NEIGHBOURS.clear()
+    assert reading.readable_submission(str(student / "agent.py")) == [str(student / "agent.py")]

@@ -69,9 +69,8 @@ def _defines_an_agent(path: str) -> bool:
 
 
 def _agent_files(folder: str) -> set[str]:
-    """The .py and .ipynb files of ``folder`` that define an Agent, and ``name/`` for each sub-folder that holds a
-    .py or .ipynb file and is not a package whose files define no Agent (another student's folder, as the
-    grader sees it). Read once per folder and grader process."""
+    """The .py and .ipynb files of ``folder`` that define an Agent, and ``name/`` for each sub-folder one of whose
+    files does (another student's folder, as the grader sees it). Read once per folder and grader process."""
     with _NEIGHBOURS_LOCK:
         if folder in _NEIGHBOURS:
             return _NEIGHBOURS[folder]
@@ -93,9 +92,9 @@ def _agent_files(folder: str) -> set[str]:
 
 
 def _a_helper_package(folder: str) -> bool:
-    """Whether ``folder`` can only be a helper of the submission beside it: it holds no .py or .ipynb file, or it
-    is a package (``__init__.py``) none of whose files defines an Agent (a few thousand files at most)."""
-    package = os.path.isfile(os.path.join(folder, "__init__.py"))
+    """Whether ``folder`` can only be a helper of the submission beside it: none of its files defines an Agent (a
+    few thousand files at most). A package with an ``__init__.py`` or a namespace package without one alike: a
+    student's ``envs/cartpole.py`` imported as ``from envs.cartpole import ...`` is theirs to read."""
     seen = 0
     for below, folders, files in os.walk(folder):
         folders[:] = [name for name in folders if not name.startswith(".")]
@@ -103,7 +102,7 @@ def _a_helper_package(folder: str) -> bool:
             seen += 1
             if seen > _MOST_FILES:
                 return False
-            if name.endswith((".py", ".ipynb")) and (not package or _defines_an_agent(os.path.join(below, name))):
+            if name.endswith((".py", ".ipynb")) and _defines_an_agent(os.path.join(below, name)):
                 return False
     return True
 
