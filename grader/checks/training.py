@@ -198,6 +198,8 @@ class TrainingOutcome:
             result.facts["rewritten"] = self.rewritten
         if self.flags:
             result.facts["flags"] = self.flags
+        if self.curve.get("iterations"):  # the review list shows how it learned beside its flags
+            result.facts["training_curve"] = self.curve
         if self.review_seconds:
             result.facts["review_seconds"] = self.review_seconds
 

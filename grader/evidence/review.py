@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from grader.evidence import lineage, source
+from kitcore.sparkline import sparkline
 
 SIGNS = {
     "sets weights": ("set_weights", "load_weights", "load_model", "load_state_dict", "assign", "assign_add",
@@ -188,12 +189,25 @@ def review_data(results, path: str | None, root: str | None = None) -> dict:
     signs = source_signs(path, root) if path else []
     data: dict = {"flags": [*rewritten, *flags, *signs],
                   "seconds": round(sum(result.facts.get("review_seconds", 0.0) for result in results), 3)}
+    curve = next((result.facts["training_curve"] for result in reversed(results)
+                  if result.facts.get("training_curve")), None)
+    if curve and curve.get("iterations"):  # the learning curve beside the flags: a TA sees at once how it learned
+        data["training"] = training_line(curve)
     trained = next((result.facts["network"] for result in reversed(results) if result.facts.get("network")), None)
     if trained is not None:
         data["network"] = encode_network(trained)
         data["elite_changes"] = [[round(float(change), 5), round(float(mean), 1)]
                                  for change, mean in trained.get("elite_changes", [])]
     return data
+
+
+def training_line(curve: dict) -> str:
+    """The training the grader saw, in one line: each iteration's mean as a sparkline (▁ 0 to █ the episode's
+    most), the first and last means and the check-ups that passed."""
+    means = [float(mean) for mean, _bound in curve["iterations"]]
+    passed = sum(1 for checkup in curve.get("checkups", []) if checkup.get("passed"))
+    return (f"{sparkline(means, curve.get('top', 200.0))} ({len(means)} iterations, mean {means[0]:.0f} to "
+            f"{means[-1]:.0f}; {passed} check-up{'s' if passed != 1 else ''} passed)")
 
 
 def encode_network(network: dict) -> dict | None:

@@ -96,8 +96,8 @@ def review_list(rows: list[dict], with_code: bool = True) -> dict:
     whose code (the template's lines left out) or whose training looks alike (grader.evidence.review). ``with_code``:
     compare the code (copydetect: benchmarks/review_cost.py times it for 200 submissions; the Markdown report's
     list)."""
-    flagged = [{"name": row["name"], "flags": row["review"]["flags"]} for row in rows
-               if row.get("review", {}).get("flags")]
+    flagged = [{"name": row["name"], "flags": row["review"]["flags"], "training": row["review"].get("training")}
+               for row in rows if row.get("review", {}).get("flags")]
     networks = {row["name"]: row.get("review", {}).get("network") for row in rows}
     paths = {row["name"]: row["path"] for row in rows if row.get("path")}
     roots = {row["name"]: row["root"] for row in rows if row.get("root")}
@@ -143,6 +143,8 @@ def review_markdown(found: dict) -> list[str]:
         lines += ["| submission | flags |", "|---|---|"]
         for entry in found["flagged"]:
             flags = "<br>".join(flag_markdown(flag) for flag in entry["flags"])
+            if entry.get("training"):
+                flags += "<br>" + markdown_cell(f"training: {entry['training']}")
             lines.append(f"| {markdown_cell(entry['name'])} | {flags} |")
     else:
         lines.append("No submission was flagged.")

@@ -111,3 +111,17 @@ def test_review_data_and_the_review_list(tmp_path):
     assert "line 2 sets weights: `self.model.set_weights(w)`" in text
     assert "| honest |" not in text
     assert "1 submissions flagged" in class_report.review_terminal(found)
+
+
+def test_the_review_list_shows_the_training_the_grader_saw_beside_the_flags(tmp_path):
+    train = Result("train", 10, "", "train")
+    train.facts["flags"] = [{"kind": "no-episodes", "check": "train", "round": 1, "share": None, "z": None,
+                             "where": "the network handed over after the round", "why": "played nothing"}]
+    train.facts["training_curve"] = {"iterations": [(20.0, 25.0), (110.0, 150.0), (200.0, 200.0)], "top": 200.0,
+                                     "checkups": [{"iteration": 3, "mean": 199.0, "passed": True}]}
+    data = review.review_data([train], None)
+    assert data["training"] == "▁▅█ (3 iterations, mean 20 to 200; 1 check-up passed)"
+    text = "\n".join(class_report.review_markdown(class_report.review_list(
+        [{"name": "ada", "review": data}], with_code=False)))
+    assert "train: round 1, the network handed over after the round: played nothing" in text
+    assert "training: ▁▅█ (3 iterations, mean 20 to 200; 1 check-up passed)" in text
