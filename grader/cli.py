@@ -337,5 +337,7 @@ def parse_command(command: str, argv: list[str]) -> argparse.Namespace:
 def hand_out(command: str, arguments: argparse.Namespace) -> list[str]:
     """Write what ``command`` hands out; what was written, one line each."""
     if command == "bundle":
-        return [packaging.bundle(arguments.out, arguments.seed, arguments.budget, arguments.alongside)]
+        short = seed.short_secret(arguments.seed) if arguments.seed is not None else None
+        written = packaging.bundle(arguments.out, arguments.seed, arguments.budget, arguments.alongside)
+        return [written, *([f"warning: {short}"] if short else [])]
     return [packaging.handout(arguments.out, arguments.classroom, arguments.budget)]

@@ -258,6 +258,7 @@ def test_bundle_writes_gradescopes_zip_with_the_seed_and_budget(tmp_path, monkey
     archive = tmp_path / "autograder.zip"
     code, out, _err = run("bundle", "--out", str(archive), "--seed", "12345", "--budget", "300")
     assert code == 0 and "seed 12345, budget 300 s" in out
+    assert "warning: the secret seed has only 14 bits" in out  # said when the bundle is made, not only at each grade
     with zipfile.ZipFile(archive) as bundle:
         assert json.loads(bundle.read("config.json")) == {"seed": 12345, "budget": 300.0, "alongside": False}
         assert {"setup.sh", "run_autograder", "requirements.txt", "grader/cli.py"} <= set(bundle.namelist())
