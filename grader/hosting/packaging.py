@@ -54,6 +54,11 @@ __pycache__/
 venv/
 .ipynb_checkpoints/
 learning-curve.png
+# what a live run of the agent writes (--save, --gif, --json, the sweep's --csv)
+*.keras
+*.gif
+run.json
+sweep.csv
 """
 
 
