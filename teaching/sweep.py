@@ -38,19 +38,24 @@ def number_list(kind):
 def sweep_arguments(argv: list[str]) -> argparse.Namespace:
     """The sweep's command line, read and checked (argparse exits with its usage error on a wrong one)."""
     parser = argparse.ArgumentParser(
-        prog="python agent_solution.py sweep",
+        prog="python agent_solution.py sweep", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         description="Train every combination of settings over several seeds; print, save and plot the comparison.")
-    parser.add_argument("--env", default=ENV_ID)
-    parser.add_argument("--hidden", type=number_list(int), default=[8, 32, 128], help="hidden units, e.g. 8,32,128")
-    parser.add_argument("--episodes", type=number_list(int), default=[16, 64], help="episodes per iteration")
-    parser.add_argument("--percentile", type=number_list(float), default=[50.0, 70.0, 90.0])
+    parser.add_argument("--env", default=ENV_ID, help="the gymnasium env id")
+    # one name per setting, as the lecture's own flags (--hidden-units; --hidden is short for it in both)
+    parser.add_argument("--hidden-units", "--hidden", dest="hidden", metavar="N,N,...", type=number_list(int),
+                        default=[8, 32, 128],
+                        help="hidden units, a list: 8,32,128")
+    parser.add_argument("--episodes", type=number_list(int), default=[16, 64], help="episodes per iteration, a list")
+    parser.add_argument("--percentile", type=number_list(float), default=[50.0, 70.0, 90.0],
+                        help="the elite's percentile, a list")
     parser.add_argument("--seeds", type=positive_int, default=3, help="seeds 1..N per setting")
     parser.add_argument("--iterations", type=positive_int, default=60, help="the cap on iterations per run")
     parser.add_argument("--max-seconds", type=positive_float, default=60.0, help="the cap on training time per run")
-    parser.add_argument("--eval-episodes", type=positive_int, default=100)
+    parser.add_argument("--eval-episodes", type=positive_int, default=100,
+                        help="evaluation episodes after each run's training")
     parser.add_argument("--csv", default="sweep.csv", help="where to write one row per run")
     parser.add_argument("--plot", default="sweep.png", help="where to save the comparison plot")
-    parser.add_argument("--no-plot", action="store_true")
+    parser.add_argument("--no-plot", action="store_true", help="draw no plot")
     arguments = parser.parse_args(argv)
     if any(p > 100 for p in arguments.percentile):
         parser.error("--percentile: values must be between 0 and 100")
