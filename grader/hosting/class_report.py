@@ -186,11 +186,16 @@ def _pair(pair: dict) -> str:
     return " and ".join(markdown_cell(name) for name in pair["names"])
 
 
+def counted(count: int, one: str, many: str) -> str:
+    """``1 submission``, ``2 submissions``: a count with its noun, singular or plural."""
+    return f"{count} {one if count == 1 else many}"
+
+
 def review_terminal(found: dict) -> str:
     """One line for the terminal: how much the review list holds."""
-    code = "" if found["code"] is None else f", {len(found['code'])} pairs of similar code"
-    return (f"Review list (for staff, no points): {len(found['flagged'])} submissions flagged{code}, "
-            f"{len(found['networks'])} pairs of near-identical trained networks"
+    code = "" if found["code"] is None else f", {counted(len(found['code']), 'pair', 'pairs')} of similar code"
+    return (f"Review list (for staff, no points): {counted(len(found['flagged']), 'submission', 'submissions')} "
+            f"flagged{code}, {counted(len(found['networks']), 'pair', 'pairs')} of near-identical trained networks"
             + (" (the --report PATH.md lists them)" if found["flagged"] or found["networks"] or found["code"] else ""))
 
 

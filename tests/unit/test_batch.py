@@ -150,7 +150,7 @@ def test_the_review_list_gets_each_submissions_flags_also_when_resumed(tmp_path,
                       str(report))
     flags = json.loads((tmp_path / "json" / "bob.json").read_text(encoding="utf-8"))["extra_data"]["review"]["flags"]
     assert [flag["kind"] for flag in flags] == ["replaced", "source"]
-    assert "Review list (for staff, no points): 1 submissions flagged, 0 pairs of similar code" in out.getvalue()
+    assert "Review list (for staff, no points): 1 submission flagged, 0 pairs of similar code" in out.getvalue()
     text = report.read_text(encoding="utf-8")
     assert "| bob | train: round 1, the network handed over after the round: keeps 0% of the network before it" in text
     assert "points withheld" not in text  # a suspicion for a person, never points
@@ -159,7 +159,7 @@ def test_the_review_list_gets_each_submissions_flags_also_when_resumed(tmp_path,
     resumed = io.StringIO()
     batch.grade_batch([str(folder)], registry.CHECKS, 1, 10.0, 1, None, str(tmp_path / "json"), True, resumed,
                       str(report))
-    assert "1 submissions flagged" in resumed.getvalue()
+    assert "1 submission flagged" in resumed.getvalue()
     assert "| bob | train: round 1, the network handed over after the round: keeps 0%" in report.read_text(
         encoding="utf-8")
 

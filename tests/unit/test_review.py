@@ -110,7 +110,7 @@ def test_review_data_and_the_review_list(tmp_path):
            "and is pulled toward other weights (a suspicion for a person" in text
     assert "line 2 sets weights: `self.model.set_weights(w)`" in text
     assert "| honest |" not in text
-    assert "1 submissions flagged" in class_report.review_terminal(found)
+    assert "1 submission flagged" in class_report.review_terminal(found)
 
 
 def test_the_review_list_shows_the_training_the_grader_saw_beside_the_flags(tmp_path):
