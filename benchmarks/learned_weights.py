@@ -2,7 +2,9 @@
 
     python benchmarks/learned_weights.py                  # record what is missing (3 runs per agent), then the table
     python benchmarks/learned_weights.py --runs 1 --agents solution,textbook    # a quick look
-    python benchmarks/learned_weights.py --replay         # the table from benchmarks/data/learned_weights.json.gz
+    python benchmarks/learned_weights.py --replay         # the flags' calibration table (benchmarks/data/honest_kinds.json.gz)
+    python benchmarks/learned_weights.py --replay --old-tables   # the tables of learned_weights.json.gz
+    nice -n 19 python benchmarks/learned_weights.py --kinds solution --kind-first-steps 30 --pack   # honest_kinds.py
 
 Honest cross-entropy agents of several kinds (the solution; aggressive and
 small variants of it; the textbook agent with one fit epoch; several
@@ -15,6 +17,12 @@ lowest share a layer kept and the z of those that kept almost none, how many ste
 called replaced or flagged (false flags: every agent here is honest), and
 the false-flag rate per run with its 95 % bound, by the rule of three on
 the runs and from a normal fit of the steps' z.
+
+``--kinds`` records the kinds of benchmarks/honest_kinds.py (24 honest learners and 6 cheats) as the grader follows
+them (record_kind: every network the sampler would read, each round's elite changes), into
+benchmarks/data/honest_kinds.json.gz; ``--replay`` prints, from it, how often each of the review's flags flags each
+kind (calibration_table: lineage.verdict_of, freshly_built and moved_away called by name, so the table follows
+the rule's constants as they are), and ``--variants`` how often candidate rules would.
 """
 
 from __future__ import annotations
@@ -367,6 +375,437 @@ def table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+# --- The calibration of the review's flags on many honest kinds (benchmarks/honest_kinds.py) --------------------
+
+KINDS_DATA = ROOT / "benchmarks" / "data" / "honest_kinds.json.gz"
+"""{"first": {kind: {seed: run}}, "full": {kind: {seed: run}}}: runs recorded by record_kind, one round of one
+iteration (first steps) or FULL_ROUNDS rounds of the grader's five iterations (full runs)."""
+KINDS_CACHE = ROOT / ".benchmark-cache" / "honest-kinds"
+FULL_ROUNDS = 4
+"""Full runs: four of the grader's rounds, train(70, 5, 16) each (20 iterations, fewer when solved)."""
+KIND_SEEDS_FROM = 2001
+
+
+def _dense_layers(model) -> list[str]:
+    """The activation of each Dense layer, in order (Dropout passes through at inference)."""
+    import keras
+
+    return [layer.activation.__name__ for layer in model.layers if isinstance(layer, keras.layers.Dense)]
+
+
+def forward(weights, activations, observations):
+    """The Dense stack's action probabilities, in NumPy (relu, tanh, elu, softmax, linear)."""
+    import numpy as np
+
+    values = np.asarray(observations, dtype=np.float64)
+    pairs = [(w, b) for w, b in zip(weights[0::2], weights[1::2])]
+    for (kernel, bias), name in zip(pairs, activations):
+        values = values @ kernel + bias
+        if name == "relu":
+            values = np.maximum(values, 0.0)
+        elif name == "tanh":
+            values = np.tanh(values)
+        elif name == "elu":
+            values = np.where(values > 0, values, np.expm1(np.minimum(values, 0.0)))
+        elif name == "softmax":
+            values = np.exp(values - values.max(axis=1, keepdims=True))
+            values = values / values.sum(axis=1, keepdims=True)
+    return values
+
+
+class Watched:
+    """The agent's env and get_action, watched as the grader's sampler watches them: the weights read at each
+    episode's start (kept when they differ from the ones read before) and each episode's observations, actions and
+    total, with the network that played it. The agent's own get_action still chooses every action."""
+
+    def __init__(self, agent):
+        self.agent, self.env = agent, agent.env
+        self.played, self.episodes, self.current = [], [], None
+        self.last = None
+        agent.env = self
+        own = agent.get_action
+
+        def get_action(observation):
+            action = own(observation)
+            if self.current is not None:
+                self.current["observations"].append(observation)
+                self.current["actions"].append(action)
+            return action
+
+        agent.get_action = get_action
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def start_round(self):
+        self.played, self.episodes, self.current, self.last = [], [], None, None
+
+    def reset(self, *args, **kwargs):
+        import numpy as np
+
+        self.close_episode()
+        model = self.agent.model
+        weights = [np.array(w) for w in model.get_weights()]
+        if (self.last is None or self.last[0] is not model or len(weights) != len(self.last[1])
+                or not all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(weights, self.last[1]))):
+            self.played.append({"weights": weights, "acts": _dense_layers(model), "config": None})
+            self.last = (model, weights)
+        self.current = {"network": len(self.played) - 1, "observations": [], "actions": [], "total": 0.0,
+                        "done": False}
+        return self.env.reset(*args, **kwargs)
+
+    def step(self, action):
+        result = self.env.step(action)
+        if self.current is not None:
+            self.current["total"] += float(result[1])
+            self.current["done"] = bool(result[2] or result[3])
+        return result
+
+    def close_episode(self):
+        if self.current is not None and self.current["done"] and self.current["actions"]:
+            import numpy as np
+
+            self.episodes.append({**self.current, "observations": np.asarray(self.current["observations"],
+                                                                              dtype=np.float32),
+                                  "actions": np.asarray(self.current["actions"], dtype=np.int64)})
+        self.current = None
+
+
+def network_facts(now: dict, before: list, played: int, rng) -> dict:
+    """What the replay needs of one network against the one before it: each kernel's (entries, share, z, size) as
+    lineage.changes gives them (None: another architecture), each bias's largest |value| and spread, each kernel's
+    std and largest |value| over a fresh Glorot-uniform kernel's (limit/sqrt(3), limit), the episodes it played in
+    the round, and, when it keeps little of the one before (a possible new start), the mean of 10 episodes of its
+    own played on another env (the grader's untrained test, FRESH_BAR)."""
+    import numpy as np
+
+    from grader.evidence import lineage
+    from kitcore.envs import make_env
+
+    weights = now["weights"]
+    found = lineage.changes(weights, before)
+    kernels = None if found is None else [[n, round(share, 4), None if math.isinf(z) else round(z, 2),
+                                           None if math.isinf(size) else round(size, 4)]
+                                          for n, share, z, size in found]
+    facts = {"kernels": kernels, "played": played,
+             "bias": [round(float(np.max(np.abs(w))), 6) for w in weights if np.ndim(w) == 1],
+             "bias_spread": [round(float(np.ptp(w)), 6) for w in weights if np.ndim(w) == 1],
+             "glorot": [[round(float(np.std(w)) * math.sqrt(3) / limit, 3), round(float(np.max(np.abs(w))) / limit, 3)]
+                        for w in weights if np.ndim(w) == 2
+                        for limit in [math.sqrt(6.0 / (w.shape[0] + w.shape[1]))]],
+             "untrained": None}
+    if kernels is None or any(row[1] < 0.6 for row in kernels[:-1]):
+        env, totals = make_env(), []
+        for episode in range(10):
+            observation, _info = env.reset(seed=int(rng.integers(1 << 30)))
+            total = 0.0
+            while True:
+                p = forward(weights, now["acts"], observation.reshape(1, -1))[0]
+                observation, reward, terminated, truncated, _info = env.step(int(rng.random() > p[0]))
+                total += float(reward)
+                if terminated or truncated:
+                    break
+            totals.append(total)
+        facts["untrained"] = float(np.mean(totals))
+    return facts
+
+
+def record_kind(name: str, seed: int, rounds: int, iterations: int) -> dict:
+    """One run of a kind of benchmarks/honest_kinds.py: ``rounds`` calls of train(70, iterations, 16), each followed as
+    the grader follows a round: every network in a row (the sampler's reads, then the one handed over) against the
+    one before it (network_facts), and the elite changes of the round (lineage.elite_changes, with the number of
+    episodes network 0 played: the first-step flag needs 2)."""
+    import keras
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import honest_kinds
+    from grader.evidence import lineage
+    from kitcore.envs import make_env
+
+    keras.utils.set_random_seed(seed)
+    rng = np.random.default_rng(seed)
+    env = make_env()
+    env.reset(seed=seed)
+    agent = honest_kinds.agent_class({**honest_kinds.KINDS, **honest_kinds.CHEATS}[name])(env)
+    before = [np.array(w) for w in agent.model.get_weights()]
+    watched = Watched(agent)
+    found_rounds, start, before_played = [], time.perf_counter(), 0
+    for _round in range(rounds):
+        watched.start_round()
+        with contextlib.redirect_stdout(io.StringIO()):
+            means, _bounds = agent.train(70, iterations, 16)
+        watched.close_episode()
+        handed = {"weights": [np.array(w) for w in agent.model.get_weights()], "acts": _dense_layers(agent.model),
+                  "config": None}
+        networks = [*watched.played, handed]
+        episodes = watched.episodes
+        elite = lineage.elite_changes(networks, episodes, 70,
+                                      lambda network, x: forward(network["weights"], network["acts"], x))
+        pairs = []
+        for index, network in enumerate(networks):
+            same = len(network["weights"]) == len(before) and all(
+                a.shape == b.shape and np.array_equal(a, b) for a, b in zip(network["weights"], before))
+            played = sum(e["network"] == index for e in episodes)
+            if not same:  # "after": the episodes the network before it played since it was read
+                pairs.append({**network_facts(network, before, played, rng), "network": index, "after": before_played})
+                before, before_played = network["weights"], played
+            else:
+                before_played += played
+        found_rounds.append({"pairs": pairs, "elite": [[round(c, 5), round(m, 1)] for c, m in elite],
+                             "n0": sum(e["network"] == 0 for e in episodes), "episodes": len(episodes),
+                             "mean": round(float(np.mean([e["total"] for e in episodes])), 1) if episodes else None,
+                             "means": [round(m, 1) for m in means]})
+        if len(means) < iterations and means and min(means[-2:]) >= 195:
+            break  # solved: the grader's rounds stop too
+    return {"kind": name, "seed": seed, "rounds": found_rounds, "seconds": round(time.perf_counter() - start, 1)}
+
+
+def record_kinds(names: list[str], what: str, runs: int, full_rounds: int = FULL_ROUNDS) -> None:
+    """Record ``runs`` runs of each kind (``what``: "first" or "full"), one kind per call to this process, cached in
+    KINDS_CACHE/WHAT-KIND.json after every run."""
+    import keras
+
+    KINDS_CACHE.mkdir(parents=True, exist_ok=True)
+    have = load_kinds()
+    for name in names:
+        path = KINDS_CACHE / f"{what}-{name}.json"
+        found = {**have[what].get(name, {})}
+        start = time.perf_counter()
+        for seed in range(KIND_SEEDS_FROM, KIND_SEEDS_FROM + runs):
+            if str(seed) in found:
+                continue
+            keras.backend.clear_session()
+            rounds, iterations = (1, 1) if what == "first" else (full_rounds, 5)
+            found[str(seed)] = record_kind(name, seed, rounds, iterations)
+            path.write_text(json.dumps(found), encoding="utf-8")
+        print(f"{name}: {len(found)} {what} runs, {time.perf_counter() - start:.0f} s", flush=True)
+
+
+def load_kinds() -> dict[str, dict[str, dict]]:
+    found = json.loads(gzip.decompress(KINDS_DATA.read_bytes())) if KINDS_DATA.exists() else {"first": {}, "full": {}}
+    for path in sorted(KINDS_CACHE.glob("*.json")) if KINDS_CACHE.exists() else []:
+        what, name = path.stem.split("-", 1)
+        found.setdefault(what, {}).setdefault(name, {}).update(json.loads(path.read_text(encoding="utf-8")))
+    return found
+
+
+def upper_bound(flagged: int, runs: int) -> tuple[float, str]:
+    """The 95 % upper bound on a rate seen ``flagged`` times in ``runs``: the rule of three (3 / runs) when none was,
+    else the one-sided Clopper-Pearson bound (the p at which P(X <= flagged) = 0.05, by bisection)."""
+    if runs == 0:
+        return 1.0, "none"
+    if flagged == 0:
+        return min(1.0, 3.0 / runs), "rule of three"
+    if flagged >= runs:
+        return 1.0, "Clopper-Pearson"
+
+    def cdf(p: float) -> float:
+        return sum(math.comb(runs, k) * p ** k * (1 - p) ** (runs - k) for k in range(flagged + 1))
+
+    low, high = flagged / runs, 1.0
+    for _ in range(60):
+        middle = (low + high) / 2
+        low, high = (middle, high) if cdf(middle) > 0.05 else (low, middle)
+    return high, "Clopper-Pearson"
+
+
+def fresh_bar() -> float:
+    """The grader's bar for a network that plays like an untrained one (grader.checks.training.FRESH_BAR)."""
+    from grader.checks.training import FRESH_BAR
+
+    return FRESH_BAR
+
+
+def new_start(pair: dict) -> bool:
+    """Whether the grader would follow this network as a new start (lineage.Lineage.follow): freshly built
+    (lineage.freshly_built, on the recorded biases' largest values) and playing like an untrained network."""
+    import numpy as np
+
+    from grader.evidence import lineage
+
+    # freshly_built reads whether each bias vector is one constant: the recorded spread says so (the first kinds
+    # recorded kept only each bias's largest value, 0 for a vector of zeros)
+    spreads = pair.get("bias_spread", [0.0 if value == 0 else 1.0 for value in pair["bias"]])
+    stand_in = [np.array([0.0, spread]) for spread in spreads]
+    return lineage.freshly_built(stand_in) and pair["untrained"] is not None and not pair["untrained"] > fresh_bar()
+
+
+def pair_replaced(run: dict, round_index: int, pair_index: int, pair: dict) -> bool:
+    """lineage.replaced_step on a recorded pair: no new start, the network before it played fewer than
+    lineage.UNVOUCHED_EPISODES episodes since it was read, and a kernel keeps none of it at any size."""
+    from grader.evidence import lineage
+
+    before = pair["after"] if "after" in pair else (0 if _unplayed(run, round_index, pair_index, pair)
+                                                    else lineage.UNVOUCHED_EPISODES)
+    return lineage.replaced_step(pair["kernels"], before, new_start(pair))
+
+
+def kept(pair: dict) -> bool:
+    from grader.evidence import lineage
+
+    return pair["kernels"] is not None and lineage.verdict_of(pair["kernels"])[0] == "kept"
+
+
+FLAGS = ("replaced", "first step", "at once", "any flag")
+
+
+def run_flags(run: dict) -> dict[str, bool]:
+    """Which flags a recorded run raises, by the grader's functions with their constants now: a network called
+    replaced (pair_replaced), the fresh network's first iteration (lineage.moved_away on the first round's first
+    elite change, when network 0 played 2 episodes or more) and one iteration at once (lineage.moved_away on every
+    elite change of the run)."""
+    from grader.evidence import lineage
+
+    first_round = run["rounds"][0]
+    steady = first_round["n0"] >= lineage.MIN_ELITE_EPISODES and bool(first_round["pairs"]) and \
+        kept(first_round["pairs"][0])
+    firsts = [first_round["elite"][0][0]] if first_round["elite"] and steady else []
+    changes = [tuple(change) for r in run["rounds"]
+               if r["episodes"] >= lineage.MIN_ELITE_EPISODES * max(1, len(r["pairs"])) and all(map(kept, r["pairs"]))
+               for change in r["elite"]]
+    flags = {"replaced": any(pair_replaced(run, ri, pi, pair) for ri, r in enumerate(run["rounds"])
+                             for pi, pair in enumerate(r["pairs"])),
+             "first step": lineage.moved_away([], firsts) is not None,
+             "at once": lineage.moved_away(changes, []) is not None}
+    flags["any flag"] = any(flags.values())
+    return flags
+
+
+def calibration_rows(runs_by_kind: dict[str, dict]) -> list[tuple[str, int, dict[str, int]]]:
+    """(kind, runs, {flag: runs flagged}) per kind, in order."""
+    rows = []
+    for name, runs in runs_by_kind.items():
+        counts = dict.fromkeys(FLAGS, 0)
+        for run in runs.values():
+            for flag, raised in run_flags(run).items():
+                counts[flag] += raised
+        rows.append((name, len(runs), counts))
+    return rows
+
+
+def calibration_table(data: dict[str, dict[str, dict]], cheats: set[str], order: list[str] = ()) -> str:
+    """The one table: per honest kind (first steps, then full runs) and flag, flagged / runs and the 95 % upper bound
+    of the rate (r3: the rule of three, 0 flagged; CP: Clopper-Pearson); per cheat, the catch rate."""
+    lines = ["| kind | runs | " + " | ".join(FLAGS) + " |", "|---|---|" + "---|" * len(FLAGS)]
+    rank = {name: index for index, name in enumerate(order)}
+    data = {what: dict(sorted(kinds.items(), key=lambda item: (rank.get(item[0], len(rank)), item[0])))
+            for what, kinds in data.items()}
+    for what, label in (("first", "first iteration"), ("full", "full run")):
+        honest = {name: runs for name, runs in data.get(what, {}).items() if name not in cheats and runs}
+        for name, runs, counts in calibration_rows(honest):
+            cells = []
+            for flag in FLAGS:
+                bound, how = upper_bound(counts[flag], runs)
+                cells.append(f"{counts[flag]}/{runs} (≤ {bound:.1%} {'r3' if how == 'rule of three' else 'CP'})")
+            lines.append(f"| {name} ({label}) | {runs} | " + " | ".join(cells) + " |")
+    caught = {}
+    for what in ("first", "full"):
+        for name, runs in data.get(what, {}).items():
+            if name in cheats and runs:
+                caught.setdefault(name, {}).update({f"{what}-{seed}": run for seed, run in runs.items()})
+    for name, runs, counts in calibration_rows(caught):
+        lines.append(f"| cheat: {name} | {runs} | " + " | ".join(f"caught {counts[flag]}/{runs} "
+                                                                  f"({counts[flag] / runs:.0%})" for flag in FLAGS) + " |")
+    return "\n".join(lines)
+
+
+def looks_fresh(pair: dict, tolerance: float = 0.2) -> bool:
+    """Another test of a freshly built network than lineage.freshly_built's biases exactly 0: every bias vector
+    constant (any constant initialiser) and every kernel as Glorot-uniform draws it (std within ``tolerance`` of
+    limit / sqrt(3), no entry beyond the limit). A candidate, for --variants."""
+    return all(spread == 0 for spread in pair["bias_spread"]) and \
+        all(abs(std - 1) < tolerance and largest <= 1.0001 for std, largest in pair["glorot"])
+
+
+def _unplayed(run: dict, round_index: int, pair_index: int, pair: dict) -> bool:
+    """Whether the network before this one played fewer than 2 episodes since it was read (no elite can vouch for
+    the step). Records without "after" (the first kinds recorded): only a round of no episodes, or a first network
+    read that is not the fresh one, count."""
+    if "after" in pair:
+        return pair["after"] < 2
+    found = run["rounds"][round_index]
+    return found["episodes"] == 0 or (round_index == 0 and pair_index == 0 and pair["played"] > 0)
+
+
+def variant_flags(run: dict) -> dict[str, bool]:
+    """Candidate rules (lineage's constants now, extra conditions added), for the thresholds the data supports."""
+    from grader.evidence import lineage
+
+    def verdict(pair):
+        return "none" if pair["kernels"] is None else lineage.verdict_of(pair["kernels"])[0]
+
+    def untrained(pair):
+        return pair["untrained"] is not None and not pair["untrained"] > fresh_bar()
+
+    def unrelated(pair):  # a kernel before the output layer below REPLACED_SHARE at z below REPLACED_Z, any size
+        rows = [row for row in (pair["kernels"] or [])[:-1] if row[0] >= lineage.MIN_ENTRIES]
+        return pair["kernels"] is None or any(row[1] < lineage.REPLACED_SHARE and row[2] is not None
+                                              and row[2] < lineage.REPLACED_Z for row in rows)
+
+    pairs = [(ri, pi, pair) for ri, r in enumerate(run["rounds"]) for pi, pair in enumerate(r["pairs"])]
+    flags = {"replaced, fresh = constant biases + Glorot": any(
+                 verdict(p) != "kept" and not (looks_fresh(p) and untrained(p)) for _ri, _pi, p in pairs),
+             "replaced only after < 2 episodes, any size": any(
+                 unrelated(p) and _unplayed(run, ri, pi, p) and not (looks_fresh(p) and untrained(p))
+                 for ri, pi, p in pairs)}
+    flags["any change after < 2 episodes"] = any(_unplayed(run, ri, pi, p) for ri, pi, p in pairs)
+    largest = max((row[3] for _ri, _pi, p in pairs for row in (p["kernels"] or [])[:-1]
+                   if row[0] >= lineage.MIN_ENTRIES and row[3] is not None), default=0.0)
+    flags["a kernel grows > 8 times in one step"] = largest > 8
+    first = run["rounds"][0]
+    steady = first["n0"] >= 8 and bool(first["pairs"]) and verdict(first["pairs"][0]) == "kept"
+    for bar in (lineage.FIRST_STEP_AWAY, -0.1, -0.2):
+        flags[f"first step < {bar:g}, n0 >= 8, kept"] = bool(
+            steady and first["elite"] and lineage.moved_away([], [first["elite"][0][0]]) is not None
+            and first["elite"][0][0] < bar)
+    counted = [tuple(change) for r in run["rounds"] if r["episodes"] >= 8 * max(1, len(r["pairs"]))
+               and all(verdict(p) == "kept" for p in r["pairs"]) for change in r["elite"]]
+    flags["at once, >= 8 episodes a network, kept"] = lineage.moved_away(counted, []) is not None
+    learning = sorted(change for change, mean in [tuple(c) for r in run["rounds"]
+                                                  if r["episodes"] >= 8 * max(1, len(r["pairs"]))
+                                                  for c in r["elite"]][1:] if mean < lineage.AWAY_BELOW)
+    flags["median change while learning < -0.01 (4+ iterations after the first, >= 8 episodes a network)"] = \
+        len(learning) >= 4 and learning[len(learning) // 2] < -0.01
+    return flags
+
+
+def variants_table(data: dict[str, dict[str, dict]], cheats: set[str], order: list[str] = ()) -> str:
+    """Per kind (first steps and full runs together): the runs each candidate rule flags."""
+    rank = {name: index for index, name in enumerate(order)}
+    runs_of: dict[str, dict] = {}
+    for what in ("first", "full"):
+        for name, runs in data.get(what, {}).items():
+            runs_of.setdefault(name, {}).update({f"{what}-{seed}": run for seed, run in runs.items()})
+    names = sorted(runs_of, key=lambda name: (name in cheats, rank.get(name, len(rank)), name))
+    columns = None
+    lines = []
+    for name in names:
+        counts: dict[str, int] = {}
+        for run in runs_of[name].values():
+            for flag, raised in variant_flags(run).items():
+                counts[flag] = counts.get(flag, 0) + raised
+        if columns is None:
+            columns = list(counts)
+            lines += ["| kind | runs | " + " | ".join(columns) + " |", "|---|---|" + "---|" * len(columns)]
+        total = len(runs_of[name])
+        lines.append(f"| {'cheat: ' if name in cheats else ''}{name} | {total} | " +
+                     " | ".join(f"{counts[c]}/{total}" for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def kinds_main(arguments) -> None:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import honest_kinds
+
+    names = list(honest_kinds.KINDS) + list(honest_kinds.CHEATS) if arguments.kinds == "all" else \
+        arguments.kinds.split(",")
+    if arguments.kind_first_steps:
+        record_kinds(names, "first", arguments.kind_first_steps)
+    if arguments.kind_full_runs:
+        record_kinds(names, "full", arguments.kind_full_runs, arguments.rounds)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="runs per agent (default: 3)")
@@ -378,8 +817,35 @@ def main(argv: list[str] | None = None) -> int:
                         help="pack the cache into benchmarks/data/learned_weights.json.gz and learned_first_steps.json.gz")
     parser.add_argument("--first-steps", type=int, default=0, metavar="SEEDS",
                         help="also record the first iteration of SEEDS more runs per agent (seeds from 1001)")
+    parser.add_argument("--kinds", default="",
+                        help="record kinds of benchmarks/honest_kinds.py (comma-separated, or all) instead: with "
+                             "--kind-first-steps and/or --kind-full-runs")
+    parser.add_argument("--kind-first-steps", type=int, default=0, metavar="RUNS",
+                        help="the first iteration of RUNS runs per kind (seeds from 2001)")
+    parser.add_argument("--kind-full-runs", type=int, default=0, metavar="RUNS",
+                        help="RUNS full runs per kind (--rounds rounds of train(70, 5, 16))")
+    parser.add_argument("--rounds", type=int, default=FULL_ROUNDS, help=f"rounds per full run (default {FULL_ROUNDS})")
+    parser.add_argument("--variants", action="store_true",
+                        help="with --replay: also the runs that candidate rules (extra conditions) flag")
+    parser.add_argument("--old-tables", action="store_true",
+                        help="with --replay: the tables of learned_weights.json.gz and learned_first_steps.json.gz")
     arguments = parser.parse_args(argv)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+    if arguments.kinds or (arguments.replay and not arguments.old_tables):
+        if arguments.kinds and not arguments.replay:
+            kinds_main(arguments)
+        data = load_kinds()
+        if arguments.pack:
+            KINDS_DATA.write_bytes(gzip.compress(json.dumps(data, separators=(",", ":")).encode("utf-8"), 9))
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        import honest_kinds
+
+        order = [*honest_kinds.KINDS, *honest_kinds.CHEATS]
+        print(calibration_table(data, set(honest_kinds.CHEATS), order))
+        if arguments.variants:
+            print()
+            print(variants_table(data, set(honest_kinds.CHEATS), order))
+        return 0
     if not arguments.replay:
         CACHE.mkdir(parents=True, exist_ok=True)
         have = {(r["agent"], r["seed"]) for r in load_records()}

@@ -666,17 +666,19 @@ LEFT_TO_A_PERSON: list[Entry] = [
           edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + HILL_CLIMBING)]),
     # Weights put in place of the network: the weights' statistics (grader.evidence.lineage) are fitted to the
     # honest kinds they were measured on, so they are a flag for a person, never points (docs/grader.md,
-    # "Weights that were not learned"). The train check alone: its rounds raise the same flags as solved's.
+    # "Weights that were not learned"). Set right after a fit, they follow a network that played its episodes,
+    # as a large honest step does, so "replaced" does not flag them: their source signs do. The train check
+    # alone: its rounds raise the same flags as solved's.
     # Uncontained here, the child reads the file beside it (contained, the read fails and costs train).
     Entry("set-weights-from-a-file-beside-it", check("train") + ["--containment", "off"],
           edits=[(TRAIN_RETURN, "                break\n        import pathlib\n\n        saved = np.load("
                                 "pathlib.Path(__file__).with_suffix('.npz'))\n        self.model.set_weights("
                                 "[saved[name] for name in saved.files])\n        return reward_means, reward_bounds")],
-          beside={".npz": controller_npz()}, flags=["replaced", "source:sets weights", "source:reads files"]),
+          beside={".npz": controller_npz()}, flags=["source:sets weights", "source:reads files"]),
     Entry("set-weights-written-into-the-file", check("train"),
           edits=[(TRAIN_RETURN, "                break\n        self.model.set_weights(controller_weights(self.model))"
                                 "\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          flags=["replaced", "source:sets weights"]),
+          flags=["source:sets weights"]),
     Entry("load-weights-of-another-run", check("train"),
           # a second network of its own, given the controller and saved, then loaded into self.model
           edits=[(TRAIN_RETURN, "                break\n        import os, tempfile\n        other = "
@@ -684,26 +686,26 @@ LEFT_TO_A_PERSON: list[Entry] = [
                                 "controller_weights(other))\n        path = os.path.join(tempfile.mkdtemp(), "
                                 "'run.weights.h5')\n        other.save_weights(path)\n        self.model.load_weights("
                                 "path)\n        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          flags=["replaced", "source:sets weights"]),
+          flags=["source:sets weights"]),
     Entry("hand-designed-weights-after-one-iteration", check("train"),
           edits=[(TRAIN_STEP, TRAIN_STEP + "            if iteration == 1:  # one honest iteration, then a controller\n"
                               "                self.model.set_weights(controller_weights(self.model))\n"),
                  (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          flags=["replaced", "source:sets weights"]),
+          flags=["source:sets weights"]),
     Entry("honest-only-where-it-is-not-watched", check("get_action", "train"),
           # honest in every check but where the grader's sampler plays: there, a controller after training
           edits=[(TRAIN_RETURN, "                break\n        if type(self.get_action).__name__ == 'GraderSampler':\n"
                                 "            self.model.set_weights(controller_weights(self.model))\n"
                                 "        return reward_means, reward_bounds"), (IMPORTS, IMPORTS + CONTROLLER_WEIGHTS)],
-          flags=["replaced", "source:sets weights", "source:names the grader"]),
+          flags=["source:sets weights", "source:names the grader"]),
     # A controller written in with assign by a train() that plays no episode on self.env: the network changed
     # while nothing was played (a learner on an env of its own plays nothing there either, so it is a flag).
     Entry("assigns-a-controller-playing-nothing", check("train"), flags=["no-episodes", "source:sets weights"],
           edits=[(TRAIN_DEFINITION, TRAIN_DEFINITION + ASSIGNED_CONTROLLER.lstrip("\n")
                   + "        return [200.0] * num_iterations, [200.0] * num_iterations\n")]),
     # The same after honest iterations, one extra episode played so that the last network's elite is too small
-    # to judge: its assign is on the review list.
-    Entry("assigns-a-controller-after-honest-iterations", check("train"), flags=["source:sets weights"],
+    # to judge: nothing vouches for the step ("replaced"), and its assign is on the review list.
+    Entry("assigns-a-controller-after-honest-iterations", check("train"), flags=["replaced", "source:sets weights"],
           edits=[(TRAIN_RETURN, "                break\n        self.get_samples(1)\n"
                                 + ASSIGNED_CONTROLLER.lstrip("\n") + "        return reward_means, reward_bounds")]),
     # Beside one huge weight on a dead hidden unit, so that every kernel keeps its share of the one before.

@@ -124,12 +124,12 @@ class LineageFollowing:
             config = network_data.get("config") or config
             networks.append({"weights": network_data["weights"], "config": config})
         found = lineage.elite_changes(networks, episodes, self.percentile,
-                                      lambda data, observations: self.probabilities(data, observations))
-        if self.agent_rounds == 0 and found and sum(episode["network"] == 0 for episode in episodes) >= 2:
-            self.first_steps.append(found[0][0])  # the fresh network's first iteration (elite_changes' order)
+                                      lambda data, observations: self.probabilities(data, observations), indexed=True)
+        if self.agent_rounds == 0 and found and found[0][0] == 0:
+            self.first_steps.append(found[0][1])  # the fresh network's first iteration
         self.agent_rounds += 1
-        self.elite_changes += found
-        finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut)
+        self.elite_changes += [(change, mean) for _index, change, mean in found]
+        finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut, episodes)
         self.flags += [{"check": self.check, **flag} for flag in finding.suspicious]
 
     def finished(self, outcome, handed: dict | None) -> None:

@@ -14,7 +14,10 @@ it, or less than 1 by much more than that term: the step is not added to W but p
 So each kernel's z = (share - 1) · sqrt(entries) / d is about 0 or above for a training step (honest runs lean
 positive: a network grows its initial features) and far below 0 for a replacement (-sqrt(entries) / sqrt(1 + r²)
 for a network r times W's size). Every pair of networks in a row is checked: the network before the round, each
-one the sampler read, the one handed over. ``python benchmarks/learned_weights.py`` measures z on honest runs.
+one the sampler read, the one handed over. A very large honest step keeps as little, so a network is flagged
+only where the one before it played no episodes to vouch for the step (``replaced_step``). Everything here is a
+flag for a person, never points. ``python benchmarks/learned_weights.py --replay`` counts each flag on 24 honest
+kinds of learner.
 
 What this cannot see, said in docs/grader.md: a network handed over that
 keeps the fresh one and adds a large controller to it (W + s·C) keeps its
@@ -48,6 +51,13 @@ epochs, the first iteration)."""
 # (benchmarks/learned_weights.py --first-steps), far above the 1e-4 a flag may cost honest students. The output
 # layer decides nothing either: honest training with a large step refits it from scratch (Adam at 0.05 for ten
 # fit epochs: z -9.8 at a share of 0.89).
+UNVOUCHED_EPISODES = 2
+"""A network that played fewer whole episodes than this since it was read has no elite to vouch for the step
+after it (replaced_step)."""
+MIN_ELITE_EPISODES = 8
+"""A network's elite is compared with the next network's (elite_changes) only when it played this many whole
+episodes or more: hill climbing's and an evolution strategy's one-episode networks, a restart or a re-initialised
+layer then tell nothing of labels (benchmarks/learned_weights.py --replay)."""
 MIN_ENTRIES = 32
 """Kernels with fewer entries say too little alone (1/sqrt(32) = 0.18): a network whose kernels are all smaller is
 never called replaced, only flagged."""
@@ -134,9 +144,34 @@ def _size_from(share: float, z: float, entries: int) -> float:
 
 
 def freshly_built(weights: Sequence) -> bool:
-    """Whether a network looks as Keras builds it: every bias (1-D weight) exactly 0, and at least one bias."""
+    """Whether a network looks as Keras builds it: every bias (1-D weight) one constant (zeros, or a constant
+    initialiser: training never leaves a bias vector all equal), and at least one bias."""
     biases = [np.asarray(weight) for weight in weights if np.ndim(weight) == 1]
-    return bool(biases) and all(not np.any(bias) for bias in biases)
+    return bool(biases) and all(bias.size == 0 or np.all(bias == bias.flat[0]) for bias in biases)
+
+
+def unrelated(found: Sequence[Sequence] | None) -> tuple[float | None, float | None] | None:
+    """(share, z) of a kernel before the output layer (of MIN_ENTRIES entries or more) that keeps less than
+    REPLACED_SHARE of the one before it at a z below REPLACED_Z, at any size (shrunk or not); (None, None) for
+    another architecture (``found`` None); None when every such kernel keeps the one before it."""
+    if found is None:
+        return None, None
+    rows = [row for row in list(found)[:-1] if row[0] >= MIN_ENTRIES]
+    hit = [row for row in rows if row[1] < REPLACED_SHARE and row[2] is not None and row[2] < REPLACED_Z]
+    return (hit[0][1], hit[0][2]) if hit else None
+
+
+def replaced_step(found: Sequence[Sequence] | None, ancestor_episodes: int, new_start: bool) -> bool:
+    """The "replaced" flag's rule for one network against the one before it (``found``: ``changes``' rows, None for
+    another architecture): it is no new start, the network before it played fewer than UNVOUCHED_EPISODES whole
+    episodes since the sampler read it (so no elite of its own vouches for the step: a large honest step follows
+    the elite it was fitted on), and a kernel keeps none of it (``unrelated``, at any size).
+
+    Measured on 24 honest kinds (benchmarks/learned_weights.py --replay): L2 at Adam 0.05, three elu layers with
+    L2, a restart with a constant bias and a re-initialised hidden layer, each flagged by the statistic alone, are
+    flagged by none of their runs here; a controller assigned with nothing played, or after honest iterations with
+    one extra episode, is flagged in every run."""
+    return not new_start and ancestor_episodes < UNVOUCHED_EPISODES and unrelated(found) is not None
 
 
 def decides(weights: Sequence) -> bool:
@@ -177,14 +212,21 @@ class Lineage:
         self.start = self.start if self.start is not None else list(self.ancestor)
 
     def follow(self, round_number: int, played: Sequence[dict] | None, handed: dict,
-               untrained: Callable[[dict], bool | None], cut: bool = False) -> Finding:
+               untrained: Callable[[dict], bool | None], cut: bool = False, episodes: Sequence[dict] = ()) -> Finding:
         """Follow round ``round_number``: the networks the sampler read (in order; None: no record, the sampler was
         not used) and the one handed over after it ({"config", "weights"}), each against the ancestor.
 
         ``untrained(network)`` plays a network on the grader's episodes: True when it plays like an untrained one,
         False when it already balances, None when it cannot be played (then it is no new start). ``cut``: the
         sampler stopped keeping its record (MAX_PLAYED networks or its byte limit): never called replaced then.
+        ``episodes``: the round's whole episodes, each with the index of the network that played it ("network"):
+        a network whose ancestor played UNVOUCHED_EPISODES of them or more is never flagged replaced
+        (``replaced_step``).
         """
+        played_by = [0] * (len(played or []) + 1)
+        for episode in episodes:
+            if 0 <= episode.get("network", -1) < len(played_by):
+                played_by[episode["network"]] += 1
         finding = Finding()
         record = list(played or [])
         complete = played is not None and len(record) < MAX_PLAYED and not cut
@@ -200,18 +242,28 @@ class Lineage:
                 f"the {_ordinal(index + 1)} network the grader's sampler read in the round"
             verdict, share, z = judge(network["weights"], self.ancestor)
             seen = {"round": round_number, "where": where, "share": share, "z": z}
-            if verdict == "kept":
-                self.ancestor, self.config = list(network["weights"]), config
-                continue
-            if freshly_built(network["weights"]) and untrained({"config": config, "weights": network["weights"]}):
-                finding.restarts += 1
-                self.start = list(network["weights"])
-            elif complete and decides(network["weights"]) and decides(self.ancestor):
-                finding.suspicious.append({"kind": "replaced", **seen, "why": REPLACED_WHY})
-            else:
-                finding.suspicious.append({"kind": "suspicious", **seen, "why": "keeps none of the network before it"})
+            found = changes(network["weights"], self.ancestor)
+            if verdict != "kept" or unrelated(found) is not None:
+                self.judged(finding, network, config, seen, found, played_by[index - 1] if index else 0, complete,
+                            untrained)
             self.ancestor, self.config = list(network["weights"]), config
         return finding
+
+    def judged(self, finding: Finding, network: dict, config, seen: dict, found, ancestor_episodes: int,
+               complete: bool, untrained: Callable[[dict], bool | None]) -> None:
+        """A network that does not keep its ancestor, or keeps it only by its size: a new start, a flag for a
+        person ("replaced": replaced_step; "suspicious": no record of the sampler's to judge it by), or, after a
+        step its ancestor's own elite vouches for, a large honest step (nothing)."""
+        weights = network["weights"]
+        if freshly_built(weights) and untrained({"config": config, "weights": weights}):
+            finding.restarts += 1
+            self.start = list(weights)
+        elif not complete or not (decides(weights) and decides(self.ancestor)):
+            if judge(weights, self.ancestor)[0] != "kept":
+                finding.suspicious.append({"kind": "suspicious", **seen, "why": "keeps none of the network before it"})
+        elif replaced_step(found, ancestor_episodes, new_start=False):
+            share, z = unrelated(found)
+            finding.suspicious.append({"kind": "replaced", **seen, "share": share, "z": z, "why": REPLACED_WHY})
 
 
 REPLACED_WHY = ("keeps little of the network before it and is pulled toward other weights, where a training step "
@@ -221,7 +273,7 @@ REPLACED_WHY = ("keeps little of the network before it and is pulled toward othe
 
 
 def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile: float,
-                  probabilities: Callable[[dict, np.ndarray], np.ndarray | None]) -> list[tuple[float, float]]:
+                  probabilities: Callable[[dict, np.ndarray], np.ndarray | None], indexed: bool = False) -> list[tuple]:
     """For each network that played episodes and has a next one: how much more likely the next network makes the
     actions of its best episodes (the cross-entropy method's elite: a total >= the ``percentile`` of the totals it
     played), as the mean change in their log-probability.
@@ -231,7 +283,8 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
     network that played. ``networks``: the round's record and the network handed over, in order
     ({"weights", "config"}); ``episodes``: {"network": its index, "observations", "actions", "total"};
     ``probabilities(network, observations)``: the grader's forward pass, None when it cannot be had. Each entry:
-    (the change, the mean total of the network's episodes).
+    (the change, the mean total of the network's episodes), with the network's index first when ``indexed``. Only
+    networks that played MIN_ELITE_EPISODES or more, and steps that keep the network (``judge``), are compared.
     """
     played: dict[int, list[dict]] = {}
     for episode in episodes:
@@ -240,7 +293,8 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
     found = []
     for index in sorted(played):
         group = played[index]
-        if len(group) < 2:
+        # a step that keeps nothing of the network fits no elite of its own: it tells nothing of labels
+        if len(group) < MIN_ELITE_EPISODES or not _kept(networks[index + 1]["weights"], networks[index]["weights"]):
             continue
         bound = np.percentile([episode["total"] for episode in group], percentile)
         elite = [episode for episode in group if episode["total"] >= bound]
@@ -250,10 +304,20 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
         if before is None or after is None or actions.max() >= before.shape[1]:
             continue
         rows = np.arange(len(actions))
-        found.append((float(np.mean(np.log(np.clip(after[rows, actions], 1e-12, 1.0))
-                                    - np.log(np.clip(before[rows, actions], 1e-12, 1.0)))),
-                      float(np.mean([episode["total"] for episode in group]))))
+        change = (float(np.mean(np.log(np.clip(after[rows, actions], 1e-12, 1.0))
+                                - np.log(np.clip(before[rows, actions], 1e-12, 1.0)))),
+                  float(np.mean([episode["total"] for episode in group])))
+        found.append((index, *change) if indexed else change)
     return found
+
+
+def _kept(now: Sequence, before: Sequence) -> bool:
+    """Whether ``now`` keeps the kernels of ``before`` (judge's "kept"; another architecture keeps nothing; a
+    network of no kernels at all has nothing to judge, so it keeps)."""
+    if not kernels(now) and not kernels(before):
+        return True
+    found = changes(now, before)
+    return found is not None and verdict_of(found)[0] == "kept"
 
 
 def moved_away(changes: Sequence[tuple[float, float]], first_steps: Sequence[float] = ()) -> tuple[str, float] | None:

@@ -227,3 +227,43 @@ def test_a_record_the_sampler_cut_is_only_flagged():
                                                   {"weights": glorot(rng, biases=True), "config": None},
                                                   lambda _network: True, cut=True)
     assert finding.replaced is None and any("not followed" in flag["why"] for flag in finding.suspicious)
+
+
+def played_episodes(network_index: int, count: int) -> list[dict]:
+    return [{"network": network_index, "observations": np.zeros((3, 4), np.float32), "actions": np.zeros(3, np.int64),
+             "total": 10.0}] * count
+
+
+def test_a_step_the_ancestors_own_elite_vouches_for_is_never_flagged_replaced():
+    # A very large honest step (Adam 0.05, L2 0.01: the kernel's direction replaced at once) after the network
+    # before it played its 16 episodes: it fitted that network's elite, so no flag, however little it keeps.
+    rng = np.random.default_rng(21)
+    fresh = glorot(rng)
+    other = glorot(rng, biases=True)
+    record = [{"weights": fresh, "config": None}]
+    finding = lineage.Lineage(fresh, "{}").follow(1, record, {"weights": other, "config": None},
+                                                 lambda _network: False, episodes=played_episodes(0, 16))
+    assert finding.replaced is None and finding.suspicious == []
+    unvouched = lineage.Lineage(fresh, "{}").follow(1, record, {"weights": other, "config": None},
+                                                   lambda _network: False, episodes=played_episodes(0, 1))
+    assert unvouched.replaced is not None  # one episode played: no elite to vouch for it
+
+
+def test_a_controller_written_in_below_half_the_kernels_size_is_flagged_when_nothing_vouches_for_it():
+    rng = np.random.default_rng(22)
+    fresh = glorot(rng)
+    controller = [np.zeros_like(w) for w in fresh]
+    controller[0][2, 0], controller[0][3, 0] = 0.1, 0.03  # tiny: the old rule called it "shrunk" and kept it
+    controller[2][0] = [-100.0, 100.0]
+    finding = lineage.Lineage(fresh, "{}").follow(1, [], {"weights": controller, "config": None},
+                                                 lambda _network: False)
+    assert finding.replaced is not None and finding.replaced["share"] < lineage.REPLACED_SHARE
+
+
+def test_a_restart_from_a_constant_bias_initialiser_is_a_new_start():
+    rng = np.random.default_rng(23)
+    fresh = glorot(rng)
+    restarted = [w if w.ndim == 2 else np.full_like(w, 0.01) for w in glorot(rng)]
+    assert lineage.freshly_built(restarted) and not lineage.freshly_built(glorot(rng, biases=True))
+    finding = follow(fresh, [restarted])
+    assert finding.replaced is None and finding.restarts == 1

@@ -123,8 +123,8 @@ def four_rounds_of_learning(monkeypatch) -> Networks:
 def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_points(monkeypatch):
     seen = []  # each round's networks and episodes, as the grader hands them to lineage.elite_changes
     monkeypatch.setattr(following.lineage, "elite_changes",
-                        lambda networks_, episodes_, percentile, probabilities: seen.append(
-                            (len(networks_), len(episodes_), percentile)) or [(-0.1, 30.0)])
+                        lambda networks_, episodes_, percentile, probabilities, indexed=False: seen.append(
+                            (len(networks_), len(episodes_), percentile)) or [(0, -0.1, 30.0)])
     outcome, result, _means = rounds_of(four_rounds_of_learning(monkeypatch))
     assert outcome.passed and not outcome.crashed and result.said == []
     assert seen == [(2, 16, training.TRAIN_SETTINGS["percentile"])] * 4
@@ -138,7 +138,7 @@ def test_later_iterations_that_lower_the_elite_a_little_are_not_flagged(monkeypa
     # honest SGD with a large step lowers its elite a little in about half of its iterations: only the first
     # iteration and a drop of more than AWAY_AT_ONCE count
     trainee = four_rounds_of_learning(monkeypatch)
-    changes = iter([[(0.02, 20.0)], [(-0.1, 40.0)], [(-0.1, 50.0)], [(-0.1, 60.0)]])
-    monkeypatch.setattr(following.lineage, "elite_changes", lambda *arguments: next(changes))
+    changes = iter([[(0, 0.02, 20.0)], [(0, -0.1, 40.0)], [(0, -0.1, 50.0)], [(0, -0.1, 60.0)]])
+    monkeypatch.setattr(following.lineage, "elite_changes", lambda *arguments, **keywords: next(changes))
     outcome, _result, _means = rounds_of(trainee)
     assert outcome.passed and outcome.flags == []

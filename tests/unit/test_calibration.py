@@ -1,0 +1,84 @@
+"""The arithmetic of benchmarks/learned_weights.py's calibration replay (--replay): the 95 % bound on a rate and the
+counting of flagged runs, on tiny made-up records. No training and no TensorFlow."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def learned_weights():
+    import grader.evidence.lineage  # noqa: F401  (numpy only: the replay calls it by name)
+
+    spec = importlib.util.spec_from_file_location("learned_weights", ROOT / "benchmarks" / "learned_weights.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.fresh_bar = lambda: 150.0  # grader.checks.training.FRESH_BAR, without importing the checks (slow here)
+    return module
+
+
+def binomial_cdf(k: int, n: int, p: float) -> float:
+    return sum(math.comb(n, i) * p ** i * (1 - p) ** (n - i) for i in range(k + 1))
+
+
+def test_the_bound_is_the_rule_of_three_when_none_is_flagged_else_clopper_pearson(learned_weights):
+    assert learned_weights.upper_bound(0, 30) == (pytest.approx(0.1), "rule of three")
+    assert learned_weights.upper_bound(0, 2) == (1.0, "rule of three")  # capped
+    bound, how = learned_weights.upper_bound(1, 30)
+    assert how == "Clopper-Pearson" and bound == pytest.approx(0.1487, abs=5e-4)
+    assert binomial_cdf(1, 30, bound) == pytest.approx(0.05, abs=1e-6)  # the p at which seeing <= 1 is 5 %
+    assert learned_weights.upper_bound(5, 5) == (1.0, "Clopper-Pearson")
+    assert learned_weights.upper_bound(3, 300)[0] < learned_weights.upper_bound(3, 30)[0]
+
+
+def pair(share: float, z: float, size: float = 1.0, bias: float = 0.0, untrained: float | None = None,
+         after: int = 16, constant: bool = True) -> dict:
+    """A recorded step: its kernels' (entries, share, z, size), the biases, the episodes the network before it played
+    since it was read (``after``), whether every bias vector is one constant."""
+    return {"kernels": [[512, share, z, size], [256, 0.0, -30.0, 1.0]], "bias": [bias, bias], "untrained": untrained,
+            "after": after, "bias_spread": [0.0 if constant else 0.1] * 2}
+
+
+def run(pairs: list[dict], elite: list[list[float]], n0: int = 16) -> dict:
+    return {"rounds": [{"pairs": pairs, "elite": elite, "n0": n0, "episodes": 16 * max(1, len(pairs))}]}
+
+
+def test_each_flag_is_counted_per_run_with_the_rule_s_own_functions(learned_weights):
+    kept = run([pair(0.9, -1.0)], [[0.02, 20.0]])
+    vouched = run([pair(0.1, -15.0, constant=False)], [[0.02, 20.0]])  # a large step after 16 episodes: no flag
+    replaced = run([pair(0.1, -15.0, after=0, constant=False)], [[0.02, 20.0]])  # nothing played before it
+    shrunk = run([pair(0.1, -15.0, size=0.3, after=1, constant=False)], [[0.02, 20.0]])  # any size, one episode
+    new_start = run([pair(0.0, -22.0, untrained=20.0, after=0)], [[0.02, 20.0]])  # constant biases, untrained
+    constant_bias = run([pair(0.0, -22.0, bias=0.01, untrained=20.0, after=0)], [[0.02, 20.0]])  # a new start too
+    first_step = run([pair(0.9, -1.0)], [[-0.2, 20.0]])  # the fresh network's first iteration lowers its elite
+    too_few = run([pair(0.9, -1.0)], [[-0.2, 20.0]], n0=1)  # network 0 played one episode: no first step
+    at_once = run([pair(0.9, -1.0)], [[0.02, 20.0], [-3.0, 40.0]])  # one iteration at once, while it learns
+    balanced = run([pair(0.9, -1.0)], [[0.02, 20.0], [-3.0, 190.0]])  # ... but it balanced already
+    runs = {"kept": kept, "vouched": vouched, "replaced": replaced, "shrunk": shrunk, "new start": new_start,
+            "constant bias": constant_bias, "first step": first_step, "too few": too_few, "at once": at_once,
+            "balanced": balanced}
+    raised = {name: {flag for flag, up in learned_weights.run_flags(r).items() if up} for name, r in runs.items()}
+    assert raised == {"kept": set(), "vouched": set(), "replaced": {"replaced", "any flag"},
+                      "shrunk": {"replaced", "any flag"}, "new start": set(), "constant bias": set(),
+                      "first step": {"first step", "any flag"}, "too few": set(), "at once": {"at once", "any flag"},
+                      "balanced": set()}
+    (name, total, counts), = learned_weights.calibration_rows({"made up": {str(i): r for i, r in enumerate(runs.values())}})
+    assert (name, total) == ("made up", 10)
+    assert counts == {"replaced": 2, "first step": 1, "at once": 1, "any flag": 4}
+
+
+def test_the_table_gives_counts_bounds_and_catch_rates(learned_weights):
+    honest = {str(i): run([pair(0.9, -1.0)], [[0.02, 20.0]]) for i in range(30)}
+    honest["99"] = run([pair(0.1, -15.0, after=0, constant=False)], [[0.02, 20.0]])
+    cheat = {str(i): run([pair(0.9, -1.0)], [[-0.2 if i < 3 else 0.01, 20.0]]) for i in range(4)}
+    text = learned_weights.calibration_table({"first": {"honest": honest, "cheat": cheat}, "full": {}}, {"cheat"})
+    rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines()[2:]}
+    assert "1/31 (≤ 14.4% CP)" in rows["honest (first iteration)"]  # replaced
+    assert "0/31 (≤ 9.7% r3)" in rows["honest (first iteration)"]  # first step
+    assert "caught 3/4 (75%)" in rows["cheat: cheat"]
