@@ -188,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--file", default=STUDENT_FILE, help=f"the student's file it grades (default: {STUDENT_FILE})")
     return parser
 
+
 def main(argv: list[str], out, err, kit_files: Callable[[], dict[str, bytes]]) -> int:
     """``python -m grader actions ...``; ``kit_files`` gives the grader's sources (grader.hosting.packaging's)."""
     parser = build_parser()
