@@ -20,6 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from grader import registry
@@ -74,6 +75,10 @@ def run_autograder(entrypoint: Path, checkout: Path, environment: dict[str, str]
             "plot": plot.read_bytes()[:8] if plot.exists() else None}
 
 
+# CI time: Classroom 50's whole grade (30 s) and the Actions workflow's (26 s) are slow; their parts (the folder,
+# the install, result.json, the release body, the workflow's fields, its summary script run) are unit-tested
+# (tests/unit/test_classroom50.py, test_actions_workflow.py, test_markup.py). Run them with -m slow.
+@pytest.mark.slow
 def test_classroom50_grades_the_solution_the_template_and_a_crash_as_its_runner_runs_the_autograder(tmp_path):
     config = tmp_path / "classroom50"
     made = subprocess.run([sys.executable, "-m", "grader", "classroom50", "--classroom", "cartpole-class",
@@ -150,6 +155,7 @@ def run_step(step: dict, repository: Path, environment: dict[str, str]) -> subpr
     return subprocess.run(command, cwd=repository, env=environment, capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_the_actions_workflow_grades_once_reports_in_the_summary_and_goes_red_or_green(tmp_path):
     outcomes = {}
     for name, agent in (("template", TEMPLATE), ("solution", SOLUTION)):
