@@ -240,17 +240,17 @@ class Lineage:
             config = network.get("config") or config
             where = "the network handed over after the round" if index == len(record) else \
                 f"the {_ordinal(index + 1)} network the grader's sampler read in the round"
-            verdict, share, z = judge(network["weights"], self.ancestor)
+            found = changes(network["weights"], self.ancestor)  # once: judge's verdict and the replaced rule read it
+            verdict, share, z = ("none", None, None) if found is None else verdict_of(found)
             seen = {"round": round_number, "where": where, "share": share, "z": z}
-            found = changes(network["weights"], self.ancestor)
             if verdict != "kept" or unrelated(found) is not None:
-                self.judged(finding, network, config, seen, found, played_by[index - 1] if index else 0, complete,
-                            untrained)
+                self.judged(finding, network, config, seen, found, verdict,
+                            played_by[index - 1] if index else 0, complete, untrained)
             self.ancestor, self.config = list(network["weights"]), config
         return finding
 
-    def judged(self, finding: Finding, network: dict, config, seen: dict, found, ancestor_episodes: int,
-               complete: bool, untrained: Callable[[dict], bool | None]) -> None:
+    def judged(self, finding: Finding, network: dict, config, seen: dict, found, verdict: str,
+               ancestor_episodes: int, complete: bool, untrained: Callable[[dict], bool | None]) -> None:
         """A network that does not keep its ancestor, or keeps it only by its size: a new start, a flag for a
         person ("replaced": replaced_step; "suspicious": no record of the sampler's to judge it by), or, after a
         step its ancestor's own elite vouches for, a large honest step (nothing)."""
@@ -259,7 +259,7 @@ class Lineage:
             finding.restarts += 1
             self.start = list(weights)
         elif not complete or not (decides(weights) and decides(self.ancestor)):
-            if judge(weights, self.ancestor)[0] != "kept":
+            if verdict != "kept":
                 finding.suspicious.append({"kind": "suspicious", **seen, "why": "keeps none of the network before it"})
         elif replaced_step(found, ancestor_episodes, new_start=False):
             share, z = unrelated(found)

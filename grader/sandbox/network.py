@@ -32,15 +32,18 @@ import gymnasium as gym
 import numpy as np
 
 from grader.sandbox import containment as _containment, wire as _wire
-from grader.sandbox import network_bounds as _network_bounds, rebuild_server as _rebuild_server
+from grader.sandbox import network_bounds as _network_bounds, processes as _processes
+from grader.sandbox import rebuild_server as _rebuild_server
 from grader.sandbox import rebuild_process as _rebuild_process  # imported with the grader, before any child ran
 from kitcore import envs as _envs, policy as _policy
 from kitcore.envs import make_env
 from kitcore.policy import ACTIVATIONS, are_probability_rows, dense_pass, policy_of, sample_actions
 
-SERVER_MODULES = (_wire, _envs, _policy, *_containment.MODULES, _network_bounds, _rebuild_server, _rebuild_process)
+SERVER_MODULES = (_wire, _envs, _policy, *_containment.MODULES, _network_bounds, _processes, _rebuild_server,
+                  _rebuild_process)
 """What the rebuild process runs besides this module (which comes last), each after the modules it imports
-(containment's own modules, then the package; rebuild_process imports network_bounds and rebuild_server): their
+(containment's own modules, then the package; rebuild_process imports network_bounds, processes and
+rebuild_server): their
 sources are read once, when this module is imported (with the grader, before any child ran), and handed to it, so
 that it imports nothing from the kit's folder (grader.sandbox.rebuild_process)."""
 

@@ -48,6 +48,7 @@ import time
 from grader.sandbox import containment, rebuild_server, wire
 from grader.sandbox.network_bounds import (  # noqa: F401 - bounds_problem and its limits, read here as before
     MAX_CONFIG_CHARS, MAX_DIMENSION, MAX_LAYERS, MAX_OUTPUT, MAX_PARAMETERS, SIZE_KEYS, bounds_problem)
+from grader.sandbox.processes import resident_bytes
 from grader.sandbox.rebuild_server import BOOT, write_frame
 
 START_TIMEOUT = 120.0
@@ -75,12 +76,6 @@ def memory_limit() -> int:
     return min(int(os.environ.get("GRADER_MEMORY_LIMIT_MB", "4096")) * 1024 * 1024, 2 * 1024**3)
 
 
-def _resident(pid: int) -> int | None:
-    try:
-        with open(f"/proc/{pid}/statm", encoding="ascii") as handle:
-            return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-    except (OSError, ValueError, IndexError, AttributeError):
-        return None
 
 
 class ServerFailed(Exception):
@@ -172,7 +167,7 @@ class _Server:
             if self.closed:  # the grader is exiting: a start in the background ends now, and close() goes on
                 self.stop()
                 raise ServerFailed("the grader is exiting")
-            memory = _resident(self.process.pid)
+            memory = resident_bytes(self.process.pid)
             if memory is not None and memory > memory_limit():
                 self.stop()
                 raise ServerFailed(f"it needed more than {memory_limit() // 2**20:,} MB of memory")
