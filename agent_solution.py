@@ -139,8 +139,9 @@ class Agent:
             retrained or swapped-in model takes effect at once.
 
         Hint:
-            ``model.predict`` costs ~57 ms per call (it is made for big datasets);
-            ``model.predict_on_batch`` answers the same in ~0.6 ms. Cast the
+            ``model.predict`` is made for big datasets: ~57 ms per call on the
+            kit's test machine, where ``model.predict_on_batch`` answers the same
+            in ~0.6 ms (your machine's times differ, the ratio holds). Cast the
             probabilities to float64 and normalise them before ``np.random.choice``,
             or it may complain that they do not sum to 1.
         """

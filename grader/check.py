@@ -118,6 +118,9 @@ class Check:
     plays_network: bool = False
     """It plays the agent's network in the grader's rebuild process (``grader.sandbox.network``): the engine starts that
     process once a method it depends on passes its check, so its start overlaps the checks between."""
+    afterwards: Callable[[Result, dict[str, "Result"]], None] | None = None
+    """What it says once it is done, beside the results of the checks before it (train and solved: how they played,
+    beside what the get_action check found); the engine calls it before printing its block."""
 
 
 def time_limit(checks, budget: float) -> float:
@@ -176,6 +179,8 @@ ERRORS = Messages(
                         "{signature}"),
     fixed_signatures=hint("the contract's signatures are fixed: Agent(env) and the methods' arguments as in the "
                           "template"),
+    contract_signature=hint("the grader calls {method} by the contract's argument names, and yours has no "
+                            "{argument!r}: define it as {definition}"),
     loss_and_labels=hint("the loss and the labels do not match: sparse_categorical_crossentropy takes integer "
                          "labels (M,), categorical_crossentropy one-hot labels (M, actions); filter_episodes' "
                          "y_train must suit the model's loss"),
@@ -242,7 +247,7 @@ def explain_error(outcome, call_text: str, ctx: Context, method: str | None) -> 
             return said
     else:
         said = [ERRORS.raised(call=call_text, type=error.get("type", "an error"), message=message)]
-    own_call = call_hint(error)
+    own_call = call_hint(error) or signature_hint(message)
     found = next((found for needle, found in HINTS if needle in message), None)
     if own_call is not None:
         said.append(own_call)
@@ -277,6 +282,21 @@ def call_hint(error: dict) -> Said | None:
     if found is None or found.group(1) not in SIGNATURES or f"{found.group(1)}(" not in line:
         return None
     return ERRORS.call_arguments(line=line, method=found.group(1), signature=SIGNATURES[found.group(1)])
+
+
+_UNEXPECTED_NAME = re.compile(r"(\w+)\(\) got an unexpected keyword argument '(\w+)'")
+
+
+def signature_hint(message: str) -> Said | None:
+    """For a method of the contract defined with other argument names than the contract's (the grader calls
+    generate_model(num_input_dim=..., num_output_dim=...)): the contract's definition."""
+    found = _UNEXPECTED_NAME.search(message)
+    if found is None or found.group(1) not in SIGNATURES:
+        return None
+    call_text = SIGNATURES[found.group(1)]
+    arguments = call_text[call_text.index("(") + 1:call_text.index(")")]
+    definition = f"def {found.group(1)}(self, {arguments})"
+    return ERRORS.contract_signature(method=found.group(1), argument=found.group(2), definition=definition)
 
 
 CONTRACT_ATTRIBUTES = ("env", "observations", "actions", "model")

@@ -17,7 +17,7 @@ from typing import Callable
 
 from grader import engine, messages, plots, registry, seed
 from grader.hosting import actions, batch, classroom50, gradescope_defaults, packaging
-from grader.sandbox import containment, runner as sandbox
+from grader.sandbox import containment, runner as sandbox, users
 from grader.report import CannotWrite, gradescope, printable_everywhere, write_json
 from kitcore.arguments import positive
 
@@ -288,7 +288,11 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
         print(f"python -m grader: error: --containment required, and here "
               f"{contained['summary'][len('Containment: '):]}", file=err or sys.stderr)
         return 2
-    print(contained["summary"], file=out, flush=True)
+    # A student's report opens with one short line (and root's warning in one line); -v, the JSON and a TA's batch
+    # have the whole.
+    whole = arguments.verbose or in_batch_mode(arguments)
+    users.tell_warnings_whole(whole)
+    print(contained["summary"] if whole else contained["short"], file=out, flush=True)
     short = arguments.seed.warning()
     if short:
         print(f"grader: warning: {short}", file=err or sys.stderr, flush=True)

@@ -49,10 +49,15 @@ FILE = Messages(
     fix_gym=hint("gym is the slides' old package; write import gymnasium as gym (its maintained successor). The "
                  "student README's table \"Old gym (the slides) versus gymnasium (this kit)\" lists what else changed: "
                  "reset() returns (observation, info), step() returns five values."),
-    fix_unknown_module=hint("{name} is neither installed here nor beside your file. A helper module of your own "
-                            "({name}.py) must sit in the same folder as the file graded (the grader puts that folder "
-                            "on the path), or its code must go into the file; a package must be one the kit installs "
-                            "(gymnasium, keras with TensorFlow, numpy, matplotlib)."),
+    fix_unknown_module=hint("{name} is neither installed for the grader nor beside your file. A module of your "
+                            "own ({name}.py, or a folder {name}/ for a package of yours) must sit in the same folder "
+                            "as the file graded (the grader puts that folder on the path), or its code must go into "
+                            "the file. A package from the package index (pip install {name}) is not there when "
+                            "grading: the grader has the kit's packages only (gymnasium, keras with TensorFlow, "
+                            "numpy, matplotlib)."),
+    fix_index_package=hint("{name} is a package from the package index, and the grader has the kit's packages only "
+                           "(gymnasium, keras with TensorFlow, numpy, matplotlib): write the agent with those (the "
+                           "contract asks for nothing else), and keep {name} for your own experiments."),
     fix_main_guard=hint("put the code that runs the agent under if __name__ == \"__main__\":"),
     fix_no_keyboard=hint("there is no keyboard when grading; remove it."),
     fix_import_time=hint("put that under if __name__ == \"__main__\": so that importing the file runs nothing."),
@@ -87,11 +92,23 @@ class FileProblem:
         return result
 
 
+INDEX_PACKAGES = frozenset({
+    "scipy", "pandas", "sklearn", "torch", "torchvision", "jax", "flax", "tqdm", "seaborn", "plotly", "cv2", "PIL",
+    "pygame", "stable_baselines3", "sb3_contrib", "ray", "wandb", "tensorboardX", "keras_rl", "rl", "tf_agents",
+    "ale_py", "mujoco", "box2d", "Box2D", "pettingzoo", "minigrid", "IPython", "ipywidgets", "yaml", "numba"})
+"""Packages of the package index that students' agents import (module names): told so, never "a module of your
+own". Any ``gym_*`` module (gym_anytrading, gym_minigrid...) is one too."""
+
+
 def missing_module_fix(message: str) -> Said:
-    """The fix for 'No module named X': gym is the slides' package; anything else is neither installed nor a helper
-    beside the file."""
+    """The fix for 'No module named X': gym is the slides' package; a known package of the index is told so;
+    anything else may be either (a module of the student's own not beside the file, or a package not installed)."""
     name = message.split("No module named", 1)[-1].strip(" '\"").split(".")[0]
-    return FILE.fix_gym() if name == "gym" else FILE.fix_unknown_module(name=name)
+    if name == "gym":
+        return FILE.fix_gym()
+    if name in INDEX_PACKAGES or name.startswith("gym_"):
+        return FILE.fix_index_package(name=name)
+    return FILE.fix_unknown_module(name=name)
 
 
 def load_problem(load: dict) -> FileProblem | None:
@@ -256,6 +273,8 @@ def attempt(check: Check, context: Context, header: str, alongside: Alongside | 
         first = failing_before(context, check, result.facts.get("error"))
         if first:
             result.fail(first)
+    if check.afterwards is not None:
+        check.afterwards(result, context.results)
     return result
 
 

@@ -95,6 +95,14 @@ class Said:
         return ("Hint: " if self.kind == "hint" else "") + self.text
 
 
+def rounded(values, digits: int) -> list | float:
+    """Numbers as people read them in a message: rounded to ``digits`` decimals as float64, so that a float32
+    0.0055 shows as 0.0055, not 0.005499999970197678 (its float32 value widened)."""
+    import numpy as np  # here, so that a table of messages costs no NumPy import
+
+    return np.round(np.asarray(values, dtype=np.float64), digits).tolist()
+
+
 def hint(text: str) -> tuple[str, str]:
     """A table entry of kind hint: ``Messages("x", name=hint("..."))``."""
     return ("hint", text)

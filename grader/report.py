@@ -77,36 +77,42 @@ def summary_table(results: list[Result]) -> str:
     return "\n".join(rows)
 
 
-POINTS_AT = ("error.fix-first", "error.depends-on-failing")
-"""Messages that say a check fell short through another check's method: their points count for that one."""
+THROUGH = ("error.fix-first", "error.depends-on-failing")
+"""Messages that say a check fell short through another check's method (its ``check`` value): the next step is
+that one."""
 BLOCKERS = ("error.no-method",)
-"""A method that does not exist: what calls it cannot work either, so it comes before a lesser problem."""
+"""A method that does not exist: what calls it cannot work either, so it comes first."""
 MINOR = ("init.size-not-int", "init.numpy-int-arguments")
 """Right but not as the contract words it (numpy.int64 sizes): told in its check, never the next step while a
 problem of its check or another one is there."""
 
 
-def blocking_points(result: Result, results: list[Result]) -> float:
-    """The points ``result``'s check costs: its own, and those of the checks that fell short through its method."""
-    through = sum(other.max_score - other.score for other in results if other is not result and any(
-        said.id in POINTS_AT and said.values.get("check") == result.id for said in other.said))
-    return result.max_score - result.score + through
+def _minor_only(result: Result) -> bool:
+    problems = [said for said in result.said if said.kind == "problem"]
+    return bool(problems) and all(said.id in MINOR for said in problems)
+
+
+def failing_through(result: Result, results: list[Result]) -> Result | None:
+    """The earlier check ``result`` falls short through (it said "fix X first" of a check that fails here), or
+    None."""
+    failing = {other.id: other for other in results if not other.passed and other is not result}
+    named = [said.values.get("check") for said in result.said if said.id in THROUGH]
+    return next((failing[check_id] for check_id in named if check_id in failing), None)
 
 
 def next_step(results: list[Result]) -> str:
-    """One line: the blocker that costs most points (its own check's and those of the checks that fall short
-    through it), in report order among equals, a missing method before a lesser problem, with its hint, else
-    what went wrong (read by the id and kind of each message said, never by its words)."""
+    """One line: the first check in the template's TODO order (``results``' order, the report's) that falls short,
+    a missing method first and a minor point only when nothing else is left; where that check falls short only
+    through another one, that one, and the line says which checks fall short through it. Its hint, else its
+    problem (read by the id and kind of each message said, never by its words)."""
     short = [result for result in results if not result.passed]
     if not short:
         return "Next step: none, every check passed."
-
-    def minor_only(result: Result) -> bool:
-        return all(said.id in MINOR for said in result.said if said.kind == "problem") and any(
-            said.kind == "problem" for said in result.said)
-
-    chosen = min(short, key=lambda result: (-blocking_points(result, results), minor_only(result),
-                                            not result.has(*BLOCKERS), results.index(result)))
+    chosen = min(short, key=lambda result: (_minor_only(result), not result.has(*BLOCKERS), results.index(result)))
+    seen = {chosen.id}
+    while (earlier := failing_through(chosen, results)) is not None and earlier.id not in seen:
+        chosen = earlier
+        seen.add(chosen.id)
     major = [said for said in chosen.said if said.id not in MINOR] or chosen.said
     said = next((item for item in major if item.kind == "hint"), None) or next(
         (item for item in major if item.kind == "problem"), None)
@@ -115,7 +121,13 @@ def next_step(results: list[Result]) -> str:
     if len(text) > 200:  # whole sentences where they fit
         cut = text.rfind(". ", 0, 200)
         text = text[:cut + 1] if cut > 60 else text[:197] + "..."
-    return f"Next step: fix {chosen.id}: {text}"
+    behind = [result.id for result in short if result is not chosen and failing_through(result, results) is chosen]
+    also = f" ({_listed(behind)} {'fails' if len(behind) == 1 else 'fail'} through it too)" if behind else ""
+    return f"Next step: fix {chosen.id}: {text}{also}"
+
+
+def _listed(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
 def plain(value):

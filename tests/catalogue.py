@@ -14,11 +14,13 @@ Run it alone for the catch-rate report:  python -m tests.catalogue
 
 from __future__ import annotations
 
+import ast
 import concurrent.futures
 import dataclasses
 import io
 import json
 import os
+import re
 import sys
 import tempfile
 import time
@@ -26,6 +28,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTION = ROOT / "agent_solution.py"
+TEMPLATE = ROOT / "agent_template.py"
+TODO_ORDER = ("__init__", "generate_model", "get_action", "get_samples", "filter_episodes", "train")
+"""The template's methods with a TODO(student), in the order its docstring asks them to be filled in."""
 
 
 @dataclasses.dataclass
@@ -45,6 +50,12 @@ class Entry:
     is correct."""
     beside: dict[str, bytes] = dataclasses.field(default_factory=dict)
     """Files written beside the entry's file, by suffix (".npz": ENTRY.npz)."""
+    next_step: str | None = None
+    """How the report's last line, the next step, must begin (None: not asserted)."""
+    told: list[str] = dataclasses.field(default_factory=list)
+    """Message ids some check must say, lost or not (train's and solved's word on how they played, say)."""
+    unlike: list[str] = dataclasses.field(default_factory=list)
+    """Regular expressions the report must not match (a number as no person writes it)."""
 
     @property
     def correct(self) -> bool:
@@ -61,6 +72,32 @@ class Entry:
                 raise ValueError(f"catalogue entry {self.id}: the text to edit occurs {count} times: {old[:60]!r}")
             text = text.replace(old, new)
         return text
+
+
+def agent_members(text: str) -> tuple[dict[str, tuple[int, int]], list[tuple[str, int, int]]]:
+    """The Agent class's methods (name: first and last line, 1-based) and its annotated settings (name, lines)."""
+    agent = next(node for node in ast.parse(text).body if isinstance(node, ast.ClassDef) and node.name == "Agent")
+    methods = {node.name: (node.lineno, node.end_lineno) for node in agent.body if isinstance(node, ast.FunctionDef)}
+    settings = [(node.target.id, node.lineno, node.end_lineno) for node in agent.body
+                if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)]
+    return methods, settings
+
+
+def template_filled(count: int) -> str:
+    """The template as a student has it after filling in its first ``count`` TODO methods (TODO_ORDER): each of them
+    the solution's, with train the solution's settings the template lacks (its gradient steps)."""
+    template, solution = TEMPLATE.read_text(encoding="utf-8"), SOLUTION.read_text(encoding="utf-8")
+    lines, solution_lines = template.splitlines(keepends=True), solution.splitlines(keepends=True)
+    spans, settings = agent_members(template)
+    solution_spans, solution_settings = agent_members(solution)
+    known = {name for name, _first, _last in settings}
+    extra = [line for name, first, last in solution_settings if name not in known
+             for line in solution_lines[first - 1:last]]
+    for name in reversed(TODO_ORDER[:count]):  # from the bottom up, so that the lines above keep their numbers
+        first, last = spans[name]
+        solution_first, solution_last = solution_spans[name]
+        lines[first - 1:last] = (extra if name == "train" else []) + solution_lines[solution_first - 1:solution_last]
+    return "".join(lines)
 
 
 def check(*ids: str) -> list[str]:
@@ -371,9 +408,10 @@ MISTAKES: list[Entry] = [
           edits=[(PREDICT, "        row = np.asarray(self.model.predict_on_batch(batch))[0]\n"
                            "        return int(np.random.choice(self.actions, p=row.astype(np.float64) / row.sum()))\n"
                            + PREDICT)], said=['error.float32-probabilities']),
-    Entry("predict-per-step", check("get_action"), {"get_action"}, ["predict_on_batch", "ms per call"],
+    Entry("predict-per-step", check("get_action", "train"), {"get_action"}, ["predict_on_batch", "ms per call"],
           edits=[("self.model.predict_on_batch(batch)", "self.model.predict(batch, verbose=0)")],
-          said=['get_action.predict-on-batch']),
+          # train learns with the grader's sampler: its report says what the student's own run will cost
+          said=['get_action.predict-on-batch'], told=["training.sampler-get-action-slow"]),
     # -- get_samples ------------------------------------------------------
     Entry("old-gym-reset", check("get_samples"), {"get_samples"}, ["(observation, info)"],
           edits=[(GET_SAMPLES_RESET, GET_SAMPLES_RESET.replace("observation, _info = ", "observation = "))],
@@ -396,7 +434,7 @@ MISTAKES: list[Entry] = [
     Entry("stores-the-next-observation", check("get_samples"), {"get_samples"}, ["next one"],
           edits=[("                steps.append((observation, action))",
                   "                steps.append((next_observation, action))")],
-          said=['get_samples.next-observation']),
+          said=['get_samples.next-observation'], unlike=[r"\d\.\d{7,}"]),  # observations in round numbers
     Entry("range-100-loop", check("get_samples"), {"get_samples"}, ["to its end"],
           edits=[("            steps, total_reward = [], 0.0\n            while True:",
                   "            steps, total_reward = [], 0.0\n            for _t in range(100):")],
@@ -542,7 +580,7 @@ MISTAKES: list[Entry] = [
           said=["error.call-arguments"],
           edits=[(PLAY_STEP, PLAY_STEP.replace("self.get_action(observation)", "self.get_action()"))]),
     Entry("imports-a-helper-not-beside-the-file", check("init"), {"init"},
-          ["No module named 'model'", "neither installed here nor beside your file"], said=["file.not-graded"],
+          ["No module named 'model'", "neither installed for the grader nor beside your file"], said=["file.not-graded"],
           edits=[(IMPORTS, IMPORTS + "\nfrom model import build_network  # noqa: F401 - the student's own model.py")]),
     Entry("filter-returns-nothing-beside-a-failing-generate-model", check("generate_model", "filter_episodes", "train"),
           {"generate_model", "filter_episodes", "train"}, ["fix filter_episodes first"],
@@ -569,10 +607,42 @@ MISTAKES: list[Entry] = [
           source=SOLUTION.read_text(encoding="utf-8").replace("class Agent:", "class CartPoleAgent:")
           .replace("Agent(", "CartPoleAgent(").replace("Agent.", "CartPoleAgent.").replace("run(Agent,", "run(CartPoleAgent,"),
           said=['file.not-graded']),
+    # -- the words of the report ---------------------------------------------
+    Entry("imports-a-package-from-the-index", check("init"), {"init"}, ["scipy is a package from the package index"],
+          said=["file.not-graded"], edits=[(IMPORTS, IMPORTS + "\nimport scipy  # noqa: F401")]),
+    Entry("imports-its-own-package-not-beside-the-file", check("init"), {"init"},
+          ["a folder envs/ for a package of yours"], said=["file.not-graded"],
+          edits=[(IMPORTS, IMPORTS + "\nfrom envs.cartpole import CartPoleEnv  # noqa: F401")]),
+    # Charged once: init still earns its points (its check builds the agent around the failing generate_model).
+    Entry("generate-model-with-its-own-argument-names", check("init", "generate_model"), {"generate_model"},
+          ["define it as def generate_model(self, num_input_dim, num_output_dim)"],
+          said=["error.contract-signature"],
+          edits=[("    def generate_model(self, num_input_dim, num_output_dim):",
+                  "    def generate_model(self, input_size, output_size):\n"
+                  "        num_input_dim, num_output_dim = input_size, output_size")]),
+    Entry("get-samples-empty-stub", check("get_samples"), {"get_samples"}, ["not written yet"],
+          said=["get_samples.nothing-at-all"],
+          edits=[("    def get_samples(self, num_episodes):", "    def get_samples(self, num_episodes):\n"
+                                                          "        return [], []")]),
+    Entry("get-action-not-written-while-train-learns", check("get_action", "train"), {"get_action"},
+          ["not implemented yet"], told=["training.sampler-get-action-fails"], next_step="Next step: fix get_action:",
+          edits=[(PREDICT, '        raise NotImplementedError("Agent.get_action")\n' + PREDICT)]),
+    # -- the template filled in method by method, in its TODO order: the next step is always the next TODO ----
+    *[Entry(f"template-filled-to-{TODO_ORDER[count - 1] if count else 'nothing'}", [],
+            set(lose), next_step=f"Next step: fix {step}:", source=template_filled(count))
+      for count, (lose, step) in enumerate([
+          (("init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "solved"), "init"),
+          (("generate_model", "get_action", "get_samples", "filter_episodes", "train", "solved"), "generate_model"),
+          (("get_action", "get_samples", "filter_episodes", "train", "solved"), "get_action"),
+          (("get_samples", "filter_episodes", "train", "solved"), "get_samples"),
+          (("filter_episodes", "train", "solved"), "filter_episodes"),
+          (("train", "solved"), "train")])],
 ]
 
 CORRECT: list[Entry] = [
     Entry("the-solution-as-it-is", ["--quick"]),
+    Entry("template-filled-to-train", [], next_step="Next step: none, every check passed.",
+          told=["training.sampler-ok"], source=template_filled(len(TODO_ORDER))),
     Entry("one-hot-labels", ["--quick"],
           edits=[(LABELS, "        y_train = keras.utils.to_categorical(elite_actions, num_classes=self.actions)"),
                  (LOSS, 'loss="categorical_crossentropy"')]),
@@ -759,7 +829,8 @@ def verdict(entry: Entry, outcome: dict) -> list[str]:
             problems.append(f"a correct variant lost points on {sorted(lost)}")
         if flags and not entry.flags:
             problems.append(f"a correct variant was flagged for review: {sorted(flags)}")
-        return problems
+        return problems + told_and_shown(entry, outcome)
+    problems += told_and_shown(entry, outcome)
     missing = entry.lose - lost
     if missing:
         problems.append(f"no points lost on {sorted(missing)}")
@@ -775,6 +846,19 @@ def verdict(entry: Entry, outcome: dict) -> list[str]:
     for word in entry.words:
         if word not in messages:
             problems.append(f"the message of {sorted(entry.lose)} does not say {word!r}")
+    return problems
+
+
+def told_and_shown(entry: Entry, outcome: dict) -> list[str]:
+    """What is wrong with the report's next step, the messages it must say anywhere and what it must not show."""
+    problems = []
+    said_anywhere = {item["id"] for t in outcome["results"]["tests"] for item in t.get("extra_data", {}).get("said", [])}
+    problems += [f"no check said the message {message_id}" for message_id in entry.told if message_id not in said_anywhere]
+    output = outcome["output"]
+    step = " ".join(output[output.rfind("Next step:"):].split()) if "Next step:" in output else None
+    if entry.next_step is not None and (step is None or not step.startswith(entry.next_step)):
+        problems.append(f"the next step is {step!r}, expected it to begin {entry.next_step!r}")
+    problems += [f"the report shows {pattern!r}" for pattern in entry.unlike if re.search(pattern, output)]
     return problems
 
 

@@ -185,7 +185,7 @@ def test_the_actions_workflow_grades_once_reports_in_the_summary_and_goes_red_or
     assert f"Graded with seed {0x0123456}" in graded.stdout
     assert summary.startswith("## CartPole grade: 5/100")
     assert "| `play` | PASS | 5/5 |" in summary and "| `init` | FAIL | 0/10 |" in summary
-    assert "**Next step: fix " in summary and "```text" in summary  # the blocker that costs most points, named
+    assert "**Next step: fix init: " in summary and "```text" in summary  # the first TODO that fails, named
     assert json.loads((repository / "grade.json").read_text())["score"] == 5
     assert (repository / "grade-report.txt").exists() and not (repository / "learning-curve.png").exists()
     assert artifact["with"]["if-no-files-found"] == "warn"  # no picture for an agent that never trained

@@ -241,9 +241,9 @@ def test_a_file_that_cannot_be_imported_is_told_once_at_the_top_with_its_fix(run
     assert last_step(run).startswith("gym is the slides' old package")
 
 
-def test_the_report_ends_with_the_blocker_that_costs_most_points(run_grader):
-    run = run_grader(str(TEMPLATE), "--quick")  # generate_model's None costs its own points and train's
-    assert last_step(run).startswith("fix generate_model: ") and "not implemented yet" in last_step(run)
+def test_the_report_ends_with_the_first_todo_that_fails(run_grader):
+    run = run_grader(str(TEMPLATE), "--quick")  # the untouched template: its first TODO is __init__'s sizes
+    assert last_step(run).startswith("fix init: ") and "hard-coded" in last_step(run)
 
 
 def test_a_method_checked_alone_runs_without_init_only_when_init_fails_and_says_so(run_grader, tmp_path):

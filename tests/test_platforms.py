@@ -55,7 +55,9 @@ def test_a_notebook_gets_the_same_report_as_its_py_file(run_grader, tmp_path):
     assert [(t["name"], t["score"], t["output"]) for t in from_notebook.results["tests"]] == \
         [(t["name"], t["score"], t["output"]) for t in from_file.results["tests"]]
     note = next(line for line in from_notebook.output.splitlines() if "From the notebook" in line)
-    assert "skipped 7 top-level statements (training/playing) from cells 1, 3, 4" in note, note
+    # The set-up calls of the solution's head (os.environ.setdefault, warnings.filterwarnings) are kept, as the .py
+    # file runs them; the cells are numbered as the notebook shows them, the Markdown ones counted.
+    assert "left out 4 top-level statements that run code (training, playing, printing) in cells 5, 6" in note, note
 
 
 def test_a_broken_notebook_gets_a_clear_report(run_grader, tmp_path):
@@ -66,7 +68,7 @@ def test_a_broken_notebook_gets_a_clear_report(run_grader, tmp_path):
     bad_cell = tmp_path / "bad_cell.ipynb"
     bad_cell.write_text(notebook_of([("code", "import numpy"), ("code", "def broken(:\n    pass")]), encoding="utf-8")
     run = run_grader(str(bad_cell), "--check", "init")
-    assert "code cell 2 has a syntax error on line 1" in run.test("init")["output"]
+    assert "cell 2 has a syntax error on line 1" in run.test("init")["output"]
     no_agent = tmp_path / "no_agent.ipynb"
     no_agent.write_text(notebook_of([("code", "class MyAgent:\n    pass")]), encoding="utf-8")
     run = run_grader(str(no_agent), "--check", "init")

@@ -11,7 +11,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.sandbox.child import Child, operation, type_text
-from grader.messages import Messages, Said, hint
+from grader.messages import Messages, Said, hint, rounded
 
 MESSAGES = Messages(
     "filter_episodes",
@@ -194,8 +194,8 @@ def x_train_rows(filtered: Filtered) -> list[Said]:
     if np.allclose(x_train, expected, atol=ROW_TOLERANCE):
         return []
     row = int(np.argmax(np.abs(x_train - expected).max(axis=1) > ROW_TOLERANCE))
-    return [MESSAGES.x_train_row(call=filtered.call, row=row, returned=np.round(x_train[row], 4).tolist(),
-                                 expected=np.round(expected[row], 4).tolist())]
+    return [MESSAGES.x_train_row(call=filtered.call, row=row, returned=rounded(x_train[row], 4),
+                                 expected=rounded(expected[row], 4))]
 
 
 def labels_of(filtered: Filtered) -> np.ndarray | None:

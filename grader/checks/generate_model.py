@@ -8,7 +8,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.sandbox.child import Child, operation
-from grader.messages import Messages, Said, hint
+from grader.messages import Messages, Said, hint, rounded
 from kitcore.policy import are_probability_rows
 
 MODEL_SIZES = [(4, 2), (6, 3), (2, 3), (8, 5)]
@@ -87,7 +87,7 @@ def shape_problems(value: dict, what: str, num_inputs: int, num_actions: int) ->
         return [MESSAGES.input_shape(call=what, num_inputs=num_inputs, shape=tuple(value["input_shape"]))]
     outputs = np.asarray(value["outputs"])
     if not are_probability_rows(outputs):
-        return [MESSAGES.not_probabilities(call=what, sums=np.round(outputs.sum(axis=1)[:3], 3).tolist(),
+        return [MESSAGES.not_probabilities(call=what, sums=rounded(outputs.sum(axis=1)[:3], 3),
                                            minimum=outputs.min())]
     return []
 

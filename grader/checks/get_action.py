@@ -9,7 +9,7 @@ import numpy as np
 
 from grader.check import ERRORS, HINTS, Check, Context, Result, call, has_todo
 from grader.sandbox.child import Child, describe_action, describe_error, operation
-from grader.messages import Messages, Said, hint, note
+from grader.messages import Messages, Said, hint, note, rounded
 from grader.evidence.stats import hoeffding_tolerance
 from kitcore.policy import softmax
 
@@ -33,8 +33,9 @@ MESSAGES = Messages(
              "and solving CartPole needs tens of thousands of calls.",
     slow="get_action is correct but takes {milliseconds:.0f} ms per call (the limit is {limit:.0f} ms): solving "
          "CartPole needs tens of thousands of calls.",
-    predict_on_batch=hint("model.predict costs ~57 ms per call here; model.predict_on_batch(x) or model(x) answers "
-                          "in ~0.6-1.6 ms, about 100x faster."),
+    predict_on_batch=hint("model.predict is made for large batches and spends tens of milliseconds per call on "
+                          "one observation (57 ms on the kit's test machine); model.predict_on_batch(x) or model(x) "
+                          "answers in about a millisecond there, tens of times faster."),
     case_raised="{case}: get_action raised {type}: {message}",
     not_an_int="get_action returned {bad}; expected one int in range({num_actions}): return int(action).",
     out_of_range="get_action returned {action} with {num_actions} actions; expected an int in range({num_actions}).",
@@ -61,8 +62,8 @@ class Drawn:
 
     def comparison(self, tolerance: float) -> dict:
         """The values of COMPARISON."""
-        return {"case": self.case, "probabilities": np.round(self.probabilities, 3).tolist(),
-                "frequencies": np.round(self.frequencies, 3).tolist(), "calls": self.calls, "tolerance": tolerance}
+        return {"case": self.case, "probabilities": rounded(self.probabilities, 3),
+                "frequencies": rounded(self.frequencies, 3), "calls": self.calls, "tolerance": tolerance}
 
     def follows(self, tolerance: float) -> bool:
         """Every action's frequency within the tolerance of its probability."""
@@ -87,6 +88,7 @@ def check_get_action(ctx: Context, result: Result) -> None:
     value = outcome.value
     seconds = value["seconds_per_call"]
     milliseconds = seconds * 1000
+    result.facts["milliseconds_per_call"] = milliseconds  # train and solved tell what the student's own run costs
     if value.get("too_slow"):
         result.fail(MESSAGES.too_slow(milliseconds=milliseconds, budget=GET_ACTION_BUDGET), MESSAGES.predict_on_batch())
         return

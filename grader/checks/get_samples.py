@@ -10,7 +10,7 @@ import numpy as np
 
 from grader.check import Check, Context, Result, call
 from grader.sandbox.child import Child, ProxyEnv, describe_action, operation, type_text
-from grader.messages import Messages, Said, hint
+from grader.messages import Messages, Said, hint, rounded
 from grader.sandbox.recorded_env import RecordedEnv, add_env_problems
 from kitcore.envs import ENV_ID
 
@@ -36,6 +36,9 @@ MESSAGES = Messages(
     env_recorded="{call}: the env recorded: {problem}",
     nothing_played="{call}: nothing was played on self.env (no reset, no step): does get_samples use a global env "
                    "instead of self.env?",
+    nothing_at_all="{call}: returned {returned} without playing anything (no reset, no step, no get_action call): "
+                   "not written yet? Play the episodes on self.env, each action from self.get_action (play() shows "
+                   "the loop).",
     truncated_ignored="{call}: env.step() was called {count} times after an episode had ended: truncated is "
                       "ignored: end the episode when terminated or truncated.",
     steps_after_end="{call}: env.step() was called {count} times after an episode had ended: end the episode when "
@@ -152,8 +155,14 @@ def env_refusals(sampled: Sampled) -> list[Said]:
 
 
 def played_on_self_env(sampled: Sampled) -> list[Said]:
-    """self.env was reset at least once: the episodes were not played on another env."""
-    return [] if sampled.episodes else [MESSAGES.nothing_played(call=sampled.call)]
+    """self.env was reset at least once: the episodes were not played on another env (where get_action was asked
+    or episodes came back, that is the question; where nothing at all happened, the method is not written yet)."""
+    if sampled.episodes:
+        return []
+    if not sampled.asked and not sampled.returned.get("episodes"):
+        shown = "no episodes" if not sampled.returned.get("rewards") else "rewards but no episodes"
+        return [MESSAGES.nothing_at_all(call=sampled.call, returned=shown)]
+    return [MESSAGES.nothing_played(call=sampled.call)]
 
 
 def steps_after_end(sampled: Sampled) -> list[Said]:
@@ -227,8 +236,8 @@ def step_matches(what: str, episode: dict, number: int, step_number: int, observ
         return [MESSAGES.action_not_an_int(**where, type=action["bad"])]
     shown = episode["observations"][step_number - 1]
     if not same_observation(observation, shown):
-        said = [MESSAGES.wrong_observation(**where, returned=np.round(observation, 4).tolist(),
-                                           shown=np.round(shown, 4).tolist())]
+        said = [MESSAGES.wrong_observation(**where, returned=rounded(observation, 4),
+                                           shown=rounded(shown, 4))]
         if same_observation(observation, episode["observations"][step_number]):
             said.append(MESSAGES.next_observation())
         return said

@@ -176,5 +176,5 @@ def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budg
 
 CHECK = Check("solved", 25, "after training, the evaluation episodes on the grader's envs average >= 195", "train",
               check_solved, operations=trainee.OPERATIONS, slow=True, precondition=not_attempted,
-              depends_on=(*TRAINING_NEEDS, train.CHECK.method), plays_network=True, training_time=None,
+              depends_on=(*TRAINING_NEEDS, train.CHECK.method), plays_network=True, afterwards=training.how_played, training_time=None,
               messages=MESSAGES)

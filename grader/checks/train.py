@@ -97,5 +97,5 @@ def not_attempted(ctx: Context) -> Said | None:
 
 
 CHECK = Check("train", 10, "a short training clearly beats random actions on the grader's episodes", "train", check_train,
-              operations=trainee.OPERATIONS, depends_on=TRAINING_NEEDS, plays_network=True,
+              operations=trainee.OPERATIONS, depends_on=TRAINING_NEEDS, plays_network=True, afterwards=training.how_played,
               precondition=not_attempted, training_time=TRAIN_TIME_LIMIT, messages=MESSAGES)

@@ -88,11 +88,47 @@ MESSAGES = Messages(
                     "self.model: {refusal}.",
     play_failed="playing {during} with self.model: {error}",
     play_out_of_time="playing {during} with self.model: {error}",
+    # how the check played (how_played): the grader's sampler stands in for get_action while train() runs
+    sampler_ok=note("Played with the grader's sampler (each action drawn from self.model's probabilities), not "
+                    "your get_action, which passes its own check: your own run plays the same way."),
+    sampler_get_action_fails=note("Played with the grader's sampler (each action drawn from self.model's "
+                                  "probabilities), not your get_action, which fails its own check (above): your own "
+                                  "run calls get_action at every step and will not play like this until it is fixed."),
+    sampler_get_action_slow=note("Played with the grader's sampler, not your get_action, which takes "
+                                 "{milliseconds:.0f} ms per call (see its check): your own run calls it at every "
+                                 "step, so one 200-step episode takes about {episode:.0f} s there, and learning "
+                                 "CartPole plays hundreds of episodes."),
+    sampler_get_action_unchecked=note("Played with the grader's sampler (each action drawn from self.model's "
+                                      "probabilities), not your get_action, which this run did not check (add "
+                                      "--check get_action to see whether your own run will play the same way)."),
 )
 """What training in rounds and the grader's episodes can say, for the train and solved checks alike."""
 DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.grader_rewritten.id, MESSAGES.model_not_implemented.id, MESSAGES.not_a_model.id,
                  MESSAGES.not_built.id, MESSAGES.round_out_of_time.id, MESSAGES.play_out_of_time.id)
 """Training's messages that say train() never ran to its end (with grader.check.DID_NOT_RUN: solved reads them)."""
+
+
+SLOW_GET_ACTION_MS = 20.0
+"""Milliseconds per get_action call from which the student's own run is told what it costs (the get_action check's
+own limit, get_action.SLOW_CALL)."""
+
+
+def how_played(result: Result, results: dict[str, Result]) -> None:
+    """One line in train's and solved's report where they trained: their actions were the grader's sampler's, not
+    get_action's, and what that means for the student's own run, from what the get_action check found."""
+    if not result.facts.get("training_curve"):
+        return  # nothing was played by train(): nothing to say about how
+    get_action = results.get("get_action")
+    milliseconds = get_action.facts.get("milliseconds_per_call") if get_action is not None else None
+    if get_action is None:
+        said = MESSAGES.sampler_get_action_unchecked()
+    elif milliseconds is not None and milliseconds >= SLOW_GET_ACTION_MS:
+        said = MESSAGES.sampler_get_action_slow(milliseconds=milliseconds, episode=milliseconds * 200 / 1000)
+    elif not get_action.passed:
+        said = MESSAGES.sampler_get_action_fails()
+    else:
+        said = MESSAGES.sampler_ok()
+    result.fail(said)
 
 
 def check_train_return(returned: dict, settings: dict) -> Said | None:

@@ -400,10 +400,14 @@ def write_csv(path: str, rows: list[dict], checks) -> None:
 
 
 def summary(rows: list[dict], checks) -> str:
+    """The class's table: one row per submission, one column per check, each column as wide as its whole id."""
     width = max([len("name")] + [len(r["name"]) for r in rows]) + 2
-    header = f"{'name':<{width}}{'total':>7}" + "".join(f"{c.id[:8]:>10}" for c in checks) + f"{'seconds':>9}"
+    columns = [max(len(c.id), 4) + 2 for c in checks]
+    header = f"{'name':<{width}}{'total':>7}" + "".join(f"{c.id:>{w}}" for c, w in zip(checks, columns)) + \
+        f"{'seconds':>9}"
     lines = [header, "-" * len(header)]
     for row in rows:
         lines.append(f"{row['name']:<{width}}{row['total']:>7g}"
-                     + "".join(f"{row['points'].get(c.id, 0):>10g}" for c in checks) + f"{row['seconds']:>9.0f}")
+                     + "".join(f"{row['points'].get(c.id, 0):>{w}g}" for c, w in zip(checks, columns))
+                     + f"{row['seconds']:>9.0f}")
     return "\n".join(lines)

@@ -27,6 +27,14 @@ def runs_as_root() -> bool:
 
 
 _WARNED: list[str] = []
+WHOLE_WARNING = [True]
+"""Whether the warning below is told whole (a TA's batch, -v) or in one short line (a student's report):
+``tell_warnings_whole``."""
+
+
+def tell_warnings_whole(whole: bool) -> None:
+    """Tell root's warning whole (True) or in one short line (False, a student's report without -v)."""
+    WHOLE_WARNING[0] = whole
 
 
 def root_stays() -> bool:
@@ -36,6 +44,10 @@ def root_stays() -> bool:
         return False
     if not _WARNED:
         _WARNED.append(unreadable)
+        if not WHOLE_WARNING[0]:
+            print("grader: warning: running as root with a Python other users cannot read: the submission runs as "
+                  "root's user id, without root's capabilities (-v says more).", file=sys.stderr, flush=True)
+            return True
         print(f"grader: warning: running as root, and {unreadable} cannot be read by other users, so the "
               "submissions' code runs as root's user id too (in a user namespace, with none of root's "
               "capabilities, where the kernel allows it: see the containment line of the report); install Python "

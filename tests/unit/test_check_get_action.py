@@ -96,8 +96,10 @@ def test_a_get_action_too_slow_to_test_is_told_its_speed():
     assert result.score == 0
     assert result.lines == ("get_action takes 100 ms per call: too slow to test its frequencies in 40 s, and solving "
                             "CartPole needs tens of thousands of calls.",
-                            "Hint: model.predict costs ~57 ms per call here; model.predict_on_batch(x) or model(x) "
-                            "answers in ~0.6-1.6 ms, about 100x faster.")
+                            "Hint: model.predict is made for large batches and spends tens of milliseconds per "
+                            "call on one observation (57 ms on the kit's test machine); model.predict_on_batch(x) or "
+                            "model(x) answers in about a millisecond there, tens of times faster.")
+    assert result.facts["milliseconds_per_call"] == 100  # train and solved tell the student's own run what it costs
 
 
 def test_an_action_that_is_not_an_int_is_told_without_frequencies():

@@ -110,3 +110,28 @@ def test_a_model_that_cannot_be_trained_is_generate_models_problem_never_a_grade
         assert "not implemented yet" in result.lines[0] and "NotAKerasModel" not in result.lines[0]
     from grader.checks import solved
     assert solved.not_attempted(fake_context(results={"train": result})).id == "solved.train-does-not-run"
+
+
+@pytest.mark.parametrize("get_action, said", [
+    (None, "training.sampler-get-action-unchecked"),
+    (Result("get_action", 10, score=10, facts={"milliseconds_per_call": 0.9}), "training.sampler-ok"),
+    (Result("get_action", 10, facts={"milliseconds_per_call": 0.9}), "training.sampler-get-action-fails"),
+    (Result("get_action", 10, score=6, facts={"milliseconds_per_call": 157.0}), "training.sampler-get-action-slow"),
+    (Result("get_action", 10), "training.sampler-get-action-fails"),  # it raised: no time measured
+], ids=["unchecked", "ok", "fails", "slow", "raised"])
+def test_train_and_solved_say_they_played_with_the_graders_sampler_and_what_the_students_own_run_will_do(
+        get_action, said):
+    from grader.checks import solved, training
+
+    results = {} if get_action is None else {"get_action": get_action}
+    for check in (train.CHECK, solved.CHECK):
+        result = Result(check.id, check.points, score=check.points, facts={"training_curve": {"iterations": [5]}})
+        check.afterwards(result, results)
+        assert [item.id for item in result.said] == [said]
+        assert "grader's sampler" in result.lines[0]
+    slow = Result("train", 10, facts={"training_curve": {"iterations": [5]}})
+    training.how_played(slow, {"get_action": Result("get_action", 10, score=6, facts={"milliseconds_per_call": 157.0})})
+    assert "157 ms per call" in slow.lines[0] and "about 31 s there" in slow.lines[0]
+    untrained = Result("train", 10)  # not attempted, or nothing played: nothing said about how it played
+    training.how_played(untrained, results)
+    assert untrained.said == []

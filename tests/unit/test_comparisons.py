@@ -95,9 +95,17 @@ def test_an_episode_cut_short_is_not_played_to_its_end():
 
 def test_nothing_played_on_self_env_points_at_a_global_env():
     recorded = RecordedEnv("CartPole-v0", seed=5)
-    problems = compare_samples({"returned": describe_samples(([], [])), "asked": []}, recorded, 2, CALL)
+    asked = [{"observation": np.zeros(4, dtype=np.float32), "action": 0}]  # get_action asked, on another env
+    problems = compare_samples({"returned": describe_samples(([], [])), "asked": asked}, recorded, 2, CALL)
     assert [said.id for said in problems] == ["get_samples.nothing-played"]
     assert "global env instead of self.env" in problems[0].text
+
+
+def test_an_empty_stub_is_told_it_is_not_written_yet_not_asked_about_a_global_env():
+    recorded = RecordedEnv("CartPole-v0", seed=5)
+    problems = compare_samples({"returned": describe_samples(([], [])), "asked": []}, recorded, 2, CALL)
+    assert [said.id for said in problems] == ["get_samples.nothing-at-all"]
+    assert "returned no episodes without playing anything" in problems[0].text and "global" not in problems[0].text
 
 
 def test_what_the_env_refused_is_said_even_when_the_student_went_on():

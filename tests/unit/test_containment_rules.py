@@ -96,6 +96,11 @@ def test_the_header_names_what_is_not_contained_and_off_and_other_systems_say_so
     assert shared["summary"].startswith("Containment: partial: NOT contained: shared memory between grades;")
     assert containment.summary(full, False, "off")["summary"].startswith("Containment: off")
     assert full["contained"]["files"] == "Landlock ABI 7"
+    # A student's report has one short line; what is not contained is still named in it.
+    assert full["short"] == "Containment: on (-v says what is contained and how)."
+    assert shared["short"] == "Containment: partial: NOT contained: shared memory between grades (-v says what is " \
+                              "contained and how)."
+    assert containment.summary(full, False, "off")["short"] == "Containment: off (--containment off)."
 
 
 def test_roots_user_id_is_limited_in_processes_only_by_a_pids_cgroup_that_landlock_keeps_it_in():

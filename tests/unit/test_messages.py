@@ -61,8 +61,11 @@ def test_an_error_inside_a_method_that_fails_its_own_check_says_fix_that_first()
 @pytest.mark.parametrize("message, words", [
     ("No module named 'gym'", "write import gymnasium as gym"),
     ("No module named 'gym.wrappers'", "write import gymnasium as gym"),
-    ("No module named 'model'", "model is neither installed here nor beside your file"),
-], ids=["gym", "gym-submodule", "other"])
+    ("No module named 'model'", "model is neither installed for the grader nor beside your file"),
+    ("No module named 'scipy'", "scipy is a package from the package index"),
+    ("No module named 'gym_anytrading.envs'", "gym_anytrading is a package from the package index"),
+    ("No module named 'envs.cartpole'", "a folder envs/ for a package of yours"),
+], ids=["gym", "gym-submodule", "other", "index-package", "gym-family-package", "package-folder"])
 def test_a_missing_module_is_told_once_with_its_fix(message, words):
     problem = load_problem({"error": {"type": "ModuleNotFoundError", "message": message, "kind": "error",
                                       "traceback": '  File "a.py", line 3, in <module>\n    import gym\n'}})
@@ -126,7 +129,7 @@ def test_fix_first_points_at_the_method_in_whose_frame_or_on_whose_line_the_fail
     assert "fix generate_model first" in failing_before(context(**failing), train.CHECK, {}).text  # no traceback
 
 
-def test_the_next_step_is_the_blocker_that_costs_most_points_never_a_minor_point_first():
+def test_the_next_step_is_the_first_check_in_todo_order_a_missing_method_first_never_a_minor_point_first():
     from grader.check import ERRORS
     from grader.checks import init
 
@@ -138,14 +141,43 @@ def test_the_next_step_is_the_blocker_that_costs_most_points_never_a_minor_point
                                                                   suggestion=" Did you name it get_model?"))]
     step = next_step(results)
     assert step.startswith("Next step: fix generate_model: Agent has no method generate_model") and "expected" not in step
-    # Points decide: a check that others fall short through costs theirs too.
+    # The template's order decides, not the points a check blocks: get_action's TODO comes before filter_episodes'.
     results = [Result("get_action", 10).fail(SOME.problem(n=1)), Result("filter_episodes", 15).fail(SOME.problem(n=2)),
                Result("train", 10).fail(ERRORS.depends_on_failing(method="filter_episodes", check="filter_episodes",
-                                                                  this="train"))]
-    assert next_step(results) == "Next step: fix filter_episodes: get_action returned 2"
+                                                                  this="train")),
+               Result("solved", 25).fail(ERRORS.depends_on_failing(method="filter_episodes", check="filter_episodes",
+                                                                   this="solved"))]
+    assert next_step(results) == "Next step: fix get_action: get_action returned 1"
+    results[0].score = 10
+    assert next_step(results) == ("Next step: fix filter_episodes: get_action returned 2 (train and solved fail "
+                                  "through it too)")
+    # A check that falls short only through another one's method sends the student to that one, and says so.
+    results = [Result("init", 10).fail(ERRORS.depends_on_failing(method="generate_model", check="generate_model",
+                                                                 this="__init__")),
+               Result("generate_model", 10).fail(SOME.problem(n=3))]
+    assert next_step(results) == "Next step: fix generate_model: get_action returned 3 (init fails through it too)"
     # Alone, a minor point is still the next step, never hidden.
     minor = init.MESSAGES.size_not_int(env_id="CartPole-v0", observations=4, actions=2, name="actions",
                                        type="numpy.int64", got=2, expected=2, source="int(env.action_space.n)")
     assert next_step([Result("init", 10).fail(minor)]) == ("Next step: fix init: For CartPole-v0 (4 observations, 2 "
                                                            "actions): self.actions is a numpy.int64, expected a plain "
                                                            "int: int(env.action_space.n).")
+
+
+def test_numbers_in_messages_are_rounded_for_people_not_widened_from_float32():
+    import numpy as np
+
+    from grader.messages import rounded
+
+    assert rounded(np.array([0.0055, -0.01234567], dtype=np.float32), 4) == [0.0055, -0.0123]
+    assert str(rounded(np.float32(0.0055), 4)) == "0.0055"
+
+
+def test_a_method_with_other_argument_names_than_the_contracts_is_told_the_contracts_definition():
+    from grader.check import signature_hint
+
+    said = signature_hint("Agent.generate_model() got an unexpected keyword argument 'num_input_dim'")
+    assert said.id == "error.contract-signature"
+    assert said.text == ("the grader calls generate_model by the contract's argument names, and yours has no "
+                         "'num_input_dim': define it as def generate_model(self, num_input_dim, num_output_dim)")
+    assert signature_hint("helper() got an unexpected keyword argument 'x'") is None  # not the contract's method

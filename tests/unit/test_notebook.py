@@ -26,7 +26,8 @@ def test_definitions_are_kept_and_calls_are_left_out(tmp_path):
     source, note = notebook.convert(path)
     assert "import numpy as np" in source and "SIZE = 4" in source and "class Agent:" in source
     assert "train(" not in source and "print" not in source
-    assert note == "skipped 3 top-level statements (training/playing) from cells 3, 4"
+    assert note == ("left out 3 top-level statements that run code (training, playing, printing) in cells 4, 5 "
+                    "(cells counted from the top, Markdown ones too)")
     compile(source, "converted.py", "exec")
 
 
@@ -49,7 +50,7 @@ def test_a_decorated_function_keeps_its_decorator(tmp_path):
 @pytest.mark.parametrize("content, message", [
     ("{ not json", "is not a readable notebook"),
     ('{"cells": 3}', "has no list of cells"),
-    (json.dumps({"cells": [{"cell_type": "code", "source": "def broken(:\n"}]}), "code cell 1 has a syntax error on line 1"),
+    (json.dumps({"cells": [{"cell_type": "code", "source": "def broken(:\n"}]}), "cell 1 has a syntax error on line 1"),
 ], ids=["not-json", "no-cells", "syntax-error"])
 def test_an_unreadable_notebook_says_why(tmp_path, content, message):
     path = tmp_path / "broken.ipynb"
@@ -67,5 +68,20 @@ def test_a_utf8_bom_is_read(tmp_path):
 
 def test_a_cell_nested_too_deeply_for_python_is_the_notebooks_problem_not_a_traceback(tmp_path):
     path = write_notebook(tmp_path / "deep.ipynb", [("code", "x = a" + ".b" * 20_000 + "\n")])
-    with pytest.raises(notebook.NotebookError, match="code cell 1 is nested too deeply"):
+    with pytest.raises(notebook.NotebookError, match="cell 1 is nested too deeply"):
         notebook.convert(str(path))
+
+
+def test_set_up_calls_are_kept_and_cells_are_counted_as_the_notebook_shows_them(tmp_path):
+    path = write_notebook(tmp_path / "setup.ipynb", [
+        ("markdown", "# My agent"),
+        ("code", 'import os, warnings\nimport numpy as np\nos.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")\n'
+                 'os.environ["KERAS_BACKEND"] = "tensorflow"\nwarnings.filterwarnings("ignore")\nnp.random.seed(0)\n'),
+        ("markdown", "## Training"),
+        ("code", "print(np.zeros(3))\nos.environ.setdefault('X', str(np.zeros(2)))\n"),
+    ])
+    source, note = notebook.convert(path)
+    assert 'os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")' in source and "np.random.seed(0)" in source
+    assert 'os.environ["KERAS_BACKEND"]' in source and 'warnings.filterwarnings("ignore")' in source
+    assert "print(" not in source and "str(np.zeros(2))" not in source  # a call in its arguments runs code
+    assert note.startswith("left out 2 top-level statements that run code (training, playing, printing) in cell 4 ")

@@ -159,7 +159,15 @@ def summary(features: Features, own_uid: bool, chosen: str, root_id: bool = Fals
     else:
         line = (f"Containment: partial: NOT contained: {', '.join(PART_NAMES[name] for name in missing)}"
                 + (f"; contained: {described}" if described else "") + ".")
-    return {"mode": chosen, "summary": line, "contained": {name: found[name] for name in contained},
+    if chosen == "off":
+        short = "Containment: off (--containment off)."
+    elif not linux:
+        short = f"Containment: none on {platform.system() or sys.platform} (only time and memory are limited)."
+    else:
+        short = ("Containment: on" if not missing else
+                 f"Containment: partial: NOT contained: {', '.join(PART_NAMES[name] for name in missing)}") + \
+            " (-v says what is contained and how)."
+    return {"mode": chosen, "summary": line, "short": short, "contained": {name: found[name] for name in contained},
             "not_contained": missing, "landlock_abi": features.get("landlock", 0),
             "namespaces": bool(features.get("namespaces")), "seccomp": bool(features.get("seccomp")),
             "own_user_id": own_uid, "pids_cgroup": bool(pids_cgroup and root_id)}
