@@ -67,19 +67,22 @@ def agent_settings(agent_class: type) -> dict[str, int | float]:
             if not name.startswith("_") and type(getattr(agent_class, name, None)) in (int, float)}
 
 
-positive_int = positive(int, "a positive integer")
-"""A count: a whole number of at least 1 (argparse says "invalid positive_int value" of what is no integer)."""
+positive_int = positive(int, "a positive integer", refuse_unreadable=True)
+"""A count: a whole number of at least 1 ("must be a positive integer, got TEXT" for anything else)."""
 
 
 def percentile_value(text: str) -> float:
-    value = float(text)
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
     if not 0.0 <= value <= 100.0:
-        raise argparse.ArgumentTypeError(f"must be between 0 and 100, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a number between 0 and 100, got {text}")
     return value
 
 
-positive_float = positive(float, "a positive number")
-"""A positive, finite number (argparse says "invalid positive_float value" of what is no number)."""
+positive_float = positive(float, "a positive number", refuse_unreadable=True)
+"""A positive, finite number ("must be a positive number, got TEXT" for anything else)."""
 
 
 FLAG_TYPES = {

@@ -188,12 +188,14 @@ def test_other_envs_run(env_id, tmp_path, monkeypatch, capsys):
 
 @pytest.mark.parametrize("arguments, message", [
     (["--episodes", "0"], "--episodes: must be a positive integer"),
-    (["--percentile", "120"], "--percentile: must be between 0 and 100"),
+    (["--percentile", "120"], "--percentile: must be a number between 0 and 100"),
     (["--env", "NoSuchEnv-v9"], "--env: unknown gymnasium env id"),
     (["--env", "Pendulum-v1"], "the agent needs Discrete"),
-    (["--hidden-units", "many"], "--hidden-units: invalid positive_int value"),
+    (["--hidden-units", "many"], "--hidden-units: must be a positive integer, got many"),
+    (["--percentile", "abc"], "--percentile: must be a number between 0 and 100, got abc"),
     (["--gradient-steps", "0"], "--gradient-steps: must be a positive integer"),
-], ids=["episodes", "percentile", "unknown-env", "continuous-env", "not-a-number", "agent-setting"])
+], ids=["episodes", "percentile", "unknown-env", "continuous-env", "not-a-number", "percentile-not-a-number",
+        "agent-setting"])
 def test_bad_flags_get_a_one_line_error(arguments, message):
     # In this process (the command line is the same code); one flag also in a process of its own, below.
     code, error_lines, stderr = lecturer_error(*arguments)

@@ -195,7 +195,7 @@ def _short_name(text: str) -> str:
     return text
 
 
-budget_seconds = positive(float, "a positive number of seconds", finite=False, name="_positive", echo=False)
+budget_seconds = positive(float, "a positive number of seconds", finite=False, refuse_unreadable=True)
 """A budget: more than 0 seconds (each command's budget_refusal says when it is too long for its job)."""
 
 

@@ -81,6 +81,9 @@ def test_the_default_budget_fits_the_15_minute_job_and_a_longer_one_is_refused_w
     run = write(run_grader, tmp_path, "--budget", str(largest + 1))
     assert run.code == 2 and f"at most {largest:g} s" in run.errors
     assert not (tmp_path / "config").exists()
+    for text in ("abc", "-1"):  # no number, or none above 0: one line in words, never "invalid _positive value"
+        run = write(run_grader, tmp_path, "--budget", text)
+        assert run.code == 2 and f"--budget: must be a positive number of seconds, got {text}" in run.errors
 
 
 @pytest.mark.parametrize("arguments", [["--classroom", "Bad_Name"], ["--assignment", "x"],
