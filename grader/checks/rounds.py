@@ -130,6 +130,16 @@ class RoundsRecord:
         self.best_checkup = {"mean": checked.mean, "round": round_number, "iterations": self.iterations,
                              "network": network}
 
+    def clocked(self, seconds: float, network: dict | None, agent: int) -> None:
+        """A round's check-up done ``seconds`` into the training, with the network it played (as exported): when,
+        after how many of the grader's iterations, and the optimizer's step count then, for the class report's
+        designs (grader.evidence.design); the network's configuration is kept as the design the grader read."""
+        steps = network.get("optimizer_steps") if network else None
+        self.curve.setdefault("rounds", []).append({"iteration": len(self.curve["iterations"]), "agent": agent,
+                                                    "seconds": round(seconds, 2), "optimizer_steps": steps})
+        if network and network.get("config"):
+            self.curve["network_config"] = network["config"]
+
     def count_stall(self, returns: list[float]) -> None:
         """A round whose training episodes average no better than the best before is one more stalled round."""
         if not returns:  # a train() that played none on self.env tells nothing of a stall (get_samples says more)
@@ -254,6 +264,7 @@ class TrainingRounds:
             return False
         self.passed = checked.passed
         self.record.checked(round_number, checked, self.ctx.networks.get(("last", self.handle)))
+        self.record.clocked(self.elapsed(), self.ctx.networks.get(("last", self.handle)), 2 if self.restarted else 1)
         round_mean = float(np.mean(returns)) if returns else 0.0
         shape = sparkline([mean for mean, _bound in points], self.record.curve["top"]) or "-"
         self.ctx.progress(f"  {self.name} round {round_number}: {self.record.trained_for()}, "

@@ -157,7 +157,7 @@ def evaluated(result: Result, outcome: TrainingOutcome, totals: np.ndarray, budg
     result.score = solved_score(mean, result.max_score)
     result.facts["network"] = outcome.network
     result.facts["curve"] = curve = {**outcome.curve, "final": mean, "final_episodes": len(totals),
-                                     "bar": SOLVED_BAR}
+                                     "final_half": half, "bar": SOLVED_BAR}
     shapes = training.training_shape(curve)
     result.details.append(training.fresh_detail(outcome.fresh_mean))
     restarted = [MESSAGES.fresh_start()] if outcome.restarted else []

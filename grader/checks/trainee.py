@@ -244,7 +244,17 @@ def export_model(child: Child, handle: int) -> dict:
     if not isinstance(model, keras.Model):
         raise NotAKerasModel(f"self.model is {type(model).__name__}, not a Keras model: the grader plays its "
                              "episodes with self.model")
-    return {"config": model.to_json(), "weights": [np.asarray(weight) for weight in model.get_weights()]}
+    return {"config": model.to_json(), "weights": [np.asarray(weight) for weight in model.get_weights()],
+            "optimizer_steps": optimizer_steps(model)}
+
+
+def optimizer_steps(model) -> int | None:
+    """The gradient steps self.model's optimizer has taken (its ``iterations`` counter), for the class report's
+    designs: a count to show, never points; None when it cannot be read (no optimizer, or not Keras')."""
+    try:
+        return int(np.asarray(model.optimizer.iterations))
+    except Exception:  # noqa: BLE001 - the student's model: a count not read is said as such, never an error
+        return None
 
 
 def describe_train_result(returned) -> dict:
