@@ -55,10 +55,49 @@ def plot_totals(path: str, counts: list[int], edges: list[float], maximum: float
 
 
 def _plot_totals(path, counts: list[int], edges: list[float], maximum: float, title: str) -> None:
+    from matplotlib.ticker import MaxNLocator
+
     with picture(path, 7, 3.5) as (_figure, axes):
         axes.bar(edges[:-1], counts, width=np.diff(edges), align="edge", edgecolor="white")
         axes.set_xticks(edges)
+        axes.yaxis.set_major_locator(MaxNLocator(integer=True))  # submissions are counted whole: no 0.2 of one
         axes.set_xlabel(f"total points (of {maximum:g})")
         axes.set_ylabel("submissions")
         axes.set_title(title)
         axes.grid(alpha=0.3, axis="y")
+
+
+def plot_designs(path: str, panels: dict[str, list[tuple[float, float | None]]], scales: dict[str, str]) -> None:
+    """The class's designs: the iterations to the first passing check-up against each design choice (one panel
+    per choice, the same iterations axis); a submission that passed none is a cross on the "not solved" line."""
+    _saved(path, lambda file: _plot_designs(file, panels, scales))
+
+
+def _plot_designs(path, panels: dict, scales: dict) -> None:
+    from matplotlib.ticker import MaxNLocator
+
+    solved = [y for found in panels.values() for _x, y in found if y is not None]
+    ceiling = (max(solved) if solved else 10) * 1.2 + 1
+    with picture(path, 4 * len(panels), 3.6, ncols=len(panels), sharey=True, squeeze=False) as (_figure, axes):
+        for axis, (words, found) in zip(axes[0], panels.items()):
+            done = [(x, y) for x, y in found if y is not None]
+            missed = [x for x, y in found if y is None]
+            if done:
+                axis.scatter(*zip(*done), color="tab:blue", zorder=3, label="passed a check-up")
+            if missed:
+                axis.scatter(missed, [ceiling] * len(missed), marker="x", color="tab:red", zorder=3,
+                             label="passed none")
+            if found:
+                axis.set_xscale(scales.get(words, "linear"), **({"linthresh": 1} if scales.get(words) == "symlog"
+                                                                else {}))
+            axis.set_xlabel(words)
+            axis.grid(alpha=0.3)
+            axis.axhline(ceiling, color="tab:red", linewidth=0.5, alpha=0.4)
+        axes[0][0].set_ylabel("iterations to the first passing check-up")
+        axes[0][0].yaxis.set_major_locator(MaxNLocator(integer=True))
+        axes[0][0].set_ylim(0, ceiling * 1.08)
+        axes[0][0].text(0.01, ceiling, "not solved", transform=axes[0][0].get_yaxis_transform(), va="bottom",
+                        fontsize="small", color="tab:red")
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        if handles:
+            axes[0][-1].legend(handles, labels, loc="best", fontsize="small")

@@ -23,7 +23,7 @@ import traceback
 from pathlib import Path
 
 from grader import engine, plots
-from grader.hosting import class_report
+from grader.hosting import class_report, designs, leaderboard, lms
 from grader.sandbox import runner as sandbox
 from grader.check import Result
 from grader.messages import Messages, Said
@@ -180,6 +180,8 @@ class Grading:
     """What the children are contained by (grader.sandbox.runner.containment_summary): each results.json carries it."""
     unwritten: list = dataclasses.field(default_factory=list)
     """Why each file that could not be written was not (said as it happened; the batch then exits 2)."""
+    extras: class_report.Extras = dataclasses.field(default_factory=class_report.Extras)
+    """What the report adds and the batch writes beside it (the design section, the leaderboard, the LMS's CSV)."""
 
     def write(self, writer, *arguments) -> None:
         """``writer(*arguments)``; a file that cannot be written (for any reason, the picture of a training the
@@ -232,11 +234,14 @@ class Grading:
     def recorded(self, submission: Submission, results, elapsed: float, flagged: dict, progress: Progress) -> dict:
         """Its results.json and picture written, its progress line; its row."""
         data = gradescope(results, elapsed, header=f"Graded {submission.name}")
-        data["extra_data"] = {"review": flagged}  # for course staff: the review list (grader.evidence.review)
+        design = designs.read(results)  # what it built and how it learned, for the class report
+        data["extra_data"] = {"review": flagged, "design": design}  # for course staff (grader.evidence)
+        if self.extras.leaderboard:
+            data["leaderboard"] = leaderboard.entries(design)  # Gradescope's field, the same values
         if self.containment is not None:
             data["extra_data"]["containment"] = self.containment  # as --json's: for the instructor
         row = {**_row(submission.name, results, elapsed, flagged), "review": flagged, "path": submission.path,
-               "root": submission.folder}
+               "root": submission.folder, "design": design}
         json_path = self.json_path(submission)
         if json_path:
             self.write(write_json, json_path, data)
@@ -307,20 +312,22 @@ def run_all(todo: list[Submission], grading: Grading, progress: Progress, rows: 
 
 def grade_batch(paths: list[str], checks, seed: GraderSeed | int, budget: float, jobs: int, csv_path: str | None,
                 json_dir: str | None, resume: bool, out, report_path: str | None = None,
-                contained: dict | None = None) -> int:
+                contained: dict | None = None, extras: class_report.Extras | None = None) -> int:
     """Grade every submission found; returns the exit code (0: all full marks, 130: interrupted).
 
     With ``json_dir``, each submission's results.json, its report and the
     picture of its training (PNG, when solved trained it) go there. After the
     table, what the class got wrong (``grader.hosting.class_report``), also written
     as Markdown to ``report_path``. ``contained``: what the children are contained by (the report's header line
-    and each results.json's ``extra_data.containment``; default: ``sandbox.containment_summary()``).
+    and each results.json's ``extra_data.containment``; default: ``sandbox.containment_summary()``). ``extras``:
+    what the report adds (what the class built, the leaderboard) and the LMS's CSV (class_report.Extras).
     """
     submissions = find_submissions(paths)
     if json_dir:
         os.makedirs(json_dir, exist_ok=True)
     contained = sandbox.containment_summary() if contained is None else contained
-    grading = Grading(list(checks), as_grader_seed(seed), budget, jobs, json_dir, contained)
+    grading = Grading(list(checks), as_grader_seed(seed), budget, jobs, json_dir, contained,
+                      extras=extras or class_report.Extras())
     rows, todo = plan(submissions, grading, resume)
     skipped = len(submissions) - len(todo)
     print(f"Grading {len(todo)} submissions, {jobs} at a time"
@@ -352,11 +359,19 @@ def class_outputs(ordered: list[dict], checks, report_path: str | None, grading:
         found = class_report.review_list(ordered, with_code=bool(report_path))
         print("\n" + class_report.review_terminal(found), file=out)
         if report_path:
-            histogram = class_report.write(report_path, class_summary, found)
-            print(f"\nWrote {report_path} (and its histogram, {histogram})", file=out)
+            beside = class_report.write(report_path, class_summary, found, ordered, grading.extras)
+            print(f"\nWrote {report_path} (and beside it {', '.join(beside)})", file=out)
 
     report.__name__ = f"the class report{f' ({report_path})' if report_path else ''}"
     grading.write(report)
+    extras = grading.extras
+    if extras.lms and extras.roster is not None:
+        def grades() -> None:
+            print("\n" + "\n".join(lms.export(ordered, extras.roster, extras.lms, extras.lms_out, extras.assignment)),
+                  file=out)
+
+        grades.__name__ = f"the grades for {extras.lms} ({extras.lms_out})"
+        grading.write(grades)
 
 
 def review_reasons(flagged: dict) -> dict[str, str]:
@@ -383,7 +398,8 @@ def _row_from_json(name: str, path: str, checks, submission_path: str | None = N
                         **review_reasons(data.get("extra_data", {}).get("review", {}))},
             "mistakes": {k: class_report.mistake_from_data(t.get("extra_data", {}).get("said", []))
                          for k, t in tests.items() if t["status"] != "passed"},
-            "review": data.get("extra_data", {}).get("review", {})}
+            "review": data.get("extra_data", {}).get("review", {}),
+            "design": data.get("extra_data", {}).get("design", {})}
 
 
 def write_csv(path: str, rows: list[dict], checks) -> None:

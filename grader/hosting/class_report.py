@@ -10,6 +10,7 @@ checks is one student who needs the five-value ``step()`` re-taught.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import os
 import statistics
 
@@ -19,7 +20,7 @@ from grader import registry
 from grader.engine import REVIEW_FAILED
 from grader.evidence import review
 from grader.markup import markdown_cell, markdown_code
-from grader.report import plain, write_text
+from grader.report import plain, write_json, write_text
 
 
 SHOWN_NAMES = 5
@@ -264,12 +265,44 @@ def markdown(summary: dict, histogram: str | None, found: dict | None = None) ->
     return "\n".join(lines) + "\n"
 
 
-def write(path: str, summary: dict, found: dict | None = None) -> str:
-    """The Markdown report at path and its histogram beside it (PATH-totals.png); returns the histogram's path."""
+@dataclasses.dataclass
+class Extras:
+    """What a batch adds to the class report and beside it, when asked (the command line's flags)."""
+
+    names: bool = False
+    """--names: "What the class built" and the leaderboard name each submission (else "submission 1"...)."""
+    leaderboard: bool = False
+    """--leaderboard: each results.json's ``leaderboard``, each submission's standing, PATH-leaderboard.json."""
+    roster: object = None
+    """--roster: the students (grader.hosting.lms.Roster), for --lms."""
+    lms: str | None = None
+    """--lms canvas|moodle: the LMS whose grade import the CSV is for."""
+    lms_out: str | None = None
+    assignment: str = "CartPole"
+    """The LMS's name of the assignment (its grade column)."""
+
+
+def write(path: str, summary: dict, found: dict | None = None, rows: list[dict] | None = None,
+          extras: Extras | None = None) -> list[str]:
+    """The Markdown report at path, its histogram beside it (PATH-totals.png) and, given the class's ``rows``,
+    what the class built (PATH-designs.png; grader.hosting.designs) and, with --leaderboard, where each stands
+    (PATH-leaderboard.json: the class's values, no names); returns the paths written beside the report."""
+    from grader.hosting import designs, leaderboard
     from grader.plots import plot_totals
 
+    extras = extras or Extras()
     stem = os.path.splitext(path)[0]
     histogram = stem + "-totals.png"
     plot_totals(histogram, *summary["bins"], summary["maximum"], f"Totals of {summary['count']} submissions")
-    write_text(path, markdown(summary, os.path.basename(histogram), found))  # no symbolic link followed
-    return histogram
+    written, lines = [histogram], []
+    if rows is not None:
+        lines, picture = designs.section(rows, path, extras.names)
+        written += [picture] if picture else []
+        if extras.leaderboard:
+            values = leaderboard.class_values([row.get("design") or {} for row in rows])
+            lines += leaderboard.markdown(designs.labelled(rows, extras.names), values)
+            write_json(stem + "-leaderboard.json", values)
+            written.append(stem + "-leaderboard.json")
+    text = markdown(summary, os.path.basename(histogram), found)
+    write_text(path, text + ("\n".join(lines) + "\n" if lines else ""))  # no symbolic link followed
+    return written
