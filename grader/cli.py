@@ -16,7 +16,8 @@ import threading
 from typing import Callable
 
 from grader import engine, messages, plots, registry, seed
-from grader.hosting import actions, batch, classroom50, gradescope_defaults, packaging
+from grader.hosting import actions, batch, class_report, classroom50, designs, gradescope_defaults, leaderboard
+from grader.hosting import lms, packaging
 from grader.sandbox import containment, runner as sandbox
 from grader.report import CannotWrite, gradescope, printable_everywhere, write_json
 from kitcore.arguments import positive
@@ -119,7 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plot", metavar="PATH.png", type=file_ending_in(".png"),
                         help="draw what the solved check saw of the training (mean and bound per iteration, the "
                              "check-ups, the evaluation) to PATH.png")
-    group = parser.add_argument_group("grading a class (a folder of submissions, or several PATHs)")
+    add_class_options(parser.add_argument_group("grading a class (a folder of submissions, or several PATHs)"))
+    return parser
+
+
+def add_class_options(group) -> None:
+    """The options of grading a class: the jobs, the CSV, the results, the report and what goes beside it."""
     group.add_argument("--jobs", type=positive_int, default=None,
                        help=f"submissions graded at once (default: what the cores and the memory allow, "
                             f"{batch.default_jobs()} here)")
@@ -128,8 +134,27 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument("--resume", action="store_true", help="skip submissions whose result is in --json-dir already")
     group.add_argument("--report", metavar="PATH.md", type=file_ending_in(".md"),
                        help="write what the class got wrong (totals and their histogram, pass rates, the commonest "
-                            "mistakes with who made them) as Markdown to PATH.md")
-    return parser
+                            "mistakes with who made them) and what it built (each design beside how it learned, a "
+                            "picture, sentences to read out) as Markdown to PATH.md")
+    group.add_argument("--names", action="store_true",
+                       help="with --report: name the submissions in what the class built and the leaderboard "
+                            "(default: submission 1, 2... for the projector)")
+    group.add_argument("--leaderboard", action="store_true",
+                       help="the opt-in leaderboard: iterations to solve and the evaluation's mean in each "
+                            "results.json's leaderboard field (Gradescope's), each submission's anonymous standing in "
+                            "the --report, the class's values (no names) in PATH-leaderboard.json")
+    group.add_argument("--roster", metavar="PATH.csv",
+                       help="the LMS's own export of the class (Canvas' gradebook, Moodle's grades or participants): "
+                            "a submission is a student's when its name is their login, SIS id or email (or its part "
+                            "before @), in any case")
+    group.add_argument("--lms", choices=lms.KINDS, default=None,
+                       help="with --roster: write the grades as this LMS's grade import reads them (default: none)")
+    group.add_argument("--lms-out", metavar="PATH.csv", default=None,
+                       help="where --lms writes (default: grades-LMS.csv); who is unmatched goes beside it, to "
+                            "PATH-unmatched.csv")
+    group.add_argument("--lms-assignment", metavar="NAME", default="CartPole",
+                       help="the assignment's name in the LMS, its grade column (Canvas: a roster column 'NAME (id)' "
+                            "is used as it is) (default: CartPole)")
 
 
 def add_budget(parser: argparse.ArgumentParser, default: float = 600.0, shown: bool = True) -> None:
@@ -153,6 +178,9 @@ def bundle_parser() -> argparse.ArgumentParser:
                              f"{gradescope_defaults.ALONGSIDE_CPUS:g} CPU or more, and needs "
                              f"{gradescope_defaults.ALONGSIDE_MEMORY_MB} MB (Gradescope's default is "
                              f"{gradescope_defaults.MEMORY_MB} MB and {gradescope_defaults.CPUS:g} CPU)")
+    parser.add_argument("--leaderboard", action="store_true",
+                        help="fill results.json's leaderboard (iterations to solve, the evaluation's mean) for "
+                             "Gradescope's leaderboard, where students choose pseudonyms (default: off)")
     return parser
 
 
@@ -199,7 +227,7 @@ def markdown_cell(text: str) -> str:
 def in_batch_mode(arguments: argparse.Namespace) -> bool:
     """Several submissions (or a folder), or a class's outputs asked for: graded as a class."""
     return (len(arguments.paths) > 1 or any(os.path.isdir(path) for path in arguments.paths)
-            or bool(arguments.csv or arguments.json_dir or arguments.jobs))
+            or bool(arguments.csv or arguments.json_dir or arguments.jobs or arguments.lms))
 
 
 def combination_problem(arguments: argparse.Namespace) -> str | None:
@@ -214,7 +242,27 @@ def combination_problem(arguments: argparse.Namespace) -> str | None:
                 "--json-dir DIR")
     if arguments.report and not batch_mode:
         return "--report is the report of a class: give a folder of submissions (or several files)"
+    if arguments.names and not arguments.report:
+        return "--names names the submissions in the --report: give --report PATH.md"
+    if bool(arguments.lms) != bool(arguments.roster):
+        return "--lms and --roster go together: the roster says who each submission is, --lms which LMS to write for"
+    if arguments.leaderboard and not (batch_mode or arguments.json):
+        return "--leaderboard fills a results.json: give --json PATH, or grade a class"
     return None
+
+
+def class_extras(arguments: argparse.Namespace, parser: argparse.ArgumentParser) -> class_report.Extras:
+    """What the class report adds and the batch writes beside it; the roster read now, so that a roster that
+    cannot be read is a usage error before anything is graded."""
+    roster = None
+    if arguments.roster:
+        try:
+            roster = lms.read_roster(arguments.roster)
+        except lms.RosterError as error:
+            parser.error(str(error))
+    return class_report.Extras(names=arguments.names, leaderboard=arguments.leaderboard, roster=roster,
+                               lms=arguments.lms, lms_out=arguments.lms_out or f"grades-{arguments.lms}.csv",
+                               assignment=arguments.lms_assignment)
 
 
 def parse_grading(argv: list[str]) -> argparse.Namespace:
@@ -237,6 +285,7 @@ def parse_grading(argv: list[str]) -> argparse.Namespace:
         arguments.seed = seed.from_command_line(arguments.seed, arguments.seed_file)
     except seed.SeedError as error:
         parser.error(str(error))
+    arguments.extras = class_extras(arguments, parser)
     return arguments
 
 
@@ -295,7 +344,7 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
     if in_batch_mode(arguments):
         return batch.grade_batch(arguments.paths, checks, arguments.seed, arguments.budget,
                                  arguments.jobs or batch.default_jobs(), arguments.csv, arguments.json_dir,
-                                 arguments.resume, out, arguments.report, contained)
+                                 arguments.resume, out, arguments.report, contained, arguments.extras)
     all_full, unwritten = True, False
     for path in arguments.paths:
         results, elapsed = engine.grade(path, checks, arguments.seed, arguments.budget, arguments.verbose, out=out)
@@ -303,7 +352,10 @@ def grade(arguments: argparse.Namespace, checks: list, out, err=None) -> int:
         if arguments.json:
             data = gradescope(results, elapsed, header=f"Graded {os.path.basename(path)}")
             # for the instructor (Gradescope's field for it): what was contained, and what to review
-            data["extra_data"] = {"containment": contained, "review": engine.review_of(results, path)}
+            data["extra_data"] = {"containment": contained, "review": engine.review_of(results, path),
+                                  "design": designs.read(results)}
+            if arguments.leaderboard:
+                data["leaderboard"] = leaderboard.entries(data["extra_data"]["design"])
             try:
                 write_json(arguments.json, data)
             except CannotWrite as error:
@@ -338,6 +390,7 @@ def hand_out(command: str, arguments: argparse.Namespace) -> list[str]:
     """Write what ``command`` hands out; what was written, one line each."""
     if command == "bundle":
         short = seed.short_secret(arguments.seed) if arguments.seed is not None else None
-        written = packaging.bundle(arguments.out, arguments.seed, arguments.budget, arguments.alongside)
+        written = packaging.bundle(arguments.out, arguments.seed, arguments.budget, arguments.alongside,
+                                   arguments.leaderboard)
         return [written, *([f"warning: {short}"] if short else [])]
     return [packaging.handout(arguments.out, arguments.classroom, arguments.budget)]

@@ -24,7 +24,8 @@ import string
 from pathlib import Path
 from typing import Callable
 
-from grader.hosting.classroom50_runner import (DEFAULT_BUDGET, PLOT, PYTHON, RUNTIME_FILE, SETTINGS_FILE,
+from grader.hosting.classroom50_runner import (DEFAULT_BUDGET, LEADERBOARD_FILE, PLOT, PYTHON, RUNTIME_FILE,
+                                               SETTINGS_FILE,
                                                STUDENT_FILE, requirement_lines, requirement_name)
 from kitcore.arguments import positive
 
@@ -128,11 +129,14 @@ def teacher_readme(org: str, classroom: str, assignment: str, template: str, nam
 
 
 def config_files(classroom: str, assignment: str, budget: float, student_file: str, kit_files: dict[str, bytes],
-                 org: str = "ORG", template: str | None = None, name: str = "CartPole") -> dict[str, bytes | str]:
-    """The files of DIR/C/autograders/SLUG/, by their path under DIR."""
+                 org: str = "ORG", template: str | None = None, name: str = "CartPole",
+                 standings: dict | None = None) -> dict[str, bytes | str]:
+    """The files of DIR/C/autograders/SLUG/, by their path under DIR. ``standings``: the class's leaderboard
+    values (a batch's PATH-leaderboard.json, no names), shipped as LEADERBOARD_FILE so that each Release says where
+    the student's run stands."""
     folder = f"{classroom}/autograders/{assignment}"
     settings = {"classroom": classroom, "assignment": assignment, "budget": budget, "file": student_file,
-                "python": PYTHON, "plot": PLOT}
+                "python": PYTHON, "plot": PLOT, **({"leaderboard": LEADERBOARD_FILE} if standings else {})}
     files: dict[str, bytes | str] = {
         f"{folder}/autograder.py": AUTOGRADER_PY,
         f"{folder}/{SETTINGS_FILE}": json.dumps(settings, indent=2) + "\n",
@@ -141,12 +145,28 @@ def config_files(classroom: str, assignment: str, budget: float, student_file: s
         f"{folder}/README.md": teacher_readme(org, classroom, assignment, template or f"{org}/cartpole-template",
                                               name, budget, student_file),
     }
+    if standings:
+        files[f"{folder}/{LEADERBOARD_FILE}"] = json.dumps(standings, indent=2) + "\n"
     files.update({f"{folder}/{path}": content for path, content in kit_files.items()})
     return files
 
 
+def read_standings(path: str) -> dict:
+    """A batch's PATH-leaderboard.json (grader.hosting.leaderboard.class_values); ValueError, in one line, when
+    it is not one."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise ValueError(f"--leaderboard {path}: cannot be read as JSON ({error})") from None
+    if not isinstance(data, dict) or data.get("schema") != "cartpole-kit/leaderboard/v1":
+        raise ValueError(f"--leaderboard {path} is not a class's leaderboard values: write one with python -m "
+                         "grader CLASS/ --report PATH.md --leaderboard (PATH-leaderboard.json)")
+    return data
+
+
 def write_config(out: str, classroom: str, assignment: str, budget: float, student_file: str,
-                 kit_files: dict[str, bytes], org: str, template: str | None, name: str) -> list[str]:
+                 kit_files: dict[str, bytes], org: str, template: str | None, name: str,
+                 standings: dict | None = None) -> list[str]:
     """Write the folder under out (what an earlier run of this command wrote there is replaced); what was done."""
     folder = Path(out) / classroom / "autograders" / assignment
     entry = folder / "autograder.py"
@@ -156,7 +176,7 @@ def write_config(out: str, classroom: str, assignment: str, budget: float, stude
     for top in sorted({path.split("/", 1)[0] for path in kit_files}):  # the kit's packages, written afresh
         shutil.rmtree(folder / top, ignore_errors=True)
     for path, content in config_files(classroom, assignment, budget, student_file, kit_files, org, template,
-                                      name).items():
+                                      name, standings).items():
         target = Path(out) / path
         target.parent.mkdir(parents=True, exist_ok=True)
         if isinstance(content, str):
@@ -217,6 +237,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--template", default=None, metavar="OWNER/REPO",
                         help="the assignment's template repository (default: ORG/cartpole-template)")
     parser.add_argument("--name", default="CartPole", help="the assignment's display name (default: CartPole)")
+    parser.add_argument("--leaderboard", metavar="PATH.json", default=None,
+                        help="the class's leaderboard values (PATH-leaderboard.json of a batch's --report with "
+                             "--leaderboard; no names): each Release then says where the student's run stands "
+                             "(default: none)")
     return parser
 
 
@@ -234,12 +258,19 @@ def main(argv: list[str], out, err, kit_files: Callable[[], dict[str, bytes]]) -
     if problem is None and (not arguments.file.endswith((".py", ".ipynb")) or arguments.file.startswith("/")
                             or ".." in parts):
         problem = f"--file {arguments.file} must name a .py file or a notebook in the student's repository"
+    standings = None
+    if problem is None and arguments.leaderboard:
+        try:
+            standings = read_standings(arguments.leaderboard)
+        except ValueError as error:
+            problem = str(error)
     if problem:
         print(f"python -m grader classroom50: error: {problem}", file=err)
         return 2
     try:
         lines = write_config(arguments.out, arguments.classroom, arguments.assignment, arguments.budget,
-                             arguments.file, kit_files(), arguments.org, arguments.template, arguments.name)
+                             arguments.file, kit_files(), arguments.org, arguments.template, arguments.name,
+                             standings)
     except FileExistsError as error:
         print(f"python -m grader classroom50: error: {error}", file=err)
         return 2

@@ -48,6 +48,9 @@ PLOT = "learning-curve.png"
 """Written into the checkout, where the assignment's ``release_assets`` attaches it to the submission's Release."""
 STUDENT_FILE = "agent_template.py"
 SETTINGS_FILE = "settings.json"
+LEADERBOARD_FILE = "leaderboard.json"
+"""The class's leaderboard values, no names (grader.hosting.leaderboard.class_values), where the teacher gave them:
+each Release then says where the student's run stands among the class's."""
 RUNTIME_FILE = "runtime.json"
 PYTHON = "3.11"
 """The runtime block's Python: the kit's TensorFlow has wheels for it, and the kit is measured and tested on it
@@ -242,8 +245,10 @@ def _fence(text: str) -> str:
 
 
 def release_body(document: dict, results, report: str, seed: int | None, sha: str, student_file: str,
-                 plotted: bool, shape: str | None, next_step: str, budget: float = DEFAULT_BUDGET) -> str:
-    """release-body.md: what the student reads on the submission's Release."""
+                 plotted: bool, shape: str | None, next_step: str, budget: float = DEFAULT_BUDGET,
+                 standing: list[str] | None = None) -> str:
+    """release-body.md: what the student reads on the submission's Release; ``standing``: where the run stands
+    among the class's (leaderboard.standing), where the teacher shipped the class's values."""
     lines = [f"## CartPole grade: {document['score']}/{document['max-score']}", "",
              markdown_code(student_file) + (f" at commit {markdown_code(sha[:7])}" if sha else "")
              + ", check by check:", "",
@@ -265,6 +270,9 @@ def release_body(document: dict, results, report: str, seed: int | None, sha: st
                   ""]
     if plotted:
         lines += [f"The picture of it is attached to this Release: `{PLOT}`.", ""]
+    if standing:
+        lines += ["**Where you stand** among the class's graded runs (anonymous, the same training for everyone): "
+                  + "; ".join(markdown_text(line) for line in standing) + ".", ""]
     lines += [f"**{markdown_text(next_step)}**", ""]
     if seed is not None:
         lines += [f"Graded with seed {seed}, this commit's short SHA read as a hexadecimal number: nothing in "
@@ -359,8 +367,32 @@ def grade_checkout(cwd: Path, settings: dict, environ, out) -> tuple[dict, str]:
     document = result_document(fields, tests_of(results))
     report = tee.kept.getvalue()
     body = release_body(document, results, report, seed, sha, student_file, plotted, shape,
-                        told_next_step(report) or next_step(results), float(settings.get("budget", DEFAULT_BUDGET)))
+                        told_next_step(report) or next_step(results), float(settings.get("budget", DEFAULT_BUDGET)),
+                        standing_of(results, settings.get("leaderboard_values")))
     return document, body
+
+
+def class_values(here: Path, settings: dict) -> dict | None:
+    """The class's leaderboard values shipped beside autograder.py (LEADERBOARD_FILE), or None: none shipped, or
+    not readable (then the Release has no standing, and the grade is the same)."""
+    try:
+        return json.loads((here / settings["leaderboard"]).read_text(encoding="utf-8")) if settings.get(
+            "leaderboard") else None
+    except (OSError, ValueError, TypeError):
+        return None
+
+
+def standing_of(results, values: dict | None) -> list[str] | None:
+    """Where this run stands among the class's leaderboard values (None without them); never raises: the standing
+    is extra, and costs the grade nothing."""
+    if not values:
+        return None
+    try:
+        from grader.hosting import designs, leaderboard
+
+        return leaderboard.standing(designs.read(results), values, own_included=False)
+    except Exception:  # noqa: BLE001 - a standing not computed is left out
+        return None
 
 
 def autograde(here: Path, environ=None, cwd: Path | None = None, out=None) -> int:
@@ -376,6 +408,7 @@ def autograde(here: Path, environ=None, cwd: Path | None = None, out=None) -> in
             print(f"::warning::this runs on Python {running}; the assignment's runtime block ({RUNTIME_FILE}) pins "
                   f"Python {settings.get('python', PYTHON)}", file=out, flush=True)
         print(f"autograder: {install(here, environ, out)}", file=out, flush=True)
+        settings["leaderboard_values"] = class_values(here, settings)
         document, body = grade_checkout(cwd, settings, environ, out)
         from grader.report import write_text  # installed now: no symbolic link planted there is followed
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from grader import engine, registry, seed as grader_seed
 from grader.sandbox import containment, runner as sandbox
+from grader.hosting import designs, leaderboard
 from grader.hosting.batch import CANDIDATE_SUFFIXES, PREFERRED_NAME
 from grader.report import OUTPUT_FORMATS, CannotWrite, gradescope, write_json
 
@@ -102,8 +103,11 @@ def run(root: Path) -> int:
     sandbox.end_every_child()  # nothing the submission started is left to touch results.json
     data["execution_time"] = round(time.monotonic() - start, 3)
     # not shown to students: what was contained, and the review list's flags (grader.evidence.review; never raises)
-    data["extra_data"] = {"containment": contained,
+    design = designs.read(results) if results is not None else {}
+    data["extra_data"] = {"containment": contained, "design": design,
                           "review": engine.review_of(results, str(candidate)) if results is not None else {}}
+    if config.get("leaderboard"):  # the instructor's choice (bundle --leaderboard); students choose pseudonyms
+        data["leaderboard"] = leaderboard.entries(design)
     try:
         write_json(str(results_dir / "results.json"), data)  # no symbolic link followed
     except CannotWrite as error:

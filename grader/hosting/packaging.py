@@ -71,21 +71,26 @@ def write_zip(path: str, files: dict[str, bytes | str], executable: set[str] = f
             archive.writestr(info, content)
 
 
-def bundle(out: str, seed: int | None, budget: float, alongside: bool = False) -> str:
+def bundle(out: str, seed: int | None, budget: float, alongside: bool = False, leaderboard: bool = False) -> str:
     """Gradescope's layout: setup.sh and run_autograder at the top, the grader and its requirements; by default
-    fitted to a new assignment's limits (grader.hosting.gradescope_defaults)."""
+    fitted to a new assignment's limits (grader.hosting.gradescope_defaults). ``leaderboard``: results.json fills
+    Gradescope's leaderboard (grader.hosting.leaderboard; the assignment's leaderboard setting must be on)."""
     if seed is None:
         seed = grader_seed.new_secret()  # the instructor's secret: only inside the bundle
     files: dict[str, bytes | str] = {
         "setup.sh": SETUP_SH,
         "run_autograder": RUN_AUTOGRADER,
         "requirements.txt": (KIT / "requirements.txt").read_text(encoding="utf-8"),
-        "config.json": json.dumps({"seed": seed, "budget": budget, "alongside": alongside}, indent=2),
+        "config.json": json.dumps({"seed": seed, "budget": budget, "alongside": alongside,
+                                   **({"leaderboard": True} if leaderboard else {})}, indent=2),
     }
     files.update(grader_files())
     write_zip(out, files, executable={"setup.sh", "run_autograder"})
     return "\n".join([f"Wrote {out} (seed {seed}, budget {budget:g} s): upload it as the assignment's autograder.",
-                      *gradescope_defaults.advice(budget, alongside)])
+                      *gradescope_defaults.advice(budget, alongside),
+                      *(["Leaderboard: on (iterations to solve, evaluation mean); turn on the assignment's "
+                         "leaderboard setting on Gradescope, where each student chooses a pseudonym."]
+                        if leaderboard else [])])
 
 
 STUDENT_README = KIT / "docs" / "student.md"
