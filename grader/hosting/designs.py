@@ -28,7 +28,7 @@ from grader.markup import markdown_cell
 NOT_READ = "not read"
 """What the table says where the grader recorded nothing."""
 FACTORS = (("hidden_units", "hidden units", "symlog"), ("learning_rate", "learning rate", "log"),
-           ("steps_per_iteration", "gradient steps per iteration", "log"))
+           ("steps_per_iteration", "gradient steps per iteration", "linear"))
 """(the design's key, its words, the picture's axis scale): what the designs are grouped by."""
 
 

@@ -149,3 +149,25 @@ def test_a_batch_records_each_design_and_the_report_shows_what_the_class_built_a
     assert saved["leaderboard"][0] == {"name": "Iterations to solve", "value": 15, "order": "asc"}
     values = json.loads((tmp_path / "report-leaderboard.json").read_text(encoding="utf-8"))
     assert values["iterations_to_solve"] == [10, 15, 20] and "alice" not in json.dumps(values)
+
+
+def test_the_histogram_of_totals_counts_whole_submissions(monkeypatch):
+    """Its y axis once counted in 0.2 steps for a small class: a submission is never a fraction."""
+    import contextlib
+
+    from matplotlib.figure import Figure
+
+    from grader import plots
+
+    drawn = {}
+
+    @contextlib.contextmanager
+    def kept(_path, width, height, **grid):
+        figure = Figure(figsize=(width, height))
+        drawn["axes"] = figure.subplots(**grid)
+        yield figure, drawn["axes"]
+
+    monkeypatch.setattr(plots, "picture", kept)
+    plots._plot_totals(io.BytesIO(), [1, 0, 2, 0, 0, 0, 0, 0, 0, 1], [10.0 * i for i in range(11)], 100, "t")
+    ticks = drawn["axes"].get_yticks()
+    assert len(ticks) > 1 and all(float(tick).is_integer() for tick in ticks)
