@@ -251,3 +251,34 @@ def test_the_maps_check_sees_a_new_module(tmp_path):
     assert grader_rooms(tmp_path) == {"grader/cli.py", "grader/sandbox/", "grader/sandbox/new.py"}
     table = "## How the grader is built\n\n| module | what |\n|---|---|\n| `grader/cli.py` | the command line |\n"
     assert map_rows(table + "\n## Next\n| `grader/x.py` | elsewhere |\n") == ["grader/cli.py"]
+
+
+def test_the_local_dry_run_of_the_actions_workflow_runs_its_steps_as_the_runner_would(tmp_path, monkeypatch):
+    import subprocess
+    import types
+
+    from grader.hosting import actions
+
+    text = (ROOT / "docs" / "platforms.md").read_text(encoding="utf-8")
+    script = re.search(r"python - <<'EOF'\n(.*?)\nEOF\n", text, re.S).group(1)
+    (tmp_path / ".github" / "workflows").mkdir(parents=True)
+    (tmp_path / ".github" / "workflows" / "grade.yml").write_text(actions.workflow(), encoding="utf-8")
+    ran = []
+    fake = types.SimpleNamespace(run=lambda command: ran.append(command) or types.SimpleNamespace(returncode=0))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setitem(__import__("sys").modules, "subprocess", fake)
+    try:
+        exec(compile(script, "platforms.md", "exec"), {})
+    finally:
+        monkeypatch.setitem(__import__("sys").modules, "subprocess", subprocess)
+    shells = [command[0] for command in ran]
+    assert shells == ["bash", "bash", "python"]  # the install, the grade, the summary
+    assert "pip install -r requirements.txt" in ran[0][-1] and "python -m grader --seed" in ran[1][-1]
+    assert "GITHUB_STEP_SUMMARY" in ran[2][-1]
+
+
+def test_the_gradescope_dry_run_uses_the_bundles_own_names():
+    text = (ROOT / "docs" / "grading.md").read_text(encoding="utf-8")
+    block = text[text.index("### A dry run on your own machine"):]
+    assert "GRADESCOPE_ROOT" in packaging.RUN_AUTOGRADER and "GRADESCOPE_ROOT=$PWD/dry-run bash dry-run/source/run_autograder" in block
+    assert "dry-run/results/results.json" in block  # where gradescope.run writes: ROOT/results/results.json
