@@ -82,6 +82,12 @@ class LineageFollowing:
         """The elite change of each trained agent's first iteration (lineage.moved_away)."""
         self.agent_rounds = 0
         """Rounds followed of the agent trained now (a fresh start begins again at 0)."""
+        self.rounds_seen: list[tuple[int, list]] = []
+        """Each round followed: its number and how far each of its steps moved the network (lineage.movement)."""
+        self.elite_where: list[tuple[int, int]] = []
+        """Per entry of elite_changes (and, under "first", of first_steps): where its step is, (the round's place in
+        rounds_seen, the step's index in it), so that the elite's flag shows its round and how far the step moved."""
+        self.first_where: list[tuple[int, int]] = []
 
     def started(self, fresh: dict) -> None:
         """A fresh agent's network, as exported before any training ({"config", "weights"}): the lineage the
@@ -97,40 +103,50 @@ class LineageFollowing:
         otherwise is kept for a person (self.flags); the points stay."""
         started = time.perf_counter()
         try:
-            self.follow(round_number, handed, played, episodes, cut)
-            self.flags += self.round_flags(round_number, handed, played, episodes, own_get_action)
+            steps = self.follow(round_number, handed, played, episodes, cut)
+            self.flags += self.round_flags(round_number, handed, played, episodes, own_get_action, steps)
         finally:
             self.review_seconds += time.perf_counter() - started
 
     def round_flags(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-                    own_get_action: bool) -> list[dict]:
+                    own_get_action: bool, steps: list | None = None) -> list[dict]:
         """The round's flags that need no statistics: train() put a get_action of its own in place of the
-        grader's sampler, or the network changed while train() played no whole episode on self.env."""
+        grader's sampler, or the network changed while train() played no whole episode on self.env (``steps``:
+        how far the round's steps moved the network, lineage.movement, for the flags' ``moved``)."""
         flags = []
         seen = {"check": self.check, "round": round_number, "share": None, "z": None}
+        steps = steps or []
         if own_get_action:
-            flags.append({**seen, "kind": "own-get-action", "where": "train()", "why": OWN_GET_ACTION})
+            flags.append({**seen, "kind": "own-get-action", "where": "train()", "why": OWN_GET_ACTION,
+                          "moved": lineage.moved_record(steps, None)})
         before = self.round_start
         self.round_start = [np.asarray(weight) for weight in handed["weights"]]
         if not episodes and not played and before is not None and changed(before, self.round_start):
             flags.append({**seen, "kind": "no-episodes", "where": "the network handed over after the round",
-                          "why": NO_EPISODES})
+                          "why": NO_EPISODES, "moved": lineage.moved_record(steps, len(steps) - 1)})
         return flags
 
     def follow(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-               cut: bool) -> None:
+               cut: bool) -> list:
+        """Follow one round (the elite's changes, the lineage's flags); how far each of its steps moved the
+        network (lineage.Finding.steps)."""
         networks, config = [], self.lineage.config
         for network_data in [*(played or []), handed]:
             config = network_data.get("config") or config
             networks.append({"weights": network_data["weights"], "config": config})
         found = lineage.elite_changes(networks, episodes, self.percentile,
                                       lambda data, observations: self.probabilities(data, observations), indexed=True)
+        finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut, episodes)
+        self.rounds_seen.append((round_number, finding.steps))
+        place = len(self.rounds_seen) - 1  # network i to i + 1 is the round's step i + 1 (step 0: from the round's start)
         if self.agent_rounds == 0 and found and found[0][0] == 0:
             self.first_steps.append(found[0][1])  # the fresh network's first iteration
+            self.first_where.append((place, 1))
         self.agent_rounds += 1
         self.elite_changes += [(change, mean) for _index, change, mean in found]
-        finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut, episodes)
+        self.elite_where += [(place, index + 1) for index, _change, _mean in found]
         self.flags += [{"check": self.check, **flag} for flag in finding.suspicious]
+        return finding.steps
 
     def finished(self, outcome, handed: dict | None) -> None:
         """Write what was followed onto the rounds' outcome (grader.checks.training.TrainingOutcome): the flags
@@ -181,9 +197,16 @@ class LineageFollowing:
         if away is None:
             return []
         how, change = away
+        if how == "at once":
+            where = next(self.elite_where[number] for number, (value, mean) in enumerate(self.elite_changes)
+                         if value == change and mean < lineage.AWAY_BELOW)
+        else:
+            where = self.first_where[self.first_steps.index(change)]
+        round_number, steps = self.rounds_seen[where[0]]
         why = (f"one iteration before it balanced made the actions of its best episodes {math.exp(-change):.3g} "
                "times less likely, where fitting them makes them more likely" if how == "at once" else
                f"the fresh network's first iteration made the actions of its best episodes less likely (by "
                f"{change:.3f} in log-probability), where fitting them makes them more likely")
-        return [{"kind": "suspicious", "check": self.check, "round": None, "where": "the training episodes",
-                 "share": None, "z": None, "why": why + " (labels other than the elite's own actions?)"}]
+        return [{"kind": "suspicious", "check": self.check, "round": round_number, "where": "the training episodes",
+                 "share": None, "z": None, "why": why + " (labels other than the elite's own actions?)",
+                 "moved": lineage.moved_record(steps, where[1])}]

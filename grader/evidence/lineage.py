@@ -174,6 +174,48 @@ def replaced_step(found: Sequence[Sequence] | None, ancestor_episodes: int, new_
     return not new_start and ancestor_episodes < UNVOUCHED_EPISODES and unrelated(found) is not None
 
 
+def movement(now: Sequence, before: Sequence) -> list[dict] | None:
+    """How far and where one step moved the network, for a person: per layer (a kernel, and the 1-D weight after it,
+    its bias), {"part", "moved"}: moved = |W' - W| / |W| (3 figures), or |W'| with "from_zero" where W was all 0
+    (a fresh bias). Parts are "hidden kernel", "hidden bias" ("hidden 2 kernel" ... where there are several hidden
+    layers), "output kernel", "output bias". None when the shapes differ (another architecture)."""
+    if len(now) != len(before) or any(np.shape(a) != np.shape(b) for a, b in zip(now, before)):
+        return None
+    layers: list[list[int]] = []
+    for index, weight in enumerate(before):
+        if np.ndim(weight) == 2:
+            layers.append([index])
+        elif np.ndim(weight) == 1 and layers and len(layers[-1]) == 1:
+            layers[-1].append(index)
+    found = []
+    for number, layer in enumerate(layers):
+        name = "output" if number == len(layers) - 1 else "hidden" if len(layers) == 2 else f"hidden {number + 1}"
+        for part, index in zip(("kernel", "bias"), layer):
+            old, new = (np.asarray(weights[index], dtype=np.float64) for weights in (before, now))
+            norm = float(np.linalg.norm(old))
+            moved = float(np.linalg.norm(new - old)) / norm if norm else float(np.linalg.norm(new))
+            found.append({"part": f"{name} {part}", "moved": float(f"{moved:.3g}"), **({} if norm else
+                                                                                      {"from_zero": True})})
+    return found
+
+
+def moved_record(steps: Sequence[list[dict] | None], index: int | None) -> dict:
+    """What a flag shows of its round's movement (``steps``: ``movement`` of each step of the round, in order): the
+    flagged step's (``index``; None for a flag about the whole round) and, per part, the least and most the round's
+    other steps moved it (steps that moved nothing, and weights that were all 0 before, left out):
+    {"step", "others": {part: [least, most]}, "other_steps"}."""
+    others = [moves for number, moves in enumerate(steps) if number != index and moves
+              and any(move["moved"] for move in moves)]
+    ranges: dict[str, list[float]] = {}
+    for moves in others:
+        for move in moves:
+            if not move.get("from_zero"):
+                least, most = ranges.get(move["part"], [math.inf, -math.inf])
+                ranges[move["part"]] = [min(least, move["moved"]), max(most, move["moved"])]
+    step = steps[index] if index is not None and 0 <= index < len(steps) else None
+    return {"step": step, "others": ranges, "other_steps": len(others)}
+
+
 def decides(weights: Sequence) -> bool:
     """Whether the network has a kernel large enough for a certain verdict (MIN_ENTRIES)."""
     return any(kernel.size >= MIN_ENTRIES for kernel in kernels(weights))
@@ -190,6 +232,9 @@ class Finding:
     new start, "suspicious" for the rest."""
     restarts: int = 0
     """New starts followed (a freshly built, untrained network in place of the one before)."""
+    steps: list = dataclasses.field(default_factory=list)
+    """How far and where each step of the round moved the network (``movement``: the network before the round to
+    the sampler's first, ..., the last to the one handed over), for the flags' ``moved`` (``moved_record``)."""
 
     @property
     def replaced(self) -> dict | None:
@@ -235,7 +280,7 @@ class Lineage:
                                        "share": None,
                                        "z": None, "why": f"more than {MAX_PLAYED} networks (or its byte limit) in one "
                                                          "round: not followed"})
-        config = self.config
+        config, at = self.config, [(flag, None) for flag in finding.suspicious]
         for index, network in enumerate([*record, handed]):
             config = network.get("config") or config
             where = "the network handed over after the round" if index == len(record) else \
@@ -243,10 +288,17 @@ class Lineage:
             found = changes(network["weights"], self.ancestor)  # once: judge's verdict and the replaced rule read it
             verdict, share, z = ("none", None, None) if found is None else verdict_of(found)
             seen = {"round": round_number, "where": where, "share": share, "z": z}
+            finding.steps.append(movement(network["weights"], self.ancestor))
             if verdict != "kept" or unrelated(found) is not None:
+                flagged, restarts = len(finding.suspicious), finding.restarts
                 self.judged(finding, network, config, seen, found, verdict,
                             played_by[index - 1] if index else 0, complete, untrained)
+                at += [(flag, index) for flag in finding.suspicious[flagged:]]
+                if finding.restarts > restarts:  # a new start is no step: the others are compared without it
+                    finding.steps[index] = None
             self.ancestor, self.config = list(network["weights"]), config
+        for flag, index in at:  # a flag shows how far its step moved the network, beside the round's other steps
+            flag["moved"] = moved_record(finding.steps, index)
         return finding
 
     def judged(self, finding: Finding, network: dict, config, seen: dict, found, verdict: str,

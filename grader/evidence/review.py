@@ -312,12 +312,19 @@ def fingerprints(paths: dict[str, str], roots: dict[str, str], boilerplate, dead
 
 
 def describe_flag(flag: dict) -> str:
-    """A flag in words, for the review list."""
+    """A flag in words, for the review list: what was seen, where, why it is only a suspicion, and how far the
+    network moved (``moved``: lineage.moved_record, beside the round's other steps)."""
     if flag.get("kind") == "source":
         where = f"cell {flag['cell']} line {flag['line']}" if flag.get("cell") is not None else f"line {flag['line']}"
         return f"{where} {flag['sign']}: `{flag['text']}`"
     if flag.get("kind") == "reading":
         return f"reading the source: {flag['why']}"
+    moved = movement_words(flag["moved"]) if isinstance(flag.get("moved"), dict) else ""
+    return flag_words(flag) + (f". {moved}" if moved else "")
+
+
+def flag_words(flag: dict) -> str:
+    """A network flag in words (describe_flag), its movement left out."""
     share = flag.get("share")
     when = f"round {flag['round']}, " if flag.get("round") is not None else ""
     if share is None and flag.get("z") is None and flag.get("kind") != "replaced":
@@ -327,3 +334,35 @@ def describe_flag(flag: dict) -> str:
         return f"{flag['check']}: {when}{flag['where']}: {kept}, and is pulled toward other weights (a suspicion " \
                "for a person: set_weights, load_weights or assign, or a very large honest step; points kept)"
     return f"{flag.get('check', '?')}: {when}{flag.get('where')}: {flag.get('why')} ({kept})"
+
+
+def movement_words(moved: dict) -> str:
+    """How far and where a flagged step moved the network, beside its round's other steps, in words:
+    "Moved (|W'-W|/|W|): hidden kernel 2.3× (the round's 4 other steps: 0.02-0.08×), ..."; for a flag about a whole
+    round, the range its steps moved each part."""
+    others, count = moved.get("others") or {}, moved.get("other_steps", 0)
+
+    def span(part: str) -> str:
+        least, most = others[part]
+        return f"{_figure(least)}×" if least == most else f"{_figure(least)}–{_figure(most)}×"
+
+    step = moved.get("step")
+    if step is None:
+        if not others:
+            return ""
+        return (f"The round's {count} step{'s' if count != 1 else ''} moved (|W'−W|/|W|): "
+                + ", ".join(f"{part} {span(part)}" for part in others))
+    parts = []
+    for number, move in enumerate(step):
+        size = f"{_figure(move['moved'])} from 0" if move.get("from_zero") else f"{_figure(move['moved'])}×"
+        if move["part"] in others:
+            label = f"the round's {count} other step{'s' if count != 1 else ''}: " if number == 0 else ""
+            size += f" ({label}{span(move['part'])})"
+        parts.append(f"{move['part']} {size}")
+    alone = "" if count else " (the round's only step)"
+    return "Moved (|W'−W|/|W|): " + ", ".join(parts) + alone
+
+
+def _figure(value: float) -> str:
+    """A movement to two figures, without an exponent for the sizes a step has."""
+    return f"{value:.0f}" if value >= 10 else f"{value:.2g}"

@@ -267,3 +267,30 @@ def test_a_restart_from_a_constant_bias_initialiser_is_a_new_start():
     assert lineage.freshly_built(restarted) and not lineage.freshly_built(glorot(rng, biases=True))
     finding = follow(fresh, [restarted])
     assert finding.replaced is None and finding.restarts == 1
+
+
+def test_how_far_and_where_a_step_moved_the_network_per_layer():
+    fresh = [np.ones((4, 8)), np.zeros(8), np.ones((8, 2)), np.zeros(2)]
+    now = [3.0 * fresh[0], np.full(8, 0.5), fresh[2] * 1.1, np.zeros(2)]
+    assert lineage.movement(now, fresh) == [
+        {"part": "hidden kernel", "moved": 2.0}, {"part": "hidden bias", "moved": 1.41,  # |0.5 · 1₈| = 1.414, 3 figures
+                                                   "from_zero": True},
+        {"part": "output kernel", "moved": 0.1}, {"part": "output bias", "moved": 0.0, "from_zero": True}]
+    deeper = [np.ones((4, 8)), np.ones(8), np.ones((8, 8)), np.ones(8), np.ones((8, 2)), np.ones(2)]
+    assert [move["part"] for move in lineage.movement(deeper, deeper)] == [
+        "hidden 1 kernel", "hidden 1 bias", "hidden 2 kernel", "hidden 2 bias", "output kernel", "output bias"]
+    assert lineage.movement(deeper, fresh) is None  # another architecture
+
+
+def test_a_flag_shows_how_far_its_step_moved_beside_the_rounds_other_steps():
+    rng = np.random.default_rng(2)
+    fresh, other = glorot(rng), glorot(rng, biases=True)
+    first = step(rng, fresh, 0.01)
+    finding = follow(fresh, [first, step(rng, first, 0.02), other])
+    moved = finding.replaced["moved"]
+    assert moved["other_steps"] == 2 and len(finding.steps) == 4  # the last, to the network handed over, moved nothing
+    kernel = next(move for move in moved["step"] if move["part"] == "hidden kernel")
+    assert kernel["moved"] > 1.0  # another network: its own size away
+    least, most = moved["others"]["hidden kernel"]
+    assert 0.01 < least < most < 0.2  # the training steps of the round: a few hundredths of the kernel
+    assert "hidden bias" in moved["others"]  # the first step's bias moved from 0: left out; the second's counted

@@ -113,6 +113,29 @@ def test_review_data_and_the_review_list(tmp_path):
     assert "1 submission flagged" in class_report.review_terminal(found)
 
 
+def test_a_flag_says_how_far_and_where_the_network_moved_beside_the_rounds_other_steps():
+    moved = {"step": [{"part": "hidden kernel", "moved": 2.31}, {"part": "hidden bias", "moved": 0.41, "from_zero": True},
+                      {"part": "output kernel", "moved": 0.9}],
+             "others": {"hidden kernel": [0.021, 0.08], "output kernel": [0.03, 0.03]}, "other_steps": 15}
+    flag = {"kind": "replaced", "check": "train", "round": 3, "share": 0.01, "z": -15.0, "moved": moved,
+            "where": "the network handed over after the round", "why": "..."}
+    text = class_report.flag_markdown(flag)
+    assert text.startswith("train: round 3, the network handed over after the round: keeps 1% of the network "
+                           "before it, and is pulled toward other weights (a suspicion for a person")
+    assert text.endswith("points kept). Moved (\\|W'−W\\|/\\|W\\|): hidden kernel 2.3× (the round's 15 other "
+                         "steps: 0.021–0.08×), hidden bias 0.41 from 0, output kernel 0.9× (0.03×)"), text
+    alone = {**flag, "kind": "no-episodes", "why": "played nothing", "share": None, "z": None,
+             "moved": {"step": moved["step"][:1], "others": {}, "other_steps": 0}}
+    assert review.describe_flag(alone).endswith(": played nothing. Moved (|W'−W|/|W|): hidden kernel 2.3× (the "
+                                                "round's only step)")
+    whole = {**flag, "kind": "own-get-action", "why": "its own get_action", "share": None, "z": None,
+             "moved": {"step": None, "others": {"hidden kernel": [0.02, 0.05]}, "other_steps": 4}}
+    assert review.describe_flag(whole).endswith("its own get_action. The round's 4 steps moved (|W'−W|/|W|): "
+                                                "hidden kernel 0.02–0.05×")
+    assert review.describe_flag({**whole, "moved": {"step": None, "others": {}, "other_steps": 0}}).endswith(
+        "its own get_action")
+
+
 def test_the_review_list_shows_the_training_the_grader_saw_beside_the_flags(tmp_path):
     train = Result("train", 10, "", "train")
     train.facts["flags"] = [{"kind": "no-episodes", "check": "train", "round": 1, "share": None, "z": None,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from grader import report
 from grader.checks import training
 from grader.evidence import following, lineage
 from tests.unit.test_lineage import glorot, step
@@ -132,6 +133,11 @@ def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_poi
     # the first round's first network is the fresh one, and its elite got less likely at once
     assert outcome.flags[0]["why"].startswith("the fresh network's first iteration made the actions of its best "
                                               "episodes less likely (by -0.100 in log-probability)")
+    # the flag says in which round, and how far that step moved: here the sampler's network is the one handed over
+    # (it moved nothing), beside the round's other step, from the fresh network to it (steps of 0.01 an entry)
+    moved = outcome.flags[0]["moved"]
+    assert outcome.flags[0]["round"] == 1 and moved["step"][0] == {"part": "hidden kernel", "moved": 0.0}
+    assert moved["other_steps"] == 1 and 0.01 < moved["others"]["hidden kernel"][0] < 0.2
 
 
 def test_later_iterations_that_lower_the_elite_a_little_are_not_flagged(monkeypatch):
@@ -142,3 +148,25 @@ def test_later_iterations_that_lower_the_elite_a_little_are_not_flagged(monkeypa
     monkeypatch.setattr(following.lineage, "elite_changes", lambda *arguments, **keywords: next(changes))
     outcome, _result, _means = rounds_of(trainee)
     assert outcome.passed and outcome.flags == []
+
+
+def test_the_flags_never_reach_what_a_student_sees(monkeypatch):
+    # The student's text report (every check's lines, and its details with -v) and Gradescope's visible output (each
+    # test's output, the header) say nothing of a flag: flags are for staff, in extra_data (grader.evidence.review).
+    rng = np.random.default_rng(2)
+    fresh = glorot(rng)
+    replaced = Networks(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), glorot(rng, biases=True)])
+    unplayed = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
+    unplayed.extra = {"played": None, "episodes": [], "own_get_action": True}
+    for trainee, kinds in ((replaced, {"replaced"}), (unplayed, {"no-episodes", "own-get-action"})):
+        outcome, result, _means = rounds_of(trainee)
+        outcome.record_facts(result, verdicts=True)
+        flags = result.facts["flags"]
+        assert {flag["kind"] for flag in flags} == kinds and all("moved" in flag for flag in flags)
+        graded = report.gradescope([result], 1.0, header="Graded agent.py")
+        seen = "\n".join([report.check_block(result, verbose=True), report.summary_table([result]),
+                          report.next_step([result]), graded["output"], *(test["output"] for test in graded["tests"]),
+                          repr([test["extra_data"] for test in graded["tests"]])])
+        for flag in flags:
+            for words in (flag["why"], flag["where"], flag["kind"], "Moved", "moved", "suspicio", "flag"):
+                assert words not in seen, (words, seen)
