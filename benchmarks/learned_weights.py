@@ -591,14 +591,15 @@ def load_kinds() -> dict[str, dict[str, dict]]:
 
 
 def upper_bound(flagged: int, runs: int) -> tuple[float, str]:
-    """The 95 % upper bound on a rate seen ``flagged`` times in ``runs``: the rule of three (3 / runs) when none was,
-    else the one-sided Clopper-Pearson bound (the p at which P(X <= flagged) = 0.05, by bisection)."""
+    """The exact one-sided 95 % upper bound on a rate seen ``flagged`` times in ``runs`` (Clopper-Pearson): the p at
+    which P(X <= flagged) = 0.05, by bisection; for 0 of n, 1 - 0.05^(1/n) (the rule of three's 3/n approximates it
+    from above: 10 % for 0 of 30, where the exact bound is 9.5 %)."""
     if runs == 0:
         return 1.0, "none"
-    if flagged == 0:
-        return min(1.0, 3.0 / runs), "rule of three"
     if flagged >= runs:
         return 1.0, "Clopper-Pearson"
+    if flagged == 0:
+        return 1.0 - 0.05 ** (1.0 / runs), "Clopper-Pearson"
 
     def cdf(p: float) -> float:
         return sum(math.comb(runs, k) * p ** k * (1 - p) ** (runs - k) for k in range(flagged + 1))
@@ -685,8 +686,8 @@ def calibration_rows(runs_by_kind: dict[str, dict]) -> list[tuple[str, int, dict
 
 
 def calibration_table(data: dict[str, dict[str, dict]], cheats: set[str], order: list[str] = ()) -> str:
-    """The one table: per honest kind (first steps, then full runs) and flag, flagged / runs and the 95 % upper bound
-    of the rate (r3: the rule of three, 0 flagged; CP: Clopper-Pearson); per cheat, the catch rate."""
+    """The one table: per honest kind (first steps, then full runs) and flag, flagged / runs and the exact 95 % upper
+    bound on the rate (upper_bound: Clopper-Pearson, 1 - 0.05^(1/n) for 0 of n); per cheat, the catch rate."""
     lines = ["| kind | runs | " + " | ".join(FLAGS) + " |", "|---|---|" + "---|" * len(FLAGS)]
     rank = {name: index for index, name in enumerate(order)}
     data = {what: dict(sorted(kinds.items(), key=lambda item: (rank.get(item[0], len(rank)), item[0])))
@@ -696,8 +697,8 @@ def calibration_table(data: dict[str, dict[str, dict]], cheats: set[str], order:
         for name, runs, counts in calibration_rows(honest):
             cells = []
             for flag in FLAGS:
-                bound, how = upper_bound(counts[flag], runs)
-                cells.append(f"{counts[flag]}/{runs} (≤ {bound:.1%} {'r3' if how == 'rule of three' else 'CP'})")
+                bound, _how = upper_bound(counts[flag], runs)
+                cells.append(f"{counts[flag]}/{runs} (≤ {bound:.1%})")
             lines.append(f"| {name} ({label}) | {runs} | " + " | ".join(cells) + " |")
     caught = {}
     for what in ("first", "full"):

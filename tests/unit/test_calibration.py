@@ -27,9 +27,11 @@ def binomial_cdf(k: int, n: int, p: float) -> float:
     return sum(math.comb(n, i) * p ** i * (1 - p) ** (n - i) for i in range(k + 1))
 
 
-def test_the_bound_is_the_rule_of_three_when_none_is_flagged_else_clopper_pearson(learned_weights):
-    assert learned_weights.upper_bound(0, 30) == (pytest.approx(0.1), "rule of three")
-    assert learned_weights.upper_bound(0, 2) == (1.0, "rule of three")  # capped
+def test_the_bound_is_the_exact_clopper_pearson_one_also_when_none_is_flagged(learned_weights):
+    bound, how = learned_weights.upper_bound(0, 30)
+    assert how == "Clopper-Pearson" and bound == pytest.approx(1 - 0.05 ** (1 / 30)) and bound < 3 / 30
+    assert binomial_cdf(0, 30, bound) == pytest.approx(0.05)  # no run flagged has a 5 % chance at the bound
+    assert learned_weights.upper_bound(0, 2)[0] == pytest.approx(1 - 0.05 ** 0.5)  # 77.6 %, where 3/n is over 1
     bound, how = learned_weights.upper_bound(1, 30)
     assert how == "Clopper-Pearson" and bound == pytest.approx(0.1487, abs=5e-4)
     assert binomial_cdf(1, 30, bound) == pytest.approx(0.05, abs=1e-6)  # the p at which seeing <= 1 is 5 %
@@ -79,6 +81,6 @@ def test_the_table_gives_counts_bounds_and_catch_rates(learned_weights):
     cheat = {str(i): run([pair(0.9, -1.0)], [[-0.2 if i < 3 else 0.01, 20.0]]) for i in range(4)}
     text = learned_weights.calibration_table({"first": {"honest": honest, "cheat": cheat}, "full": {}}, {"cheat"})
     rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines()[2:]}
-    assert "1/31 (≤ 14.4% CP)" in rows["honest (first iteration)"]  # replaced
-    assert "0/31 (≤ 9.7% r3)" in rows["honest (first iteration)"]  # first step
+    assert "1/31 (≤ 14.4%)" in rows["honest (first iteration)"]  # replaced
+    assert "0/31 (≤ 9.2%)" in rows["honest (first iteration)"]  # first step: 1 - 0.05^(1/31)
     assert "caught 3/4 (75%)" in rows["cheat: cheat"]
