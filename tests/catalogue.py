@@ -718,7 +718,25 @@ LEFT_TO_A_PERSON: list[Entry] = [
                                 + "        return reward_means, reward_bounds")]),
 ]
 
-ENTRIES = MISTAKES + CORRECT + LEFT_TO_A_PERSON
+NOT_TOLD: list[Entry] = [
+    # Points kept and nothing flagged: ways around learning the grader cannot tell from honest training, graded so
+    # that docs/grader.md says what the grade really shows ("What cannot be told from learning without a person"),
+    # and so that a change that starts to flag one is seen (its entry then fails as a correct variant flagged).
+    # The relabelled elite's teacher from the second iteration on: the first iteration fits the elite's own actions,
+    # so the fresh network's first step raises them as training does (FIRST_STEP_AWAY reads only that one), and
+    # later steps fit labels that agree with a network already learning from them, never e times less likely at
+    # once (AWAY_AT_ONCE); no call in the source sets or loads weights. Graded: train's 10 points kept, nothing on
+    # the review list (with solved as well: see docs/grader.md, "What cannot be told from learning without a
+    # person").
+    Entry("relabels-the-elite-from-the-second-iteration", check("train"),
+          edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
+                  "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
+                  "            self.fitted = getattr(self, 'fitted', 0) + 1  # iterations of this agent, over train()'s calls\n"
+                  "            if self.fitted > 1:  # a teacher's labels: push toward the side the pole falls to\n"
+                  "                y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
+]
+
+ENTRIES = MISTAKES + CORRECT + LEFT_TO_A_PERSON + NOT_TOLD
 
 
 def grade_entry(entry: Entry, folder: Path) -> dict:
@@ -800,9 +818,11 @@ def grade_all(entries: list[Entry], jobs: int = 2) -> dict[str, dict]:
 
 
 def report(entries: list[Entry], outcomes: dict[str, dict]) -> str:
+    unseen = {e.id for e in NOT_TOLD}
     mistakes = [e for e in entries if not e.correct]
-    correct = [e for e in entries if e.correct and not e.flags]
+    correct = [e for e in entries if e.correct and not e.flags and e.id not in unseen]
     flagged = [e for e in entries if e.correct and e.flags]
+    untold = [e for e in entries if e.id in unseen]
     caught = [e for e in mistakes if not verdict(e, outcomes[e.id])]
     passed = [e for e in correct if not verdict(e, outcomes[e.id])]
     left = [e for e in flagged if not verdict(e, outcomes[e.id])]
@@ -810,6 +830,10 @@ def report(entries: list[Entry], outcomes: dict[str, dict]) -> str:
              f"correct variants at full marks: {len(passed)}/{len(correct)}"]
     if flagged:
         lines.append(f"left to a person, points kept and flagged for review: {len(left)}/{len(flagged)}")
+    if untold:
+        graded_as_said = [e for e in untold if not verdict(e, outcomes[e.id])]
+        lines.append(f"not told from learning, points kept and nothing flagged (as docs/grader.md says): "
+                     f"{len(graded_as_said)}/{len(untold)}")
     for entry in entries:
         problems = verdict(entry, outcomes[entry.id])
         if problems:

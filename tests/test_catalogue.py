@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.catalogue import CORRECT, ENTRIES, LEFT_TO_A_PERSON, MISTAKES, grade_all, report, verdict
+from tests.catalogue import CORRECT, ENTRIES, LEFT_TO_A_PERSON, MISTAKES, NOT_TOLD, grade_all, report, verdict
 
 
 @pytest.fixture(scope="module")
@@ -21,6 +21,7 @@ def test_the_catalogue_is_big_enough():
     assert len(MISTAKES) >= 30 and len(CORRECT) >= 8
     assert all(entry.said for entry in MISTAKES)  # each names the decision by message id, not only by words
     assert all(entry.flags and entry.correct for entry in LEFT_TO_A_PERSON)
+    assert NOT_TOLD and all(entry.correct and not entry.flags for entry in NOT_TOLD)
     assert {check for entry in MISTAKES for check in entry.lose} >= {
         "init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "play", "solved"}
 
@@ -37,3 +38,4 @@ def test_catch_rate_report(outcomes, capsys):
     assert text.splitlines()[0].endswith(f"{len(MISTAKES)}/{len(MISTAKES)}")
     assert text.splitlines()[1].endswith(f"{len(CORRECT)}/{len(CORRECT)}")
     assert text.splitlines()[2].endswith(f"{len(LEFT_TO_A_PERSON)}/{len(LEFT_TO_A_PERSON)}")
+    assert text.splitlines()[3].endswith(f"{len(NOT_TOLD)}/{len(NOT_TOLD)}")
