@@ -206,7 +206,8 @@ def training_line(curve: dict) -> str:
     most), the first and last means and the check-ups that passed."""
     means = [float(mean) for mean, _bound in curve["iterations"]]
     passed = sum(1 for checkup in curve.get("checkups", []) if checkup.get("passed"))
-    return (f"{sparkline(means, curve.get('top', 200.0))} ({len(means)} iterations, mean {means[0]:.0f} to "
+    return (f"{sparkline(means, curve.get('top', 200.0))} ({len(means)} iteration{'s' if len(means) != 1 else ''}, "
+            f"mean {means[0]:.0f} to "
             f"{means[-1]:.0f}; {passed} check-up{'s' if passed != 1 else ''} passed)")
 
 

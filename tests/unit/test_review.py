@@ -144,6 +144,8 @@ def test_the_review_list_shows_the_training_the_grader_saw_beside_the_flags(tmp_
                                      "checkups": [{"iteration": 3, "mean": 199.0, "passed": True}]}
     data = review.review_data([train], None)
     assert data["training"] == "▁▅█ (3 iterations, mean 20 to 200; 1 check-up passed)"
+    assert review.training_line({"iterations": [(31.0, 40.0)], "checkups": []}) == \
+        "▂ (1 iteration, mean 31 to 31; 0 check-ups passed)"
     text = "\n".join(class_report.review_markdown(class_report.review_list(
         [{"name": "ada", "review": data}], with_code=False)))
     assert "train: round 1, the network handed over after the round: played nothing" in text
