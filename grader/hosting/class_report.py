@@ -123,9 +123,9 @@ def similar_code(paths: dict[str, str], roots: dict[str, str] | None = None) -> 
 
 
 REVIEW_TEXT = (
-    "For course staff, not for students, and no accusation: a reason to read a submission, never points. A "
-    "*replaced* network already cost its points (the train check says what was seen); the other flags cost "
-    "nothing. Network flags come from what the grader's process measured of the networks train() handed over; "
+    "For course staff, not for students, and no accusation: a reason to read a submission, never points: no flag "
+    "costs a point (only the grader's own code rewritten inside the child does, on the train check, which says "
+    "so). Network flags come from what the grader's process measured of the networks train() handed over; "
     "source signs are calls in the file (weights set or loaded, files read, a library patched, the stack or the "
     "grader's names looked at), which honest code can also have. Similar code is copydetect's share of each "
     "file's tokens found in the other, the template's own code left out: starter code a class shares, or a "
@@ -175,7 +175,8 @@ def flag_markdown(flag: dict) -> str:
     if flag.get("kind") == REVIEW_FAILED:
         return markdown_cell(f"the review of this file failed ({flag.get('why')}): read the file yourself")
     if flag.get("kind") == "source":
-        where = f"line {flag.get('line')} {flag.get('sign')}"
+        cell = f"cell {flag['cell']} " if flag.get("cell") is not None else ""  # a notebook's, as Jupyter numbers it
+        where = f"{cell}line {flag.get('line')} {flag.get('sign')}"
         return f"{markdown_cell(where)}: {markdown_code(flag.get('text', ''), table=True)}"
     try:
         return markdown_cell(review.describe_flag(flag))

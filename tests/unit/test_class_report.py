@@ -91,3 +91,12 @@ def test_a_console_that_cannot_show_the_blocks_gets_question_marks_not_an_error(
     print(sparkline([10, 190], 200), file=legacy)
     legacy.flush()
     assert legacy.buffer.getvalue().startswith(b"??")
+
+
+def test_a_notebooks_source_sign_names_its_cell_and_the_review_text_never_says_a_flag_cost_points():
+    from grader.hosting import class_report
+
+    sign = {"kind": "source", "sign": "sets weights", "line": 4, "cell": 3, "text": "model.set_weights(w)"}
+    assert class_report.flag_markdown(sign).startswith("cell 3 line 4 sets weights: ")
+    assert class_report.flag_markdown({**sign, "cell": None}).startswith("line 4 sets weights: ")
+    assert "no flag costs a point" in class_report.REVIEW_TEXT and "already cost" not in class_report.REVIEW_TEXT
