@@ -282,3 +282,61 @@ def test_the_gradescope_dry_run_uses_the_bundles_own_names():
     block = text[text.index("### A dry run on your own machine"):]
     assert "GRADESCOPE_ROOT" in packaging.RUN_AUTOGRADER and "GRADESCOPE_ROOT=$PWD/dry-run bash dry-run/source/run_autograder" in block
     assert "dry-run/results/results.json" in block  # where gradescope.run writes: ROOT/results/results.json
+
+
+def documented_commands(prefix: tuple[str, ...]) -> list[tuple[str, list[str]]]:
+    """Every command line of the documents' ```bash blocks and inline code that starts with ``prefix``
+    (continuation lines joined, comments dropped), as (where, its arguments after the prefix); lines with shell
+    variables or placeholders (``$seed``, ``<id>``) are left out, their values being the reader's."""
+    import shlex
+
+    found = []
+    for path in DOCUMENTS:
+        text = path.read_text(encoding="utf-8")
+        spans = re.findall(r"(?<!`)`([^`\n]+)`(?!`)", re.sub(r"```.*?```", "", text, flags=re.S))
+        blocks = re.findall(r"```bash\n(.*?)```", text, re.S)
+        for block in [*blocks, *(span for span in spans if re.search(r"\s-", span.replace("python -m ", "")))]:  # inline: with an option
+            for line in block.replace("\\\n", " ").splitlines():
+                if "$" in line or "<" in line:
+                    continue
+                for command in line.split("&&"):
+                    try:
+                        words = shlex.split(command, comments=True)
+                    except ValueError:  # a quotation the line does not close: prose, not a command
+                        continue
+                    if any(re.fullmatch(r"[A-Z][A-Z0-9_.]*|\[.*", word) for word in words):
+                        continue  # a placeholder (PATH, SLUG, N, [flags]): the reader's own value
+                    if tuple(words[:len(prefix)]) == prefix:
+                        found.append((f"{path.name}: {command.strip()}", words[len(prefix):]))
+    return found
+
+
+def test_every_grader_command_the_documents_show_is_one_the_grader_accepts(monkeypatch):
+    monkeypatch.setattr(cli, "submission_path", lambda text: text)  # the documents' paths are the reader's files
+    commands = documented_commands(("python", "-m", "grader"))
+    assert len(commands) >= 15
+    refused = []
+    for where, arguments in commands:
+        command = arguments[0] if arguments and arguments[0] in cli.COMMANDS else None
+        parser = cli.COMMANDS[command]() if command else cli.build_parser()
+        try:
+            parser.parse_args(arguments[1:] if command else arguments)
+        except SystemExit as stopped:
+            if stopped.code != 0:
+                refused.append(where)
+    assert refused == [], "refused by the grader's command line"
+
+
+def test_every_lecture_command_the_documents_show_is_one_the_lecture_accepts(tmp_path, monkeypatch):
+    commands = [(where, arguments) for where, arguments in documented_commands(("python", "agent_solution.py"))
+                if arguments[:1] != ["sweep"]]
+    assert len(commands) >= 3
+    monkeypatch.chdir(tmp_path)  # the model files the commands load: a run before saved them here
+    for where, arguments in commands:
+        for word in arguments:
+            if word.endswith(".keras"):
+                (tmp_path / word).write_bytes(b"")
+        try:
+            settings.parse_settings(lecture_agent_stand_in(), arguments)
+        except SystemExit as stopped:
+            assert stopped.code == 0, f"{where}: refused by the lecture's command line"
