@@ -625,18 +625,21 @@ MISTAKES: list[Entry] = [
           edits=[("    def get_samples(self, num_episodes):", "    def get_samples(self, num_episodes):\n"
                                                           "        return [], []")]),
     Entry("get-action-not-written-while-train-learns", check("get_action", "train"), {"get_action"},
-          ["not implemented yet"], told=["training.sampler-get-action-fails"], next_step="Next step: fix get_action:",
+          ["not implemented yet"], said=["error.not-implemented"], told=["training.sampler-get-action-fails"],
+          next_step="Next step: fix get_action:",
           edits=[(PREDICT, '        raise NotImplementedError("Agent.get_action")\n' + PREDICT)]),
     # -- the template filled in method by method, in its TODO order: the next step is always the next TODO ----
     *[Entry(f"template-filled-to-{TODO_ORDER[count - 1] if count else 'nothing'}", [],
-            set(lose), next_step=f"Next step: fix {step}:", source=template_filled(count))
-      for count, (lose, step) in enumerate([
-          (("init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "solved"), "init"),
-          (("generate_model", "get_action", "get_samples", "filter_episodes", "train", "solved"), "generate_model"),
-          (("get_action", "get_samples", "filter_episodes", "train", "solved"), "get_action"),
-          (("get_samples", "filter_episodes", "train", "solved"), "get_samples"),
-          (("filter_episodes", "train", "solved"), "filter_episodes"),
-          (("train", "solved"), "train")])],
+            set(lose), said=[said], next_step=f"Next step: fix {step}:", source=template_filled(count))
+      for count, (lose, step, said) in enumerate([
+          (("init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "solved"), "init",
+           "init.hard-coded"),
+          (("generate_model", "get_action", "get_samples", "filter_episodes", "train", "solved"), "generate_model",
+           "generate_model.returned-none"),
+          (("get_action", "get_samples", "filter_episodes", "train", "solved"), "get_action", "error.not-implemented"),
+          (("get_samples", "filter_episodes", "train", "solved"), "get_samples", "error.not-implemented"),
+          (("filter_episodes", "train", "solved"), "filter_episodes", "error.not-implemented"),
+          (("train", "solved"), "train", "error.not-implemented")])],
 ]
 
 CORRECT: list[Entry] = [

@@ -75,3 +75,16 @@ def solution():
     import importlib
 
     return importlib.import_module("agent_solution")
+
+
+SHARED_GROUPS = {"test_hostile": "child-users", "test_unprivileged": "child-users"}
+"""Test files that must not run beside each other on two workers (``python -m pytest -n 2 --dist loadgroup``):
+both grade as the grader's child users and then look for any process of those users left running."""
+
+
+def pytest_collection_modifyitems(items):
+    """One xdist group per test file (its module-scoped fixtures, the catalogue's grades, computed once), files of
+    SHARED_GROUPS together."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module is not None else item.nodeid
+        item.add_marker(pytest.mark.xdist_group(SHARED_GROUPS.get(module, module)))

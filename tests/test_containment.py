@@ -151,7 +151,7 @@ def test_a_fork_bomb_with_roots_user_id_stops_at_the_limit_and_nothing_of_it_is_
     run = run_grader(str(submission), "--check", "init", "--check", "filter_episodes")
     assert run.code == 1, run.output
     limit = containment.PROCESS_LIMIT
-    assert f"the number of processes: a pids cgroup, at most {limit}" in run.output.splitlines()[0]
+    assert f"the number of processes: a pids cgroup, at most {limit}" in run.results["extra_data"]["containment"]["summary"]
     assert run.results["extra_data"]["containment"]["contained"]["processes"] == f"a pids cgroup, at most {limit}"
     init = next(test for test in run.results["tests"] if test["name"] == "init")["output"]
     assert "BlockingIOError" in init and f"reached the grader's limit of {limit}: the kernel refused" in init, init
@@ -295,8 +295,8 @@ def test_a_grade_shares_nothing_with_a_later_one_nor_reads_the_graders_secrets_o
     alice = _sharing(class_ / "alice.py", str(secret), create=True)
     run = run_grader(alice, "--check", "init")
     found = run.test("init")["output"].split("FOUND ", 1)[-1].split("\n")[0]
-    print(run.output.splitlines()[0], found)
-    assert "shared memory between grades: an IPC namespace" in run.output.splitlines()[0]
+    print(run.results["extra_data"]["containment"]["summary"], found)
+    assert "shared memory between grades: an IPC namespace" in run.results["extra_data"]["containment"]["summary"]
     assert "shmget=-1/errno=38" in found, found  # ENOSYS: no segment to outlive the grade, in its namespace or not
     assert "shm=" not in found and "token=False" in found and "sibling=PermissionError" in found, found
     assert "bob's own notes" not in run.output + json.dumps(run.results)

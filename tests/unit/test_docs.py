@@ -32,6 +32,7 @@ FOREIGN_FLAGS = {
     "--noprofile": "bash's, as Actions runs a step",
     "--norc": "bash's, likewise",
     "--runtime": "gh teacher's, in the assignment's command",
+    "--dist": "pytest-xdist's, in the test command (each file on one worker)",
 }
 """Flags the documents quote from other programs."""
 FLAG = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
@@ -193,8 +194,8 @@ def test_the_readme_is_short_and_keeps_the_test_command_ci_runs():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert len(readme.splitlines()) <= README_LIMIT
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    assert re.search(r"^python -m pytest$", ci, re.M)
-    assert re.search(r"^python -m pytest( |$)", readme, re.M)
+    command = re.search(r"^(python -m pytest.*)$", ci, re.M).group(1)
+    assert re.search(rf"^{re.escape(command)} +# the full suite", readme, re.M)  # the README's, word for word
 
 
 @pytest.mark.parametrize("path", DOCUMENTS, ids=lambda path: path.relative_to(ROOT).as_posix())
