@@ -184,3 +184,15 @@ def test_a_student_folder_whose_agent_links_to_anothers_is_a_finding_and_never_a
     assert any(flag["kind"] == "reading" and "outside this submission" in flag["why"] for flag in flags), flags
     text = report.read_text(encoding="utf-8")
     assert "alice | bob" not in text and "bob | alice" not in text
+
+
+def test_the_class_table_shows_every_check_id_whole_above_its_points():
+    rows = [{"name": "alice", "total": 95, "points": {check.id: check.points for check in registry.CHECKS},
+             "seconds": 61.0}]
+    header, rule, row = batch.summary(rows, registry.CHECKS).splitlines()
+    for check in registry.CHECKS:
+        assert f" {check.id}" in header  # never cut to "get_acti" or "filter_e"
+    starts = [header.index(check.id) + len(check.id) for check in registry.CHECKS]
+    for check, end in zip(registry.CHECKS, starts):  # each check's points end where its id ends
+        assert row[:end].rstrip().endswith(f"{check.points:g}"), (check.id, row)
+    assert len(rule) == len(header)
