@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from kitcore.policy import policy_of, sample_actions
+from teaching.fitting import trace_once
 
 
 def live_agent_class(agent_class: type, **chosen) -> type:
@@ -43,6 +44,10 @@ def live_agent_class(agent_class: type, **chosen) -> type:
             # the vector env are of the same kind.
             super().__init__(env)
             self.vector_env = vector_env
+
+        def generate_model(self, num_input_dim, num_output_dim):
+            # The lecture's network, its gradient steps traced once (teaching/fitting.py).
+            return trace_once(super().generate_model(num_input_dim, num_output_dim))
 
         def get_samples(self, num_episodes):
             if self.vector_env is None:
