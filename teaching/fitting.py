@@ -31,7 +31,7 @@ def trace_once(model):
             or model.steps_per_execution != 1 or tf.distribute.has_strategy()):
         return model
     model.optimizer.build(model.trainable_variables)
-    step = tf.function(model.train_step, reduce_retracing=True)
+    step = tf.function(model.train_step, reduce_retracing=True, autograph=False)  # as Keras runs it
 
     def train_function(data):
         if not isinstance(data, types.GeneratorType):  # fit's dataset iterator: Keras' own function
