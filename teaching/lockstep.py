@@ -74,17 +74,30 @@ def play_in_lockstep(agent, vector_env: gym.vector.VectorEnv, num_episodes: int)
         # choosing by finishing order would favour short episodes.
         playing = min(num_copies, num_episodes - len(episodes))
         observations, _infos = vector_env.reset()
-        steps = [[] for _ in range(playing)]
+        observations = np.array(observations, dtype=np.float32)  # our own copy, kept until the round ends
+        seen, chosen = [], []  # per step: every copy's observation and action
+        lengths = np.zeros(playing, dtype=int)
         totals = np.zeros(playing)
         running = np.ones(playing, dtype=bool)
         while running.any():
             actions = sample_actions(policy(observations))
             next_observations, step_rewards, terminated, truncated, _infos = vector_env.step(actions)
-            for copy in np.flatnonzero(running):
-                steps[copy].append((observations[copy], int(actions[copy])))
+            seen.append(observations[:playing])
+            chosen.append(actions[:playing])
+            lengths += running  # a copy's episode is its steps while it runs
             totals += np.where(running, step_rewards[:playing], 0.0)
             running &= ~(terminated[:playing] | truncated[:playing])
             observations = np.array(next_observations, dtype=np.float32)  # our own copy
         rewards.extend(float(total) for total in totals)
-        episodes.extend(steps)
+        episodes.extend(episode_steps(np.stack(seen, axis=1), np.stack(chosen, axis=1), lengths))
     return rewards, episodes
+
+
+def episode_steps(observations: np.ndarray, actions: np.ndarray, lengths: np.ndarray) -> list[list[tuple]]:
+    """Each copy's episode as the contract's list of (observation, action) pairs, from the round's arrays.
+
+    ``observations`` (copies, steps, d) and ``actions`` (copies, steps) hold
+    every step of the round; copy ``i``'s episode is its first ``lengths[i]``.
+    """
+    return [list(zip(observations[copy, :length], actions[copy, :length].tolist()))
+            for copy, length in enumerate(lengths.tolist())]
