@@ -19,7 +19,7 @@ def plot_sweep(path: str, rows: list[dict], *, bar: float | None, evaluation_epi
     the bar it is judged against (none for an env without a threshold)."""
     import matplotlib
 
-    labels = [f"h{r['hidden']} e{r['episodes']} p{r['percentile']:g}" for r in rows]
+    labels = [f"h{r['hidden_units']} e{r['episodes']} p{r['percentile']:g}" for r in rows]
     colours = matplotlib.colormaps["RdYlGn"]([r["solved"] / r["runs"] for r in rows])
     positions = np.arange(len(rows))
     with picture(path, 11, 0.35 * len(rows) + 1.8, ncols=2, sharey=True) as (figure, (time_axes, eval_axes)):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import io
+import re
 import subprocess
 import sys
 
@@ -42,7 +43,7 @@ def trained(tmp_path_factory):
     """One short training that saves a curve, a model and a GIF."""
     folder = tmp_path_factory.mktemp("trained")
     completed = run_solution("--iterations", "4", "--episodes", "16", "--eval-episodes", "10", "--no-render",
-                             "--plot", str(folder / "curve.png"), "--save", str(folder / "model.keras"),
+                             "--hidden-units", "32", "--plot", str(folder / "curve.png"), "--save", str(folder / "model.keras"),
                              "--gif", str(folder / "play.gif"))
     assert completed.returncode == 0, completed.stderr
     return folder, completed.stdout
@@ -52,6 +53,15 @@ def test_the_learning_curve_is_a_real_png_and_its_path_is_said(trained):
     folder, output = trained
     assert_real_png(folder / "curve.png", (800, 450))
     assert f"Learning curve saved to {folder / 'curve.png'}" in output
+
+
+def test_hidden_units_from_the_command_line_reach_the_trained_network(trained):
+    """docs/teaching.md's "increase the number of nodes": --hidden-units 32 trains, saves and says a 32-unit network."""
+    import keras
+
+    folder, output = trained
+    assert "hidden units 32" in output.splitlines()[0]
+    assert keras.models.load_model(folder / "model.keras").layers[0].units == 32
 
 
 def test_the_gif_records_the_trained_agent(trained):
@@ -97,15 +107,17 @@ def test_a_mismatched_or_broken_model_file_gets_one_line(trained, tmp_path):
 
 def test_the_sweep_writes_one_csv_row_per_run_and_a_plot(tmp_path):
     sweep_csv, sweep_png = tmp_path / "sweep.csv", tmp_path / "sweep.png"
-    completed = run_solution("sweep", "--hidden", "8,16", "--episodes", "8", "--percentile", "70", "--seeds", "2",
+    completed = run_solution("sweep", "--hidden-units", "8,16", "--episodes", "8", "--percentile", "70", "--seeds", "2",
                              "--iterations", "2", "--eval-episodes", "5", "--csv", str(sweep_csv),
                              "--plot", str(sweep_png))
     assert completed.returncode == 0, completed.stderr
     rows = list(csv.DictReader(sweep_csv.open(encoding="utf-8")))
-    assert [(r["hidden"], r["seed"]) for r in rows] == [("8", "1"), ("8", "2"), ("16", "1"), ("16", "2")]
+    assert [(r["hidden_units"], r["seed"]) for r in rows] == [("8", "1"), ("8", "2"), ("16", "1"), ("16", "2")]
     assert {"solved", "iterations", "episodes_played", "seconds", "eval_mean"} <= set(rows[0])
     assert all(r["iterations"] == "2" for r in rows)  # capped: reported as such
     assert "[4/4]" in completed.stdout and "left" in completed.stdout and "2 capped" in completed.stdout
+    assert re.search(r"^4 runs in \d+ s; one predict_on_batch call of the agent's network: [\d.]+ ms",
+                     completed.stdout, re.M), completed.stdout
     assert_real_png(sweep_png, (1100, 250))
 
 
@@ -197,8 +209,51 @@ def test_the_help_shows_every_setting_with_its_docstring():
                         ("--gradient-steps", "gradient steps on each iteration's elite"),
                         ("--episodes", "episodes played per iteration")]:
         assert flag in text and words in " ".join(text.split()), flag
+
+
+def test_the_sweeps_help_gives_every_option_its_help_and_default(solution):
+    """One name per setting, the lecture's (--hidden-units), and --hidden for short in both, as argparse allows."""
+    from teaching.sweep import sweep_arguments
+
     code, text = lecturer_help("sweep")
-    assert code == 0 and "--hidden" in text, text
+    assert code == 0
+    entries = re.split(r"\n  (?=-)", text.split("options:", 1)[1])[1:]  # one per option, its help included
+    flags = [entry.split(None, 1)[0].rstrip(",") for entry in entries]
+    assert set(flags) == {"-h", "--env", "--hidden-units", "--episodes", "--percentile", "--seeds", "--iterations",
+                          "--max-seconds", "--eval-episodes", "--csv", "--plot", "--no-plot"}
+    for flag, entry in zip(flags, entries):
+        words = " ".join(entry.split())
+        assert len(words.split()) > 3, entry  # a help text, not the flag alone
+        if flag != "-h":
+            assert "(default:" in words, entry
+    assert "--hidden " not in text and "--hidden," not in text  # the one name
+    assert sweep_arguments(["--hidden", "8,16"]).hidden_units == [8, 16]
+    assert parse_settings(solution.Agent, ["--hidden", "8"]).agent["hidden_units"] == 8
+
+
+def test_the_live_runs_gradient_steps_are_the_lectures_traced_once(solution):
+    """teaching/fitting.py: train_on_batch on elites of four sizes gives the lecture Agent's own losses and weights,
+    with one trace of the train step; fit, which Keras feeds a dataset, still works."""
+    import keras
+
+    from teaching.fitting import tracing_count
+
+    rng = np.random.default_rng(0)
+    batches = [(rng.normal(size=(rows, 4)).astype(np.float32), rng.integers(0, 2, rows)) for rows in (30, 57, 12, 90)]
+    trained = []
+    for agent_class in (solution.Agent, live_agent_class(solution.Agent)):
+        keras.utils.set_random_seed(4)
+        agent = agent_class(make_env())
+        losses = [float(agent.model.train_on_batch(x, y)) for x, y in batches for _step in range(2)]
+        trained.append((agent, losses))
+    (lecture, lecture_losses), (live, live_losses) = trained
+    np.testing.assert_allclose(live_losses, lecture_losses, rtol=1e-6)
+    for live_weights, lecture_weights in zip(live.model.get_weights(), lecture.model.get_weights()):
+        np.testing.assert_allclose(live_weights, lecture_weights, rtol=1e-5, atol=1e-7)
+    assert tracing_count(live.model) == 1 and tracing_count(lecture.model) is None
+    x, y = batches[0]
+    history = live.model.fit(x, y, epochs=2, batch_size=10, verbose=0)
+    assert len(history.history["loss"]) == 2 and np.isfinite(history.history["loss"]).all()
 
 
 def test_learning_curves_drawn_in_threads_are_the_pictures_drawn_alone(tmp_path):
