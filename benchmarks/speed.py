@@ -7,7 +7,12 @@ The peer is ``../shared/peers/lapan_torch.py`` (hidden 128, 16 episodes per
 batch, percentile 70, Adam 0.01, one forward pass per step). It needs torch:
 ``python3 -m venv /tmp/peer && /tmp/peer/bin/pip install torch==2.13.0 gymnasium numpy``.
 Runs are one after the other, never side by side, so that each has both cores.
-Then it times one training iteration at 16 and at 256 episodes.
+Then it times one training iteration at 16 and at 256 episodes, and one call of
+each way to ask the network or to fit it (the costs the lecture's comments and
+the students' README quote). It prints what
+one ``predict_on_batch`` call of the solution's network cost before the runs
+and after (``grader_time.py``'s probe): the machine's speed drifts, and the
+times with it; the ratio to the peer, run in the same loop, holds better.
 """
 
 from __future__ import annotations
@@ -28,11 +33,12 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
 
 
-def run_solution(seed: int) -> dict:
+def run_solution(seed: int, root: Path = ROOT) -> dict:
+    """The lecture's run of the solution in ``root`` (this checkout or another), in a fresh process."""
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "run.json"
-        subprocess.run([sys.executable, str(ROOT / "agent_solution.py"), "--seed", str(seed), "--no-render",
-                        "--json", str(path)], cwd=ROOT, check=True, capture_output=True, text=True)
+        subprocess.run([sys.executable, str(root / "agent_solution.py"), "--seed", str(seed), "--no-render",
+                        "--no-plot", "--json", str(path)], cwd=root, check=True, capture_output=True, text=True)
         return json.loads(path.read_text())
 
 
@@ -88,54 +94,121 @@ def iteration_seconds(episode_counts: list[int], repeats: int = 5) -> dict:
     return timings
 
 
+def call_costs() -> dict[str, float]:
+    """ms per call of each way to ask the solution's network for probabilities, or to fit it (fresh network)."""
+    sys.path.insert(0, str(ROOT))
+    import numpy as np
+
+    import agent_solution
+    from kitcore.envs import make_env
+    from kitcore.policy import policy_of
+
+    model = agent_solution.Agent(make_env()).model
+    rng = np.random.default_rng(0)
+    one, batch = rng.normal(size=(1, 4)).astype(np.float32), rng.normal(size=(64, 4)).astype(np.float32)
+    x_train, y_train = rng.normal(size=(1000, 4)).astype(np.float32), rng.integers(0, 2, 1000)
+    numpy_pass = policy_of(model)
+
+    def per_call(call, calls: int) -> float:
+        for _ in range(3):  # warm-up: the first calls build and trace
+            call()
+        start = time.perf_counter()
+        for _ in range(calls):
+            call()
+        return (time.perf_counter() - start) / calls * 1000
+
+    return {
+        "`model.predict`, one observation": per_call(lambda: model.predict(one, verbose=0), 20),
+        "eager `model(x)`, one observation": per_call(lambda: model(one), 200),
+        "`model.predict_on_batch`, one observation": per_call(lambda: model.predict_on_batch(one), 500),
+        "`model.predict_on_batch`, 64 observations": per_call(lambda: model.predict_on_batch(batch), 500),
+        "the NumPy forward pass (`kitcore.policy`), 64 observations": per_call(lambda: numpy_pass(batch), 2000),
+        "`model.fit`, one full-batch step on 1000 rows": per_call(
+            lambda: model.fit(x_train, y_train, batch_size=1000, epochs=1, verbose=0), 10),
+        "`model.train_on_batch`, 1000 rows": per_call(lambda: model.train_on_batch(x_train, y_train), 100),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     parser.add_argument("--peer-python", help="a Python with torch, to run the textbook peer beside the solution")
     parser.add_argument("--peers", type=Path, default=ROOT.parent / "shared" / "peers", help="folder of lapan_torch.py")
-    parser.add_argument("--iteration-only", action="store_true", help="only time one iteration at 16 and 256 episodes")
+    parser.add_argument("--compare", type=Path, metavar="DIR",
+                        help="another copy of the kit (git archive COMMIT | tar -x -C DIR): its solution runs too, "
+                             "seed by seed in the same loop")
+    parser.add_argument("--iteration-only", action="store_true",
+                        help="no runs to solve: only one iteration at 16 and 256 episodes, and the per-call costs")
     arguments = parser.parse_args(argv)
 
     if arguments.iteration_only:
         arguments.seeds = []
-    rows = []
+    before = per_call_cost()
+    agents = {"solution": lambda seed: run_solution(seed)}
+    if arguments.compare:
+        agents[arguments.compare.resolve().name] = lambda seed: run_solution(seed, arguments.compare.resolve())
+    if arguments.peer_python:
+        agents["peer"] = lambda seed: run_peer(arguments.peer_python, arguments.peers, seed)
+    runs = {name: [] for name in agents}
     for seed in arguments.seeds:
-        solution = run_solution(seed)
-        peer = run_peer(arguments.peer_python, arguments.peers, seed) if arguments.peer_python else None
-        rows.append((seed, solution, peer))
+        for name, run in agents.items():  # one after the other, in the same loop: the same machine for all
+            runs[name].append(run(seed))
         print(f"seed {seed} done", file=sys.stderr, flush=True)
 
-    if rows:
-        print_solve_table(rows, arguments.peer_python)
+    if arguments.seeds:
+        print_solve_table(arguments.seeds, runs)
     timings = iteration_seconds([16, 256])
     print("\n| one iteration | 16 episodes | 256 episodes | ratio |\n|---|---|---|---|")
     for label in ("fresh policy", "trained policy"):
         small, large = timings[(label, 16)], timings[(label, 256)]
         print(f"| {label} | {small * 1000:.0f} ms | {large * 1000:.0f} ms | {large / small:.2f}x |")
+    print("\n| one call of the solution's network | ms |\n|---|---|")
+    for call, milliseconds in call_costs().items():
+        print(f"| {call} | {milliseconds:.3f} |")
+    print(f"\nOne predict_on_batch call of the solution's network: {before:.2f} ms before the runs, "
+          f"{per_call_cost():.2f} ms after.")
     return 0
 
 
-def print_solve_table(rows, peer_python) -> None:
-    print("| seed | solution: seconds to solve | iterations | episodes | eval mean (100) |"
-          + (" peer: seconds | iterations | episodes | eval mean |" if peer_python else ""))
-    print("|---|---|---|---|---|" + ("---|---|---|---|" if peer_python else ""))
-    for seed, solution, peer in rows:
-        line = (f"| {seed} | {solution['train_seconds']:.2f} | {solution['iterations']} | {solution['episodes']} | "
-                f"{solution['eval_mean']:.1f} |")
-        if peer:
-            line += f" {peer['train_seconds']:.2f} | {peer['iterations']} | {peer['episodes']} | {peer['eval_mean']:.1f} |"
-        print(line)
-    solution_median = statistics.median(r[1]["train_seconds"] for r in rows)
-    summary = (f"| median | {solution_median:.2f} | {statistics.median(r[1]['iterations'] for r in rows):g} | "
-               f"{statistics.median(r[1]['episodes'] for r in rows):g} | min {min(r[1]['eval_mean'] for r in rows):.1f} |")
-    if peer_python:
-        peer_median = statistics.median(r[2]["train_seconds"] for r in rows)
-        summary += (f" {peer_median:.2f} | {statistics.median(r[2]['iterations'] for r in rows):g} | "
-                    f"{statistics.median(r[2]['episodes'] for r in rows):g} | "
-                    f"min {min(r[2]['eval_mean'] for r in rows):.1f} |")
-    print(summary)
-    if peer_python:
-        print(f"\nmedian time to solve: solution / peer = {solution_median / peer_median:.2f}")
+def per_call_cost() -> float:
+    """ms per predict_on_batch call of the solution's network (grader_time.py's probe)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from grader_time import machine_speed
+
+    return machine_speed()
+
+
+def print_solve_table(seeds: list[int], runs: dict[str, list[dict]]) -> None:
+    """One row per seed: each agent's seconds, iterations, episodes and evaluation, then each solution's time over
+    the peer's; a last row of medians (the lowest evaluation)."""
+    solutions = [name for name in runs if name != "peer"]
+    ratios = {name: [mine["train_seconds"] / peer["train_seconds"] for mine, peer in zip(runs[name], runs["peer"])]
+              for name in solutions} if "peer" in runs else {}
+    header = ["seed"] + [f"{name}: {what}" for name in runs for what in ("seconds", "iterations", "episodes",
+                                                                         "eval mean (100)")]
+    header += [f"{name} / peer" for name in ratios]
+    print("| " + " | ".join(header) + " |\n" + "|---" * len(header) + "|")
+    for index, seed in enumerate(seeds):
+        cells = [str(seed)]
+        for results in runs.values():
+            run = results[index]
+            cells += [f"{run['train_seconds']:.2f}", str(run["iterations"]), str(run["episodes"]),
+                      f"{run['eval_mean']:.1f}"]
+        cells += [f"{values[index]:.2f}" for values in ratios.values()]
+        print("| " + " | ".join(cells) + " |")
+    cells = ["median"]
+    for results in runs.values():
+        cells += [f"{statistics.median(r['train_seconds'] for r in results):.2f}",
+                  f"{statistics.median(r['iterations'] for r in results):g}",
+                  f"{statistics.median(r['episodes'] for r in results):g}",
+                  f"min {min(r['eval_mean'] for r in results):.1f}"]
+    cells += [f"{statistics.median(values):.2f}" for values in ratios.values()]
+    print("| " + " | ".join(cells) + " |")
+    for name in ratios:
+        mine = statistics.median(r["train_seconds"] for r in runs[name])
+        peer = statistics.median(r["train_seconds"] for r in runs["peer"])
+        print(f"\n{name}: median time to solve {mine:.2f} s, the peer's {peer:.2f} s: {mine / peer:.2f} of it "
+              f"(the median of the seeds' ratios: {statistics.median(ratios[name]):.2f})")
 
 
 if __name__ == "__main__":
