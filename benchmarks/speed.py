@@ -129,6 +129,75 @@ def call_costs() -> dict[str, float]:
     }
 
 
+def breakdown(seed: int, root: Path) -> dict[str, list[float]]:
+    """Where one live run's training time goes, by part: [seconds, calls]. Run in a fresh process per root
+    (``--breakdown-of``), since a process's first TensorFlow trace costs more than the next."""
+    sys.path.insert(0, str(root))
+    import collections
+    import contextlib
+    import io
+
+    import agent_solution
+    import teaching.lockstep
+    from teaching.run import train_agent
+    from teaching.settings import Settings
+
+    spent = collections.defaultdict(lambda: [0.0, 0])
+    steps = []  # every train_on_batch call's seconds
+
+    def timed(function, record):
+        def wrapper(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                record(time.perf_counter() - start)
+        return wrapper
+
+    def add_to(part):
+        def record(seconds):
+            spent[part][0] += seconds
+            spent[part][1] += 1
+        return record
+
+    class Timed(agent_solution.Agent):
+        def generate_model(self, num_input_dim, num_output_dim):
+            model = super().generate_model(num_input_dim, num_output_dim)
+            model.train_on_batch = timed(model.train_on_batch, steps.append)
+            return model
+
+    Timed.filter_episodes = timed(agent_solution.Agent.filter_episodes, add_to("`filter_episodes`"))
+    teaching.lockstep.play_in_lockstep = timed(teaching.lockstep.play_in_lockstep,
+                                               add_to("playing the episodes (`get_samples`)"))
+    with contextlib.redirect_stdout(io.StringIO()):
+        _agent, means, _bounds, seconds = train_agent(Timed, Settings(seed=seed))
+    spent["`train_on_batch`, its first call (traces)"] = [steps[0], 1]
+    spent["`train_on_batch`, the other calls"] = [sum(steps[1:]), len(steps) - 1]
+    spent["of which the slowest (a trace, where Keras traces again)"] = [max(steps[1:]), 1]
+    accounted = sum(part[0] for name, part in spent.items() if not name.startswith("of which"))
+    spent["the rest (the progress lines, bookkeeping)"] = [seconds - accounted, 0]
+    return {"training": [seconds, len(means)], **spent}
+
+
+def print_breakdowns(seed: int, roots: dict[str, Path]) -> None:
+    """The breakdown of each root's run of ``seed``, each in a fresh process, as one table."""
+    parts = {}
+    for name, root in roots.items():
+        completed = subprocess.run([sys.executable, __file__, "--breakdown-of", str(seed), str(root)], check=True,
+                                   capture_output=True, text=True)
+        parts[name] = json.loads(completed.stdout.splitlines()[-1])
+    names = list(roots)
+    print(f"\n| seed {seed}: where the training time goes | " + " | ".join(f"{name}: seconds | calls" for name in names)
+          + " |\n|---|" + "---|---|" * len(names))
+    for part in dict.fromkeys(key for found in parts.values() for key in found):
+        cells = []
+        for name in names:
+            seconds, calls = parts[name].get(part, [0.0, 0])
+            cells += [f"{seconds:.3f}", "" if part.startswith("the rest") else f"{calls:g}"]
+        label = "training (`train_agent`), iterations" if part == "training" else part
+        print(f"| {label} | " + " | ".join(cells) + " |")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
@@ -139,8 +208,14 @@ def main(argv: list[str] | None = None) -> int:
                              "seed by seed in the same loop")
     parser.add_argument("--iteration-only", action="store_true",
                         help="no runs to solve: only one iteration at 16 and 256 episodes, and the per-call costs")
+    parser.add_argument("--breakdown", type=int, metavar="SEED", default=1,
+                        help="the seed whose run's time is broken down by part (for this copy and --compare's)")
+    parser.add_argument("--breakdown-of", nargs=2, metavar=("SEED", "ROOT"), help=argparse.SUPPRESS)
     arguments = parser.parse_args(argv)
 
+    if arguments.breakdown_of:  # one breakdown, in this fresh process, as JSON
+        print(json.dumps(breakdown(int(arguments.breakdown_of[0]), Path(arguments.breakdown_of[1]))))
+        return 0
     if arguments.iteration_only:
         arguments.seeds = []
     before = per_call_cost()
@@ -157,6 +232,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if arguments.seeds:
         print_solve_table(arguments.seeds, runs)
+        print_breakdowns(arguments.breakdown, {"solution": ROOT, **(
+            {arguments.compare.resolve().name: arguments.compare.resolve()} if arguments.compare else {})})
     timings = iteration_seconds([16, 256])
     print("\n| one iteration | 16 episodes | 256 episodes | ratio |\n|---|---|---|---|")
     for label in ("fresh policy", "trained policy"):
