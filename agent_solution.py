@@ -258,9 +258,10 @@ class Agent:
             rewards, episodes = self.get_samples(num_episodes)
             x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
             # Design: a few full-batch gradient steps on the elite per iteration.
-            # train_on_batch is one compiled step (~3 ms here), where fit builds
-            # a data pipeline at every call (~80 ms); one step per iteration
-            # learns too little, many would memorise one batch's luck.
+            # train_on_batch is one compiled step (~1.3 ms on the kit's test
+            # machine), where fit builds a data pipeline at every call (~40 ms);
+            # one step per iteration learns too little, many would memorise one
+            # batch's luck.
             for _step in range(self.gradient_steps):
                 loss = float(self.model.train_on_batch(x_train, y_train))
             reward_means.append(float(np.mean(rewards)))
