@@ -94,6 +94,8 @@ def check_get_action(ctx: Context, result: Result) -> None:
         return
     total_tests = sum(case["num_actions"] for case in value["cases"])
     tolerance = hoeffding_tolerance(value["draws"], FALSE_FAIL / total_tests)
+    if value.get("hurried"):  # the machine, not the code: fewer draws, a wider tolerance, the same error rate
+        result.details.append(f"the machine was busy: {value['draws']} draws a case (tolerance ±{tolerance:.3f})")
     wrong = wrong_cases(result, value["cases"], third_observation, tolerance)
     if wrong is None:  # an action that is no action: told, and no frequency to compare
         return
@@ -248,7 +250,11 @@ class CallClock:
     def tick(self) -> bool:
         """One more call made; True when the draws are past their time."""
         self.calls += 1
-        return self.clock() - self.start > self.limit
+        return self.elapsed > self.limit
+
+    @property
+    def elapsed(self) -> float:
+        return self.clock() - self.start
 
     @property
     def seconds_per_call(self) -> float:
@@ -277,6 +283,35 @@ def timed_call(call, clock=time.perf_counter) -> float:
 
 DRAWS_LIMIT = 1.5
 """The draws stop at this many times GET_ACTION_BUDGET (60 s, within the call's 90 s timeout)."""
+HURRIED_DRAWS = 100
+"""Draws per case once the draws pass GET_ACTION_BUDGET, the machine busier than the timing calls said (a fast
+get_action beside other grades): every case is cut to its first 100 draws, a test as exact for that many (its
+tolerance follows the draws), so that a correct agent never loses its points to the machine's load."""
+
+
+def draw_cases(cases: list, draws: int, clock: CallClock, soft_limit: float,
+               path: str | None = None) -> tuple[list[dict], int] | None:
+    """Each case's actions, ``draws`` a case, or HURRIED_DRAWS a case once ``soft_limit`` seconds have passed
+    (every case then cut to that many); None when the clock's limit passes even so (too slow to test)."""
+    results, hurried = [], False
+    for name, prepare, num_actions, observation in cases:
+        playing = prepare()
+        actions = []
+        case = {"case": name, "actions": actions, "num_actions": num_actions}
+        try:
+            while len(actions) < (min(draws, HURRIED_DRAWS) if hurried else draws):
+                actions.append(describe_action(playing.get_action(observation.copy())))
+                if clock.tick():  # slower than its timing calls said: the speed is the report
+                    return None
+                hurried = hurried or clock.elapsed > soft_limit
+        except Exception as error:  # one case's error must not hide what the other cases show
+            case["error"] = describe_error(error, path)
+        results.append(case)
+    if not hurried:
+        return results, draws
+    for case in results:
+        del case["actions"][HURRIED_DRAWS:]
+    return results, min(draws, HURRIED_DRAWS)
 
 
 @operation
@@ -316,21 +351,13 @@ def draw_actions(child: Child, calls_per_case: int, time_budget: float, third_ob
         ("3 actions, 6 observations", lambda: child.prepared_agent(6, 3, model_c), 3,
          np.asarray(third_observation, dtype=np.float32)),
     ]
-    results = []
     clock = CallClock(DRAWS_LIMIT * time_budget)
-    for name, prepare, num_actions, observation in cases:
-        playing = prepare()
-        actions = []
-        case = {"case": name, "actions": actions, "num_actions": num_actions}
-        try:
-            for _ in range(draws):
-                actions.append(describe_action(playing.get_action(observation.copy())))
-                if clock.tick():  # slower than its timing calls said: the speed is the report
-                    return {"seconds_per_call": clock.seconds_per_call, "draws": 0, "cases": [], "too_slow": True}
-        except Exception as error:  # one case's error must not hide what the other cases show
-            case["error"] = describe_error(error, child.path)
-        results.append(case)
-    return {"seconds_per_call": seconds_per_call, "draws": draws, "cases": results}
+    drawn = draw_cases(cases, draws, clock, time_budget, child.path)
+    if drawn is None:
+        return {"seconds_per_call": clock.seconds_per_call, "draws": 0, "cases": [], "too_slow": True}
+    results, drawn_per_case = drawn
+    return {"seconds_per_call": seconds_per_call, "draws": drawn_per_case, "cases": results,
+            "hurried": drawn_per_case < draws}
 
 
 CHECK = Check("get_action", 10, "samples actions with the model's probabilities (statistical test), fast", "get_action",

@@ -187,3 +187,40 @@ def test_the_cost_per_call_is_the_fastest_batch_so_a_busy_moment_does_not_count(
     slow = iter([0.0, 8.0, 8.0, 16.0])  # two seconds a call: two batches are enough
     assert get_action.timed_call(lambda: calls.append(1), clock=lambda: next(slow)) == pytest.approx(2.0)
     assert len(calls) == 2 * get_action.TIMING_CALLS
+
+
+def test_a_fast_get_action_on_a_busy_machine_is_tested_with_fewer_draws_never_failed_for_the_load():
+    from grader.checks.get_action import HURRIED_DRAWS, CallClock, draw_cases
+
+    now = [0.0]
+
+    class Busy:  # one action a call; each call 15 ms, as a fast get_action beside other grades
+        def __init__(self, action):
+            self.action = action
+
+        def get_action(self, observation):
+            now[0] += 0.015
+            return self.action
+
+    cases = [(f"case {i}", lambda i=i: Busy(i % 2), 2, np.zeros(4)) for i in range(5)]
+    clock = CallClock(limit=60.0, clock=lambda: now[0])
+    results, draws = draw_cases(cases, 1000, clock, soft_limit=40.0)
+    assert draws == HURRIED_DRAWS and [len(case["actions"]) for case in results] == [HURRIED_DRAWS] * 5
+    assert now[0] < 60.0  # within the hard limit: tested, not "too slow"
+    # A quiet machine: every draw kept.
+    now[0] = 0.0
+    fast = [(name, lambda: type("Quick", (), {"get_action": lambda self, o: 0})(), n, o) for name, _p, n, o in cases]
+    results, draws = draw_cases(fast, 1000, CallClock(limit=60.0, clock=lambda: now[0]), soft_limit=40.0)
+    assert draws == 1000 and all(len(case["actions"]) == 1000 for case in results)
+    # Slow even at 100 draws a case: None (the check then reports the speed alone).
+    now[0] = 0.0
+    slow = [(name, lambda: type("Slow", (), {"get_action": lambda self, o: now.__setitem__(0, now[0] + 0.2) or 0})(),
+             n, o) for name, _p, n, o in cases]
+    assert draw_cases(slow, 1000, CallClock(limit=60.0, clock=lambda: now[0]), soft_limit=40.0) is None
+
+
+def test_a_hurried_draw_is_judged_with_the_tolerance_of_its_draws_and_says_the_machine_was_busy():
+    answer = drawn(draws=100, seconds=0.001, policy=lambda name, probabilities: in_proportion(probabilities, 100))
+    result = graded(lambda arguments: {**answer(arguments), "hurried": True})
+    assert result.passed and result.score == result.max_score
+    assert any(line.startswith("the machine was busy: 100 draws a case") for line in result.details)
