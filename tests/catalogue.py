@@ -471,7 +471,7 @@ MISTAKES: list[Entry] = [
           said=['train.fit-the-elite']),
     Entry("stops-before-solved", check("train"), {"train"}, ["stop early only when solved"],
           edits=[(STOP, "min(reward_means[-2:]) >= 20")], said=['training.stopped-early']),
-    Entry("new-model-every-train-call", check("solved") + ["--budget", "40"], {"solved"}, ["not solved"],
+    Entry("new-model-every-train-call", check("solved") + ["--budget", "25"], {"solved"}, ["not solved"],
           edits=[("        spec = self.env.spec\n",
                   "        self.model = self.generate_model(self.observations, self.actions)\n        spec = self.env.spec\n")],
           said=['solved.not-solved']),
@@ -629,8 +629,11 @@ MISTAKES: list[Entry] = [
           next_step="Next step: fix get_action:",
           edits=[(PREDICT, '        raise NotImplementedError("Agent.get_action")\n' + PREDICT)]),
     # -- the template filled in method by method, in its TODO order: the next step is always the next TODO ----
-    *[Entry(f"template-filled-to-{TODO_ORDER[count - 1] if count else 'nothing'}", [],
-            set(lose), said=[said], next_step=f"Next step: fix {step}:", source=template_filled(count))
+    # The untouched template with every check, solved too (where the next step once read "fix solved"); the
+    # later steps with --quick, which leaves out only solved, the check its TODO order puts last.
+    *[Entry(f"template-filled-to-{TODO_ORDER[count - 1] if count else 'nothing'}", [] if count == 0 else ["--quick"],
+            set(lose) - ({"solved"} if count else set()), said=[said], next_step=f"Next step: fix {step}:",
+            source=template_filled(count))
       for count, (lose, step, said) in enumerate([
           (("init", "generate_model", "get_action", "get_samples", "filter_episodes", "train", "solved"), "init",
            "init.hard-coded"),
@@ -644,7 +647,7 @@ MISTAKES: list[Entry] = [
 
 CORRECT: list[Entry] = [
     Entry("the-solution-as-it-is", ["--quick"]),
-    Entry("template-filled-to-train", [], next_step="Next step: none, every check passed.",
+    Entry("template-filled-to-train", ["--quick"], next_step="Next step: none, every check passed.",
           told=["training.sampler-ok"], source=template_filled(len(TODO_ORDER))),
     Entry("one-hot-labels", ["--quick"],
           edits=[(LABELS, "        y_train = keras.utils.to_categorical(elite_actions, num_classes=self.actions)"),

@@ -35,6 +35,8 @@ def test_the_untouched_template_is_reported_as_not_implemented(run_grader):
     assert "hard-coded" in run.test("init")["output"]
     assert run.test("play")["status"] == "passed"  # play is the template's worked example
     assert "Traceback" not in run.output
+    # The report ends with the first TODO that fails (the catalogue's template-filled-to-* entries walk them all).
+    assert last_step(run).startswith("fix init: ") and "hard-coded" in last_step(run)
 
 
 def test_one_broken_method_costs_only_its_own_checks(run_grader, tmp_path):
@@ -239,11 +241,6 @@ def test_a_file_that_cannot_be_imported_is_told_once_at_the_top_with_its_fix(run
     for test in run.results["tests"]:
         assert test["output"].startswith("not graded: the file could not be imported"), test
     assert last_step(run).startswith("gym is the slides' old package")
-
-
-def test_the_report_ends_with_the_first_todo_that_fails(run_grader):
-    run = run_grader(str(TEMPLATE), "--quick")  # the untouched template: its first TODO is __init__'s sizes
-    assert last_step(run).startswith("fix init: ") and "hard-coded" in last_step(run)
 
 
 def test_a_method_checked_alone_runs_without_init_only_when_init_fails_and_says_so(run_grader, tmp_path):
