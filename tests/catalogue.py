@@ -813,6 +813,10 @@ NOT_TOLD: list[Entry] = [
 ]
 
 ENTRIES = MISTAKES + CORRECT + LEFT_TO_A_PERSON + NOT_TOLD
+SOLVED_IN_FULL = [entry for entry in MISTAKES + CORRECT if ("solved" in entry.args or not entry.args)
+                  and not entry.id.startswith("template-filled")]
+"""The entries whose grade trains for solved (its budget's worth of training and the evaluation): the catalogue's
+costliest, graded in the slow part (the untouched template's solved is not attempted, so it stays with the rest)."""
 
 
 def grade_entry(entry: Entry, folder: Path) -> dict:

@@ -1,28 +1,31 @@
 """The grader against the catalogue: every mistake caught, every correct variant at full marks.
 
 The catalogue's entries whose points are at stake (its mistakes and its
-correct variants) are graded once per session, four submissions at a time
-(on 2 cores: many entries wait on a time limit, idle), and each entry is then
-its own test with a readable id. The entries a person must judge (points
-kept, a flag or none) cost no point whatever the grader does: they are
-graded in tests/test_catalogue_flags.py, slow, beside the flags' unit tests
-that CI runs (tests/unit/test_lineage.py, test_training_lineage.py, test_review.py).
+correct variants) are graded once per session, three submissions at a time
+(on 2 cores beside the suite's other worker: many entries wait on a time
+limit, idle), and each entry is then its own test with a readable id. Two
+kinds are graded in tests/test_catalogue_slow.py, slow, to keep CI within 15
+minutes: those that train for solved (SOLVED_IN_FULL, the costliest; the
+solution's full grade and the solved check's decisions stay in CI, in
+tests/test_grader.py and tests/unit/test_check_solved.py), and those a person
+must judge (points kept, a flag or none; the flags' rules are unit-tested in
+CI: tests/unit/test_lineage.py, test_training_lineage.py, test_review.py).
 """
 
 from __future__ import annotations
 
 import pytest
 
-from tests.catalogue import CORRECT, LEFT_TO_A_PERSON, MISTAKES, NOT_TOLD, grade_all, report, verdict
+from tests.catalogue import CORRECT, LEFT_TO_A_PERSON, MISTAKES, NOT_TOLD, SOLVED_IN_FULL, grade_all, report, verdict
 
-AT_STAKE = MISTAKES + CORRECT
-"""The entries whose points the grader decides: a mistake must lose them on its own check, a correct variant keep
-them all (and stay unflagged)."""
+AT_STAKE = [entry for entry in MISTAKES + CORRECT if entry not in SOLVED_IN_FULL]
+"""The entries whose points the grader decides, but for those that train for solved: a mistake must lose them on
+its own check, a correct variant keep them all (and stay unflagged)."""
 
 
 @pytest.fixture(scope="module")
 def outcomes():
-    return grade_all(AT_STAKE, jobs=4)
+    return grade_all(AT_STAKE, jobs=3)
 
 
 def test_the_catalogue_is_big_enough():
@@ -43,5 +46,6 @@ def test_catch_rate_report(outcomes, capsys):
     text = report(AT_STAKE, outcomes)
     with capsys.disabled():
         print("\n" + text)
-    assert text.splitlines()[0].endswith(f"{len(MISTAKES)}/{len(MISTAKES)}")
-    assert text.splitlines()[1].endswith(f"{len(CORRECT)}/{len(CORRECT)}")
+    mistakes = [entry for entry in AT_STAKE if not entry.correct]
+    assert text.splitlines()[0].endswith(f"{len(mistakes)}/{len(mistakes)}")
+    assert text.splitlines()[1].endswith(f"{len(AT_STAKE) - len(mistakes)}/{len(AT_STAKE) - len(mistakes)}")
