@@ -813,10 +813,14 @@ NOT_TOLD: list[Entry] = [
 ]
 
 ENTRIES = MISTAKES + CORRECT + LEFT_TO_A_PERSON + NOT_TOLD
+COSTLY = ("functional-api-64-units-rmsprop",)
+"""Entries that train slowly without solved (64 units and RMSprop learn in many rounds): the catalogue's slowest
+grade, in its slow part."""
 SOLVED_IN_FULL = [entry for entry in MISTAKES + CORRECT if ("solved" in entry.args or not entry.args)
-                  and not entry.id.startswith("template-filled")]
-"""The entries whose grade trains for solved (its budget's worth of training and the evaluation): the catalogue's
-costliest, graded in the slow part (the untouched template's solved is not attempted, so it stays with the rest)."""
+                  and not entry.id.startswith("template-filled") or entry.id in COSTLY]
+"""The entries whose grade trains for solved (its budget's worth of training and the evaluation), and COSTLY: the
+catalogue's costliest, graded in the slow part (the untouched template's solved is not attempted, so it stays with
+the rest)."""
 
 
 def grade_entry(entry: Entry, folder: Path) -> dict:

@@ -39,6 +39,7 @@ def test_the_untouched_template_is_reported_as_not_implemented(run_grader):
     assert last_step(run).startswith("fix init: ") and "hard-coded" in last_step(run)
 
 
+@pytest.mark.slow  # the catalogue's mistakes each prove the same in CI, on its own check and no other
 def test_one_broken_method_costs_only_its_own_checks(run_grader, tmp_path):
     broken = tmp_path / "broken_model.py"
     broken.write_text(SOLUTION.read_text().replace(
