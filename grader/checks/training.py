@@ -19,6 +19,7 @@ import numpy as np
 
 from grader.sandbox import network
 from grader.check import Context, Result, call, has_todo
+from grader.checks.get_action import SLOW_CALL
 from grader.checks.trainee import export_model
 from grader.messages import Messages, Said, note
 from kitcore.envs import ENV_ID
@@ -108,9 +109,9 @@ DID_NOT_TRAIN = (MESSAGES.no_agent.id, MESSAGES.grader_rewritten.id, MESSAGES.mo
 """Training's messages that say train() never ran to its end (with grader.check.DID_NOT_RUN: solved reads them)."""
 
 
-SLOW_GET_ACTION_MS = 20.0
-"""Milliseconds per get_action call from which the student's own run is told what it costs (the get_action check's
-own limit, get_action.SLOW_CALL)."""
+SLOW_GET_ACTION_MS = SLOW_CALL * 1000
+"""Milliseconds per get_action call from which the student's own run is told what it costs: the get_action check's
+own limit (get_action.SLOW_CALL), one number for both."""
 
 
 def how_played(result: Result, results: dict[str, Result]) -> None:
