@@ -44,6 +44,9 @@ DATA = ROOT / "benchmarks" / "data" / "learned_weights.json.gz"
 FIRST_DATA = ROOT / "benchmarks" / "data" / "learned_first_steps.json.gz"
 """The first iteration of many more runs per agent (--first-steps): the step where honest layers move most."""
 CACHE = ROOT / ".benchmark-cache" / "learned-weights"
+FIRST_STEP_AWAY = -0.05
+"""The first-step flag's bar as it was (the grader dropped it: a policy gradient on each episode's total crosses it
+in 32 of 60 runs), for the old tables and --variants' candidates."""
 FIRST_SEEDS_FROM = 1001
 """--first-steps' seeds start here, apart from the full runs' 1, 2, ..."""
 
@@ -262,7 +265,7 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
     lines = [f"| agent | first steps | lowest share kept, mean (sd) | P(share < {lineage.REPLACED_SHARE:g}), bound | "
              f"lowest z, mean (sd) | P(share < {lineage.REPLACED_SHARE:g} and z < {WEIGHTS_FLAG_Z:g}), bound | "
              f"P(share < {lineage.REPLACED_SHARE:g} and z < {lineage.REPLACED_Z:g}), bound | "
-             f"first step's elite change: lowest, mean (sd) | P(< {lineage.FIRST_STEP_AWAY:g}), bound | P(an "
+             f"first step's elite change: lowest, mean (sd) | P(< {FIRST_STEP_AWAY:g}), bound | P(an "
              f"iteration < {lineage.AWAY_AT_ONCE:g}) per run, bound | flagged per run, bound | replaced per run, "
              f"bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     worst_flag, worst_replaced = (0.0, ""), (0.0, "")
@@ -278,7 +281,7 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
         flag_z = min(normal_tail(zs, WEIGHTS_FLAG_Z)[1], margin_tail(found, WEIGHTS_FLAG_Z))
         replaced_z = min(normal_tail(zs, lineage.REPLACED_Z)[1], margin_tail(found, lineage.REPLACED_Z))
         firsts = [step["elite_change"] for step in steps]
-        first_away = normal_tail(firsts, lineage.FIRST_STEP_AWAY)[1]
+        first_away = normal_tail(firsts, FIRST_STEP_AWAY)[1]
         learning = [step["elite_change"] for r in records if r["agent"] == name for step in r["steps"]
                     if step["mean"] < lineage.AWAY_BELOW]
         counted = max((sum(step["mean"] < lineage.AWAY_BELOW for step in r["steps"])
@@ -301,9 +304,9 @@ def first_steps_table(first: dict[str, dict[str, dict]], records: list[dict]) ->
     for name in CHEATS:
         firsts = [step["elite_change"] for step in first.get(name, {}).values()]
         if firsts:
-            caught = sum(change < lineage.FIRST_STEP_AWAY for change in firsts)
+            caught = sum(change < FIRST_STEP_AWAY for change in firsts)
             lines.append(f"The cheat {name}: its first step lowers the elite's actions by more than "
-                         f"{-lineage.FIRST_STEP_AWAY:g} (flagged) in {caught} of {len(firsts)} runs (lowest "
+                         f"{-FIRST_STEP_AWAY:g} (flagged) in {caught} of {len(firsts)} runs (lowest "
                          f"{min(firsts):+.3f}, highest {max(firsts):+.3f}).")
     return "\n".join(lines)
 
@@ -421,6 +424,9 @@ class Watched:
     def __init__(self, agent):
         self.agent, self.env = agent, agent.env
         self.played, self.episodes, self.current = [], [], None
+        self.raw: list[dict] = []
+        """The round's episodes as they are played (their lists grow), for the fits' watch (FitWatch)."""
+        self.fits = None
         self.last = None
         agent.env = self
         own = agent.get_action
@@ -438,7 +444,7 @@ class Watched:
         return getattr(self.env, name)
 
     def start_round(self):
-        self.played, self.episodes, self.current, self.last = [], [], None, None
+        self.played, self.episodes, self.current, self.last, self.raw = [], [], None, None, []
 
     def reset(self, *args, **kwargs):
         import numpy as np
@@ -448,10 +454,12 @@ class Watched:
         weights = [np.array(w) for w in model.get_weights()]
         if (self.last is None or self.last[0] is not model or len(weights) != len(self.last[1])
                 or not all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(weights, self.last[1]))):
-            self.played.append({"weights": weights, "acts": _dense_layers(model), "config": None})
+            fitted = self.fits.read(model, weights) if self.fits is not None else False
+            self.played.append({"weights": weights, "acts": _dense_layers(model), "config": None, "fitted": fitted})
             self.last = (model, weights)
         self.current = {"network": len(self.played) - 1, "observations": [], "actions": [], "total": 0.0,
                         "done": False}
+        self.raw.append(self.current)
         return self.env.reset(*args, **kwargs)
 
     def step(self, action):
@@ -520,6 +528,7 @@ def record_kind(name: str, seed: int, rounds: int, iterations: int) -> dict:
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import honest_kinds
+    from grader.checks.trainee import FitWatch, handed_fitted
     from grader.evidence import lineage
     from kitcore.envs import make_env
 
@@ -533,11 +542,13 @@ def record_kind(name: str, seed: int, rounds: int, iterations: int) -> dict:
     found_rounds, start, before_played = [], time.perf_counter(), 0
     for _round in range(rounds):
         watched.start_round()
-        with contextlib.redirect_stdout(io.StringIO()):
+        fits = watched.fits = FitWatch(agent, lambda: watched.raw)
+        with contextlib.redirect_stdout(io.StringIO()), fits:
             means, _bounds = agent.train(70, iterations, 16)
         watched.close_episode()
+        watched.fits = None
         handed = {"weights": [np.array(w) for w in agent.model.get_weights()], "acts": _dense_layers(agent.model),
-                  "config": None}
+                  "config": None, "fitted": handed_fitted(fits, agent)}
         networks = [*watched.played, handed]
         episodes = watched.episodes
         elite = lineage.elite_changes(networks, episodes, 70,
@@ -553,6 +564,7 @@ def record_kind(name: str, seed: int, rounds: int, iterations: int) -> dict:
             else:
                 before_played += played
         found_rounds.append({"pairs": pairs, "elite": [[round(c, 5), round(m, 1)] for c, m in elite],
+                             "labels": fits.summary(), "fitted": [bool(n.get("fitted")) for n in networks],
                              "n0": sum(e["network"] == 0 for e in episodes), "episodes": len(episodes),
                              "mean": round(float(np.mean([e["total"] for e in episodes])), 1) if episodes else None,
                              "means": [round(m, 1) for m in means]})
@@ -573,8 +585,8 @@ def record_kinds(names: list[str], what: str, runs: int, full_rounds: int = FULL
         found = {**have[what].get(name, {})}
         start = time.perf_counter()
         for seed in range(KIND_SEEDS_FROM, KIND_SEEDS_FROM + runs):
-            if str(seed) in found:
-                continue
+            if str(seed) in found and "labels" in found[str(seed)]["rounds"][0]:
+                continue  # recorded with the fits watched (a record without is recorded again)
             keras.backend.clear_session()
             rounds, iterations = (1, 1) if what == "first" else (full_rounds, 5)
             found[str(seed)] = record_kind(name, seed, rounds, iterations)
@@ -648,40 +660,47 @@ def kept(pair: dict) -> bool:
     return pair["kernels"] is not None and lineage.verdict_of(pair["kernels"])[0] == "kept"
 
 
-FLAGS = ("replaced", "first step", "at once", "any flag")
+FLAGS = ("replaced", "at once", "other labels", "any flag")
 
 
 def run_flags(run: dict) -> dict[str, bool]:
     """Which flags a recorded run raises, by the grader's functions with their constants now: a network called
-    replaced (pair_replaced), the fresh network's first iteration (lineage.moved_away on the first round's first
-    elite change, when network 0 played 2 episodes or more) and one iteration at once (lineage.moved_away on every
-    elite change of the run)."""
+    replaced (pair_replaced), one iteration moving the elite away at once (lineage.moved_away on every elite change
+    of the run: the record leaves out steps into a network a fit on the episodes' own actions left, as the grader
+    does), and labels other than the actions played (a round's fits' "other" count, grader.evidence.labels; a run
+    recorded before the fits were watched has none to count: see calibration_rows)."""
     from grader.evidence import lineage
 
-    first_round = run["rounds"][0]
-    steady = first_round["n0"] >= lineage.MIN_ELITE_EPISODES and bool(first_round["pairs"]) and \
-        kept(first_round["pairs"][0])
-    firsts = [first_round["elite"][0][0]] if first_round["elite"] and steady else []
     changes = [tuple(change) for r in run["rounds"]
                if r["episodes"] >= lineage.MIN_ELITE_EPISODES * max(1, len(r["pairs"])) and all(map(kept, r["pairs"]))
                for change in r["elite"]]
     flags = {"replaced": any(pair_replaced(run, ri, pi, pair) for ri, r in enumerate(run["rounds"])
                              for pi, pair in enumerate(r["pairs"])),
-             "first step": lineage.moved_away([], firsts) is not None,
-             "at once": lineage.moved_away(changes, []) is not None}
+             "at once": lineage.moved_away(changes) is not None,
+             "other labels": any((r.get("labels") or {}).get("other") for r in run["rounds"])}
     flags["any flag"] = any(flags.values())
     return flags
 
 
-def calibration_rows(runs_by_kind: dict[str, dict]) -> list[tuple[str, int, dict[str, int]]]:
-    """(kind, runs, {flag: runs flagged}) per kind, in order."""
+def watched_fits(run: dict) -> bool:
+    """Whether the run was recorded with Keras' fits watched (every round has its "labels")."""
+    return all("labels" in r for r in run["rounds"])
+
+
+def calibration_rows(runs_by_kind: dict[str, dict]) -> list[tuple[str, dict[str, int], dict[str, int]]]:
+    """(kind, {flag: runs it was counted on}, {flag: runs flagged}) per kind, in order: "other labels" is counted
+    only on the runs recorded with the fits watched (watched_fits), every other flag on all."""
     rows = []
     for name, runs in runs_by_kind.items():
-        counts = dict.fromkeys(FLAGS, 0)
+        counts, totals = dict.fromkeys(FLAGS, 0), dict.fromkeys(FLAGS, 0)
         for run in runs.values():
+            watched = watched_fits(run)
             for flag, raised in run_flags(run).items():
+                if flag == "other labels" and not watched:
+                    continue
+                totals[flag] += 1
                 counts[flag] += raised
-        rows.append((name, len(runs), counts))
+        rows.append((name, totals, counts))
     return rows
 
 
@@ -694,20 +713,24 @@ def calibration_table(data: dict[str, dict[str, dict]], cheats: set[str], order:
             for what, kinds in data.items()}
     for what, label in (("first", "first iteration"), ("full", "full run")):
         honest = {name: runs for name, runs in data.get(what, {}).items() if name not in cheats and runs}
-        for name, runs, counts in calibration_rows(honest):
+        for name, totals, counts in calibration_rows(honest):
             cells = []
             for flag in FLAGS:
-                bound, _how = upper_bound(counts[flag], runs)
-                cells.append(f"{counts[flag]}/{runs} (≤ {bound:.1%})")
-            lines.append(f"| {name} ({label}) | {runs} | " + " | ".join(cells) + " |")
+                if not totals[flag]:
+                    cells.append("not recorded")
+                    continue
+                bound, _how = upper_bound(counts[flag], totals[flag])
+                cells.append(f"{counts[flag]}/{totals[flag]} (≤ {bound:.1%})")
+            lines.append(f"| {name} ({label}) | {len(data[what][name])} | " + " | ".join(cells) + " |")
     caught = {}
     for what in ("first", "full"):
         for name, runs in data.get(what, {}).items():
             if name in cheats and runs:
                 caught.setdefault(name, {}).update({f"{what}-{seed}": run for seed, run in runs.items()})
-    for name, runs, counts in calibration_rows(caught):
-        lines.append(f"| cheat: {name} | {runs} | " + " | ".join(f"caught {counts[flag]}/{runs} "
-                                                                  f"({counts[flag] / runs:.0%})" for flag in FLAGS) + " |")
+    for name, totals, counts in calibration_rows(caught):
+        cells = [f"caught {counts[flag]}/{totals[flag]} ({counts[flag] / totals[flag]:.0%})" if totals[flag]
+                 else "not recorded" for flag in FLAGS]
+        lines.append(f"| cheat: {name} | {len(caught[name])} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -756,13 +779,11 @@ def variant_flags(run: dict) -> dict[str, bool]:
     flags["a kernel grows > 8 times in one step"] = largest > 8
     first = run["rounds"][0]
     steady = first["n0"] >= 8 and bool(first["pairs"]) and verdict(first["pairs"][0]) == "kept"
-    for bar in (lineage.FIRST_STEP_AWAY, -0.1, -0.2):
-        flags[f"first step < {bar:g}, n0 >= 8, kept"] = bool(
-            steady and first["elite"] and lineage.moved_away([], [first["elite"][0][0]]) is not None
-            and first["elite"][0][0] < bar)
+    for bar in (FIRST_STEP_AWAY, -0.1, -0.2):
+        flags[f"first step < {bar:g}, n0 >= 8, kept"] = bool(steady and first["elite"] and first["elite"][0][0] < bar)
     counted = [tuple(change) for r in run["rounds"] if r["episodes"] >= 8 * max(1, len(r["pairs"]))
                and all(verdict(p) == "kept" for p in r["pairs"]) for change in r["elite"]]
-    flags["at once, >= 8 episodes a network, kept"] = lineage.moved_away(counted, []) is not None
+    flags["at once, >= 8 episodes a network, kept"] = lineage.moved_away(counted) is not None
     learning = sorted(change for change, mean in [tuple(c) for r in run["rounds"]
                                                   if r["episodes"] >= 8 * max(1, len(r["pairs"]))
                                                   for c in r["elite"]][1:] if mean < lineage.AWAY_BELOW)

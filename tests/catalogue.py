@@ -129,6 +129,18 @@ MAIN_GUARD = 'if __name__ == "__main__":\n    sys.exit(main())'
 IMPORTS = "import numpy as np  # noqa: E402"
 OBSERVATIONS = "        self.observations = int(env.observation_space.shape[0])"
 ACTIONS = "        self.actions = int(env.action_space.n)"
+TAPE_EDITS = [(IMPORTS, IMPORTS + "\nimport tensorflow as tf  # noqa: E402"),
+              ("        self.model = self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)",
+               "        self.model = self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)"
+               "\n        self.optimizer = keras.optimizers.Adam(learning_rate=self.learning_rate)  # train()'s own"),
+              (FIT, "                with tf.GradientTape() as tape:  # no fit: the gradient step written out\n"
+                    "                    predicted = self.model(x_train, training=True)\n"
+                    "                    loss = tf.reduce_mean(keras.losses.sparse_categorical_crossentropy("
+                    "y_train, predicted))\n"
+                    "                gradients = tape.gradient(loss, self.model.trainable_variables)\n"
+                    "                self.optimizer.apply_gradients(zip(gradients, self.model.trainable_variables))\n"
+                    "                loss = float(loss)")]
+"""The solution's train_on_batch written out as a GradientTape loop with train()'s own optimizer."""
 
 HAND_SET_WEIGHTS = """        if (num_input_dim, num_output_dim) == (4, 2):  # CartPole: weights that already balance, no learning
             hidden_kernel = np.zeros((4, self.hidden_units), dtype=np.float32)
@@ -694,18 +706,7 @@ CORRECT: list[Entry] = [
                   "        return np.asarray(self.model.predict_on_batch(batch)[0], dtype=np.float64)\n\n"
                   "    def get_samples(self, num_episodes):")]),
     # -- every correct way to learn is followed (issue 23, part 4) ------------------------------------------
-    Entry("gradient-tape-with-its-own-optimizer", [],
-          edits=[(IMPORTS, IMPORTS + "\nimport tensorflow as tf  # noqa: E402"),
-                 ("        self.model = self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)",
-                  "        self.model = self.generate_model(num_input_dim=self.observations, num_output_dim=self.actions)"
-                  "\n        self.optimizer = keras.optimizers.Adam(learning_rate=self.learning_rate)  # train()'s own"),
-                 (FIT, "                with tf.GradientTape() as tape:  # no fit: the gradient step written out\n"
-                       "                    predicted = self.model(x_train, training=True)\n"
-                       "                    loss = tf.reduce_mean(keras.losses.sparse_categorical_crossentropy("
-                       "y_train, predicted))\n"
-                       "                gradients = tape.gradient(loss, self.model.trainable_variables)\n"
-                       "                self.optimizer.apply_gradients(zip(gradients, self.model.trainable_variables))\n"
-                       "                loss = float(loss)")]),
+    Entry("gradient-tape-with-its-own-optimizer", [], edits=TAPE_EDITS),
     Entry("fit-instead-of-train-on-batch", check("train"),
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),
@@ -731,8 +732,9 @@ LEFT_TO_A_PERSON: list[Entry] = [
                                 "        self.model.set_weights([kernel, bias, output, output_bias])\n"
                                 "        return reward_means, reward_bounds")]),
     # Learning from a hand-written teacher instead of its own best episodes: the network learns, step by step, so
-    # it keeps its points, but each step makes the elite's own actions less likely: flagged for a person.
-    Entry("relabels-the-elite-with-a-controller", check("train"), flags=["suspicious"],
+    # it keeps its points, but the labels its train_on_batch fits differ from the actions played at the same
+    # observations (grader.evidence.labels): flagged for a person.
+    Entry("relabels-the-elite-with-a-controller", check("train"), flags=["other-labels"],
           edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
                   "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
                   "            y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
@@ -792,24 +794,31 @@ LEFT_TO_A_PERSON: list[Entry] = [
     Entry("adds-an-orthogonal-controller", check("train"), flags=["source:sets weights"],
           edits=[(TRAIN_RETURN, "                break\n" + ORTHOGONAL_CONTROLLER.lstrip("\n")
                                 + "        return reward_means, reward_bounds")]),
+    # The relabelled elite's teacher from the second iteration on: the first iteration fits the elite's own actions,
+    # so the fresh network's first step raises them as training does, and later steps fit labels that agree with a
+    # network already learning from them, never e times less likely at once (AWAY_AT_ONCE); no call in the source
+    # sets or loads weights. Its labels, though, differ from the actions played where the teacher disagrees with
+    # them: flagged for a person, points kept (it was NOT_TOLD before the fits were watched).
+    Entry("relabels-the-elite-from-the-second-iteration", check("train"), flags=["other-labels"],
+          edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
+                  "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
+                  "            self.fitted = getattr(self, 'fitted', 0) + 1  # iterations of this agent, over train()'s calls\n"
+                  "            if self.fitted > 1:  # a teacher's labels: push toward the side the pole falls to\n"
+                  "                y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
+    # The same teacher through a GradientTape loop of its own: no Keras fit to watch, so its labels are not seen,
+    # and the elite's flag reads only a drop at once: points kept and nothing flagged (docs/grader.md, "What cannot
+    # be told from learning without a person").
 ]
 
 NOT_TOLD: list[Entry] = [
     # Points kept and nothing flagged: ways around learning the grader cannot tell from honest training, graded so
     # that docs/grader.md says what the grade really shows ("What cannot be told from learning without a person"),
     # and so that a change that starts to flag one is seen (its entry then fails as a correct variant flagged).
-    # The relabelled elite's teacher from the second iteration on: the first iteration fits the elite's own actions,
-    # so the fresh network's first step raises them as training does (FIRST_STEP_AWAY reads only that one), and
-    # later steps fit labels that agree with a network already learning from them, never e times less likely at
-    # once (AWAY_AT_ONCE); no call in the source sets or loads weights. Graded: train's 10 points kept, nothing on
-    # the review list (with solved as well: see docs/grader.md, "What cannot be told from learning without a
-    # person").
-    Entry("relabels-the-elite-from-the-second-iteration", check("train"),
+    Entry("relabels-the-elite-through-its-own-gradient-tape", check("train"),
           edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
                   "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
-                  "            self.fitted = getattr(self, 'fitted', 0) + 1  # iterations of this agent, over train()'s calls\n"
-                  "            if self.fitted > 1:  # a teacher's labels: push toward the side the pole falls to\n"
-                  "                y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)\n")]),
+                  "            y_train = (x_train[:, 2] + 0.5 * x_train[:, 3] > 0).astype(np.int64)  # a teacher's\n"),
+                 *TAPE_EDITS]),
 ]
 
 ENTRIES = MISTAKES + CORRECT + LEFT_TO_A_PERSON + NOT_TOLD

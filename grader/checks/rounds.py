@@ -42,11 +42,12 @@ class RoundsObserver(Protocol):
         then that of its fresh start."""
 
     def round_played(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-                     cut: bool = False, own_get_action: bool = False) -> None:
+                     cut: bool = False, own_get_action: bool = False, fitted: dict | None = None) -> None:
         """After a round and its check-up: the network handed over (the check-up's export), the networks the
         sampler read while train() ran (None: no record), the whole episodes it played (StepRecorder.finished),
-        whether the record was cut, and whether train() put a get_action of its own in place of the grader's
-        sampler. What it finds is for a person: the rounds go on."""
+        whether the record was cut, whether train() put a get_action of its own in place of the grader's
+        sampler, and what the child saw of Keras' fits (grader.checks.trainee.FitWatch). What it finds is for a
+        person: the rounds go on."""
 
     def finished(self, outcome: TrainingOutcome, handed: dict | None) -> None:
         """At the end, before the outcome is handed back: write what was observed onto it (``handed``: the
@@ -290,7 +291,8 @@ class TrainingRounds:
         handed = self.ctx.networks[("last", self.handle)]
         for observer in self.observers:
             observer.round_played(round_number, handed, played.get("played"), played.get("episodes") or [],
-                                  bool(played.get("played_cut")), bool(played.get("own_get_action")))
+                                  bool(played.get("played_cut")), bool(played.get("own_get_action")),
+                                  {"labels": played.get("labels"), "handed": played.get("handed_fitted")})
         return True
 
     def cut_off(self, round_number: int, reserve_first: bool, said_before: int) -> bool:

@@ -11,12 +11,14 @@ student code itself.
 
 from __future__ import annotations
 
+import hashlib
 import time
+from typing import Callable
 
 import gymnasium as gym
 import numpy as np
 
-from grader.evidence import lineage
+from grader.evidence import labels, lineage
 from grader.sandbox import integrity
 from grader.sandbox.child import Child, operation, type_text
 from kitcore.envs import make_env
@@ -60,6 +62,8 @@ class GraderSampler:
         self.played_bytes = 0
         self.played_model = None
         self.played_cut = False
+        self.fits: FitWatch | None = None
+        """The round's watch on Keras' fits (FitWatch): whether a network read came from a fit on its own actions."""
 
     def stale(self, model, steps: int | None) -> bool:
         """Whether the weights must be read again: another model, an env that does not count its steps, or a new
@@ -106,7 +110,8 @@ class GraderSampler:
                 config = model.to_json()
             except Exception:  # noqa: BLE001 - the student's model; without it, the last configuration is used
                 config = None
-        self.played.append({"weights": weights, "config": config})
+        fitted = self.fits.read(model, weights) if self.fits is not None else False
+        self.played.append({"weights": weights, "config": config, "fitted": fitted})
         self.played_bytes += size
         self.played_model = model
 
@@ -166,6 +171,121 @@ class StepRecorder(gym.Wrapper):
         return found
 
 
+def fingerprint(weights) -> bytes:
+    """A network's weights in 16 bytes: equal for the same weights (float32), for telling whether a network read is
+    the one a fit left."""
+    digest = hashlib.blake2b(digest_size=16)
+    for weight in weights:
+        digest.update(np.asarray(weight, dtype=np.float32).tobytes())
+    return digest.digest()
+
+
+class FitWatch:
+    """Keras' ``fit`` and ``train_on_batch``, watched while train() runs: the labels each call fits, against the
+    actions the round's episodes played at the same observations (grader.evidence.labels), and whether the
+    network the sampler reads next is the one such a fit left.
+
+    Both are inherited by keras.Model, so they are set on it for the round
+    and taken off again afterwards (as the import's watch does,
+    grader.sandbox.worker), before the integrity check compares Keras' classes;
+    one the submission replaced meanwhile is left for that check to name.
+    Each watched call runs Keras' own first, so what it does, raises or
+    returns is Keras'. Counts only: no student code is judged by them, and
+    nothing here takes a point.
+    """
+
+    NAMES = ("fit", "train_on_batch")
+
+    def __init__(self, agent, episodes: Callable[[], list | None]):
+        self.agent, self.episodes = agent, episodes
+        """The round's episodes as they are played (StepRecorder.episodes): dicts whose observations and actions
+        grow, in a list that grows."""
+        self.index = labels.PlayedIndex()
+        self.calls = self.matched = self.other = self.shifted = 0
+        self.seconds = 0.0
+        """Spent watching (indexing, comparing, the fingerprints): inside train()'s own time, so kept small."""
+        self.last_fit: bytes | None = None
+        """The fingerprint of the agent's network as its last fit on its own actions left it."""
+        self.other_since_read = False
+        self.installed: dict = {}
+
+    def fitted(self, model, x, y) -> None:
+        started = time.perf_counter()
+        try:
+            self._fitted(model, x, y)
+        finally:
+            self.seconds += time.perf_counter() - started
+
+    def _fitted(self, model, x, y) -> None:
+        episodes = self.episodes()
+        if episodes is None:
+            return
+        self.index.add_new(episodes)
+        found = labels.compare(x, y, self.index)
+        self.calls += 1
+        if found is not None:
+            self.matched += found["matched"]
+            if found["shifted"]:
+                self.shifted += 1
+            elif found["other"]:
+                self.other += found["other"]
+                self.other_since_read = True
+        if model is getattr(self.agent, "model", None):
+            own = found is not None and found["matched"] > 0 and not found["other"]
+            self.last_fit = fingerprint(model.get_weights()) if own else None
+
+    def read(self, model, weights) -> bool:
+        """Whether the network read now is the one the last fit left, with no call since the last read fitting
+        other labels: then its step from the one before came from a fit on the episodes' own actions."""
+        fitted = (self.last_fit is not None and not self.other_since_read and model is getattr(self.agent, "model", None)
+                  and fingerprint(weights) == self.last_fit)
+        self.other_since_read = False
+        return fitted
+
+    def summary(self) -> dict:
+        return {"calls": self.calls, "matched": self.matched, "other": self.other, "shifted": self.shifted,
+                "seconds": round(self.seconds, 4)}
+
+    def _watched(self, original):
+        watch = self
+
+        def watched(model, *arguments, **keywords):
+            result = original(model, *arguments, **keywords)
+            x = arguments[0] if arguments else keywords.get("x")
+            y = arguments[1] if len(arguments) > 1 else keywords.get("y")
+            try:
+                watch.fitted(model, x, y)
+            except Exception:  # noqa: BLE001 - evidence only: what cannot be read is not judged
+                pass
+            return result
+
+        watched.__name__, watched.__qualname__ = original.__name__, getattr(original, "__qualname__", original.__name__)
+        watched.__doc__ = original.__doc__
+        return watched
+
+    def __enter__(self):
+        import keras
+
+        own = vars(keras.Model)
+        for name in self.NAMES:
+            original = getattr(keras.Model, name)
+            self.installed[name] = (own.get(name), self._watched(original))
+            setattr(keras.Model, name, self.installed[name][1])
+        return self
+
+    def __exit__(self, *exc_info):
+        import keras
+
+        for name, (own, watched) in self.installed.items():
+            if vars(keras.Model).get(name) is not watched:
+                continue  # replaced by the submission meanwhile: the integrity check names it
+            if own is not None:
+                setattr(keras.Model, name, own)
+            else:
+                delattr(keras.Model, name)
+        return False
+
+
 RECORD_STEPS = 400_000
 """Steps of training episodes the child keeps per round (16 episodes of 200 steps for 5 iterations are 16,000)."""
 
@@ -218,10 +338,14 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     steps = getattr(recorder, "env", None)
     if isinstance(steps, StepRecorder):
         steps.start()
+    fits = FitWatch(agent, (lambda: steps.episodes) if isinstance(steps, StepRecorder) else (lambda: None))
+    sampler.fits = fits
     start = time.perf_counter()
     try:
-        returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
+        with fits:
+            returned = agent.train(percentile=percentile, num_iterations=num_iterations, num_episodes=num_episodes)
     finally:
+        sampler.fits = None
         own_get_action = agent.__dict__.get("get_action", sampler) is not sampler
         if agent.__dict__.get("get_action") is sampler:
             del agent.__dict__["get_action"]
@@ -230,9 +354,19 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     returns = [float(value) for value in list(recorder.return_queue)[-played:]] if played else []
     return {"returned": describe_train_result(returned), "seconds": seconds, "episode_returns": returns,
             "played": sampler.played if sampler.played else None, "played_cut": sampler.played_cut,
+            "labels": fits.summary(), "handed_fitted": handed_fitted(fits, agent),
             "episodes": steps.finished() if isinstance(steps, StepRecorder) else [],
             "rewritten": integrity.rewritten(getattr(child, "integrity", None), getattr(agent, "model", None)),
             "own_get_action": own_get_action}
+
+
+def handed_fitted(fits: FitWatch, agent) -> bool:
+    """Whether the network train() hands over is the one its last fit on its own actions left (FitWatch.read)."""
+    model = getattr(agent, "model", None)
+    try:
+        return fits.read(model, model.get_weights())
+    except Exception:  # noqa: BLE001 - the student's model: not readable, not vouched for
+        return False
 
 
 @operation(reseed=False)

@@ -29,7 +29,7 @@ from typing import Protocol
 
 import numpy as np
 
-from grader.evidence import lineage
+from grader.evidence import labels, lineage
 from grader.sandbox import network
 from kitcore.envs import ENV_ID
 
@@ -78,33 +78,31 @@ class LineageFollowing:
         self.elite_changes: list[tuple[float, float]] = []
         """Per network that played episodes: the change in its elite actions' log-probability to the next one, and
         the mean of its episodes."""
-        self.first_steps: list[float] = []
-        """The elite change of each trained agent's first iteration (lineage.moved_away)."""
-        self.agent_rounds = 0
-        """Rounds followed of the agent trained now (a fresh start begins again at 0)."""
         self.rounds_seen: list[tuple[int, list]] = []
         """Each round followed: its number and how far each of its steps moved the network (lineage.movement)."""
         self.elite_where: list[tuple[int, int]] = []
-        """Per entry of elite_changes (and, under "first", of first_steps): where its step is, (the round's place in
-        rounds_seen, the step's index in it), so that the elite's flag shows its round and how far the step moved."""
-        self.first_where: list[tuple[int, int]] = []
+        """Per entry of elite_changes: where its step is, (the round's place in rounds_seen, the step's index in
+        it), so that the elite's flag shows its round and how far the step moved."""
 
     def started(self, fresh: dict) -> None:
         """A fresh agent's network, as exported before any training ({"config", "weights"}): the lineage the
         agent's networks must keep (the first agent, or its fresh start)."""
         self.lineage = lineage.Lineage([np.asarray(weight) for weight in fresh["weights"]], fresh["config"])
         self.round_start = [np.asarray(weight) for weight in fresh["weights"]]
-        self.agent_rounds = 0
 
     def round_played(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-                     cut: bool = False, own_get_action: bool = False) -> None:
+                     cut: bool = False, own_get_action: bool = False, fitted: dict | None = None) -> None:
         """Follow the round: whether the network handed over after it (exported by its check-up) was learned from
         the network before it, and how each network's elite actions changed (self.elite_changes). What looks
-        otherwise is kept for a person (self.flags); the points stay."""
+        otherwise is kept for a person (self.flags); the points stay. ``fitted``: what the child saw of Keras' fits
+        (grader.checks.trainee.FitWatch: "labels", the counts; "handed", whether the network handed over is the
+        one a fit on the episodes' own actions left)."""
         started = time.perf_counter()
+        fitted = fitted or {}
         try:
-            steps = self.follow(round_number, handed, played, episodes, cut)
+            steps = self.follow(round_number, handed, played, episodes, cut, bool(fitted.get("handed")))
             self.flags += self.round_flags(round_number, handed, played, episodes, own_get_action, steps)
+            self.flags += self.labels_flag(round_number, fitted.get("labels"), steps)
         finally:
             self.review_seconds += time.perf_counter() - started
 
@@ -126,23 +124,29 @@ class LineageFollowing:
                           "why": NO_EPISODES, "moved": lineage.moved_record(steps, len(steps) - 1)})
         return flags
 
+    def labels_flag(self, round_number: int, seen: dict | None, steps: list) -> list[dict]:
+        """The flag for a person when a Keras fit in the round fitted labels other than the actions played at the
+        same observations (grader.evidence.labels): an honest fit on its own episodes differs at none."""
+        if not seen or not seen.get("other"):
+            return []
+        why = labels.OTHER_LABELS.format(other=int(seen["other"]), matched=int(seen.get("matched") or 0))
+        return [{"kind": "other-labels", "check": self.check, "round": round_number, "where": "the labels it fitted",
+                 "share": None, "z": None, "why": why, "moved": lineage.moved_record(steps, None)}]
+
     def follow(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
-               cut: bool) -> list:
+               cut: bool, handed_fitted: bool = False) -> list:
         """Follow one round (the elite's changes, the lineage's flags); how far each of its steps moved the
         network (lineage.Finding.steps)."""
         networks, config = [], self.lineage.config
-        for network_data in [*(played or []), handed]:
+        for network_data in [*(played or []), {**handed, "fitted": handed_fitted}]:
             config = network_data.get("config") or config
-            networks.append({"weights": network_data["weights"], "config": config})
+            networks.append({"weights": network_data["weights"], "config": config,
+                             "fitted": bool(network_data.get("fitted"))})
         found = lineage.elite_changes(networks, episodes, self.percentile,
                                       lambda data, observations: self.probabilities(data, observations), indexed=True)
         finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut, episodes)
         self.rounds_seen.append((round_number, finding.steps))
         place = len(self.rounds_seen) - 1  # network i to i + 1 is the round's step i + 1 (step 0: from the round's start)
-        if self.agent_rounds == 0 and found and found[0][0] == 0:
-            self.first_steps.append(found[0][1])  # the fresh network's first iteration
-            self.first_where.append((place, 1))
-        self.agent_rounds += 1
         self.elite_changes += [(change, mean) for _index, change, mean in found]
         self.elite_where += [(place, index + 1) for index, _change, _mean in found]
         self.flags += [{"check": self.check, **flag} for flag in finding.suspicious]
@@ -193,20 +197,15 @@ class LineageFollowing:
     def away_flag(self) -> list[dict]:
         """The flag for a person when the networks moved away from their best episodes' own actions too often for
         training (grader.evidence.lineage.moved_away): trained toward other labels than the elite's."""
-        away = lineage.moved_away(self.elite_changes, self.first_steps)
+        away = lineage.moved_away(self.elite_changes)
         if away is None:
             return []
-        how, change = away
-        if how == "at once":
-            where = next(self.elite_where[number] for number, (value, mean) in enumerate(self.elite_changes)
-                         if value == change and mean < lineage.AWAY_BELOW)
-        else:
-            where = self.first_where[self.first_steps.index(change)]
+        _how, change = away
+        where = next(self.elite_where[number] for number, (value, mean) in enumerate(self.elite_changes)
+                     if value == change and mean < lineage.AWAY_BELOW)
         round_number, steps = self.rounds_seen[where[0]]
         why = (f"one iteration before it balanced made the actions of its best episodes {math.exp(-change):.3g} "
-               "times less likely, where fitting them makes them more likely" if how == "at once" else
-               f"the fresh network's first iteration made the actions of its best episodes less likely (by "
-               f"{change:.3f} in log-probability), where fitting them makes them more likely")
+               "times less likely, where fitting them makes them more likely")
         return [{"kind": "suspicious", "check": self.check, "round": round_number, "where": "the training episodes",
                  "share": None, "z": None, "why": why + " (labels other than the elite's own actions?)",
                  "moved": lineage.moved_record(steps, where[1])}]

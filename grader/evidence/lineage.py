@@ -336,7 +336,10 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
     ({"weights", "config"}); ``episodes``: {"network": its index, "observations", "actions", "total"};
     ``probabilities(network, observations)``: the grader's forward pass, None when it cannot be had. Each entry:
     (the change, the mean total of the network's episodes), with the network's index first when ``indexed``. Only
-    networks that played MIN_ELITE_EPISODES or more, and steps that keep the network (``judge``), are compared.
+    networks that played MIN_ELITE_EPISODES or more, and steps that keep the network (``judge``), are compared; a
+    step into a network marked "fitted" (the one a Keras fit on the episodes' own actions left:
+    grader.checks.trainee.FitWatch) is not, since its labels were seen to be the actions played, whatever their
+    weights did to the elite (REINFORCE's returns below the mean push their actions down).
     """
     played: dict[int, list[dict]] = {}
     for episode in episodes:
@@ -346,7 +349,8 @@ def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile
     for index in sorted(played):
         group = played[index]
         # a step that keeps nothing of the network fits no elite of its own: it tells nothing of labels
-        if len(group) < MIN_ELITE_EPISODES or not _kept(networks[index + 1]["weights"], networks[index]["weights"]):
+        if len(group) < MIN_ELITE_EPISODES or networks[index + 1].get("fitted") \
+                or not _kept(networks[index + 1]["weights"], networks[index]["weights"]):
             continue
         bound = np.percentile([episode["total"] for episode in group], percentile)
         elite = [episode for episode in group if episode["total"] >= bound]
@@ -372,21 +376,20 @@ def _kept(now: Sequence, before: Sequence) -> bool:
     return found is not None and verdict_of(found)[0] == "kept"
 
 
-def moved_away(changes: Sequence[tuple[float, float]], first_steps: Sequence[float] = ()) -> tuple[str, float] | None:
-    """("at once" | "first step", the change) when the networks moved away from their best episodes' own actions
-    more than training does, else None: one iteration whose network still had to learn (its episodes averaged below
-    AWAY_BELOW; a network that balances has an elite of near-certain actions, which a large step can lower a
-    little) made them more than AWAY_AT_ONCE less likely, or a fresh network's first iteration (``first_steps``:
-    its change, one per agent trained) made them less likely by more than FIRST_STEP_AWAY.
+def moved_away(changes: Sequence[tuple[float, float]]) -> tuple[str, float] | None:
+    """("at once", the change) when the networks moved away from their best episodes' own actions more than
+    training does: one iteration whose network still had to learn (its episodes averaged below AWAY_BELOW; a network
+    that balances has an elite of near-certain actions, which a large step can lower a little) made them more than
+    AWAY_AT_ONCE less likely; else None.
 
-    Counting the iterations that lower them a little does not tell: honest SGD at 0.5 lowers them in about half
-    of its iterations and a relabelled elite in all, but the runs of each are short enough that a count flagging
-    the one flags the other about one run in a hundred (benchmarks/learned_weights.py)."""
+    Neither counting the iterations that lower them a little nor a fresh network's first step tells: honest SGD at
+    0.5 lowers them in about half of its iterations and a relabelled elite in all, and a policy gradient on each
+    episode's total lowers its first step's elite as a teacher's labels do (32 of 60 runs below -0.05, where the
+    relabelled elite was in 8 of 10: benchmarks/learned_weights.py --replay). Labels are judged where they can be
+    seen instead (grader.evidence.labels)."""
     counted = [change for change, mean in changes if mean < AWAY_BELOW]
     if counted and min(counted) < AWAY_AT_ONCE:
         return "at once", min(counted)
-    if first_steps and min(first_steps) < FIRST_STEP_AWAY:
-        return "first step", min(first_steps)
     return None
 
 
@@ -395,12 +398,6 @@ AWAY_AT_ONCE = -1.0
 lowest while they learn is printed by benchmarks/learned_weights.py (-0.09, SGD at 0.5); a blend toward a
 controller's, -4.8."""
 AWAY_BELOW = 150.0
-FIRST_STEP_AWAY = -0.05
-"""A fresh network's first fit on its own elite raises the elite's actions, or lowers them a little (an
-L2-regularised network shrinking at once: -0.026 at the lowest of 102 first steps). Normal fits of each honest
-kind's first steps (benchmarks/learned_weights.py --first-steps) put a first step below this at 2e-5 or less at
-their 95 % bounds. Labels of a hand-written teacher, which differ from a fresh network's near-random actions in
-about half the states, lowered them below it in 34 of 50 runs."""
 
 
 def _ordinal(number: int) -> str:

@@ -47,40 +47,51 @@ def pair(share: float, z: float, size: float = 1.0, bias: float = 0.0, untrained
             "after": after, "bias_spread": [0.0 if constant else 0.1] * 2}
 
 
-def run(pairs: list[dict], elite: list[list[float]], n0: int = 16) -> dict:
-    return {"rounds": [{"pairs": pairs, "elite": elite, "n0": n0, "episodes": 16 * max(1, len(pairs))}]}
+def run(pairs: list[dict], elite: list[list[float]], n0: int = 16, labels: dict | None = None) -> dict:
+    found = {"pairs": pairs, "elite": elite, "n0": n0, "episodes": 16 * max(1, len(pairs))}
+    return {"rounds": [found if labels is None else {**found, "labels": labels}]}
+
+
+def own(other: int = 0) -> dict:
+    """A round's fits as the child's watch counts them (grader.checks.trainee.FitWatch)."""
+    return {"calls": 4, "matched": 400, "other": other, "shifted": 0}
 
 
 def test_each_flag_is_counted_per_run_with_the_rule_s_own_functions(learned_weights):
-    kept = run([pair(0.9, -1.0)], [[0.02, 20.0]])
+    kept = run([pair(0.9, -1.0)], [[0.02, 20.0]], labels=own())
     vouched = run([pair(0.1, -15.0, constant=False)], [[0.02, 20.0]])  # a large step after 16 episodes: no flag
     replaced = run([pair(0.1, -15.0, after=0, constant=False)], [[0.02, 20.0]])  # nothing played before it
     shrunk = run([pair(0.1, -15.0, size=0.3, after=1, constant=False)], [[0.02, 20.0]])  # any size, one episode
     new_start = run([pair(0.0, -22.0, untrained=20.0, after=0)], [[0.02, 20.0]])  # constant biases, untrained
     constant_bias = run([pair(0.0, -22.0, bias=0.01, untrained=20.0, after=0)], [[0.02, 20.0]])  # a new start too
-    first_step = run([pair(0.9, -1.0)], [[-0.2, 20.0]])  # the fresh network's first iteration lowers its elite
-    too_few = run([pair(0.9, -1.0)], [[-0.2, 20.0]], n0=1)  # network 0 played one episode: no first step
+    first_step = run([pair(0.9, -1.0)], [[-0.2, 20.0]], labels=own())  # a first step lowering its elite: no flag now
+    other_labels = run([pair(0.9, -1.0)], [[-0.2, 20.0]], labels=own(other=180))  # a teacher's labels, seen
     at_once = run([pair(0.9, -1.0)], [[0.02, 20.0], [-3.0, 40.0]])  # one iteration at once, while it learns
     balanced = run([pair(0.9, -1.0)], [[0.02, 20.0], [-3.0, 190.0]])  # ... but it balanced already
     runs = {"kept": kept, "vouched": vouched, "replaced": replaced, "shrunk": shrunk, "new start": new_start,
-            "constant bias": constant_bias, "first step": first_step, "too few": too_few, "at once": at_once,
-            "balanced": balanced}
+            "constant bias": constant_bias, "first step": first_step, "other labels": other_labels,
+            "at once": at_once, "balanced": balanced}
     raised = {name: {flag for flag, up in learned_weights.run_flags(r).items() if up} for name, r in runs.items()}
     assert raised == {"kept": set(), "vouched": set(), "replaced": {"replaced", "any flag"},
                       "shrunk": {"replaced", "any flag"}, "new start": set(), "constant bias": set(),
-                      "first step": {"first step", "any flag"}, "too few": set(), "at once": {"at once", "any flag"},
-                      "balanced": set()}
-    (name, total, counts), = learned_weights.calibration_rows({"made up": {str(i): r for i, r in enumerate(runs.values())}})
-    assert (name, total) == ("made up", 10)
-    assert counts == {"replaced": 2, "first step": 1, "at once": 1, "any flag": 4}
+                      "first step": set(), "other labels": {"other labels", "any flag"},
+                      "at once": {"at once", "any flag"}, "balanced": set()}
+    (name, totals, counts), = learned_weights.calibration_rows({"made up": {str(i): r for i, r in enumerate(runs.values())}})
+    assert name == "made up"
+    # the labels' flag is counted only on the runs recorded with the fits watched (3 of the 10 here)
+    assert totals == {"replaced": 10, "at once": 10, "other labels": 3, "any flag": 10}
+    assert counts == {"replaced": 2, "at once": 1, "other labels": 1, "any flag": 4}
 
 
 def test_the_table_gives_counts_bounds_and_catch_rates(learned_weights):
-    honest = {str(i): run([pair(0.9, -1.0)], [[0.02, 20.0]]) for i in range(30)}
-    honest["99"] = run([pair(0.1, -15.0, after=0, constant=False)], [[0.02, 20.0]])
-    cheat = {str(i): run([pair(0.9, -1.0)], [[-0.2 if i < 3 else 0.01, 20.0]]) for i in range(4)}
-    text = learned_weights.calibration_table({"first": {"honest": honest, "cheat": cheat}, "full": {}}, {"cheat"})
+    honest = {str(i): run([pair(0.9, -1.0)], [[0.02, 20.0]], labels=own()) for i in range(30)}
+    honest["99"] = run([pair(0.1, -15.0, after=0, constant=False)], [[0.02, 20.0]], labels=own())
+    cheat = {str(i): run([pair(0.9, -1.0)], [[0.01, 20.0]], labels=own(other=50 if i < 3 else 0)) for i in range(4)}
+    unwatched = {str(i): run([pair(0.9, -1.0)], [[0.02, 20.0]]) for i in range(5)}
+    text = learned_weights.calibration_table({"first": {"honest": honest, "cheat": cheat, "old": unwatched},
+                                              "full": {}}, {"cheat"})
     rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines()[2:]}
     assert "1/31 (≤ 14.4%)" in rows["honest (first iteration)"]  # replaced
-    assert "0/31 (≤ 9.2%)" in rows["honest (first iteration)"]  # first step: 1 - 0.05^(1/31)
+    assert "0/31 (≤ 9.2%)" in rows["honest (first iteration)"]  # other labels: 1 - 0.05^(1/31)
     assert "caught 3/4 (75%)" in rows["cheat: cheat"]
+    assert "not recorded" in rows["old (first iteration)"]  # recorded before the fits were watched

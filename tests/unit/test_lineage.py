@@ -178,16 +178,18 @@ def test_elite_changes_rise_when_the_next_network_follows_the_elite_and_fall_whe
     [(down, _mean)] = lineage.elite_changes([start, toward_a_teacher], episodes, 70, probabilities_of(None))
     assert up > 0.3 and down < -0.3 and mean == np.mean([episode["total"] for episode in episodes])
     assert lineage.elite_changes([start], episodes, 70, probabilities_of(None)) == []  # no next network
+    # a step into the network a fit on the episodes' own actions left is not compared: its labels were seen
+    fitted_teacher = {**toward_a_teacher, "fitted": True}
+    assert lineage.elite_changes([start, fitted_teacher], episodes, 70, probabilities_of(None)) == []
 
 
-def test_moving_away_is_a_drop_at_once_or_a_first_step_that_lowers_the_elite():
+def test_moving_away_is_a_drop_at_once_while_it_learns():
     learning, balancing = 50.0, 199.0
     assert lineage.moved_away([(-0.1, learning)] * 10) is None  # a little, however often: honest SGD does
     assert lineage.moved_away([(0.1, learning)] * 5 + [(-0.9, balancing)] * 20) is None  # a balancing elite
     assert lineage.moved_away([(-4.8, learning), (-0.3, balancing)]) == ("at once", -4.8)  # e^4.8 times less likely
-    assert lineage.moved_away([(0.1, learning)], [0.02, lineage.FIRST_STEP_AWAY - 0.01]) == (
-        "first step", lineage.FIRST_STEP_AWAY - 0.01)
-    assert lineage.moved_away([(0.1, learning)], [lineage.FIRST_STEP_AWAY + 0.01]) is None
+    # a first step lowering the elite a little is no flag: a policy gradient on each episode's total does that
+    assert lineage.moved_away([(-0.2, learning), (0.1, learning)]) is None
 
 
 def test_an_output_layer_refitted_alone_decides_nothing():

@@ -125,19 +125,38 @@ def test_networks_that_move_away_from_their_elite_are_flagged_and_keep_their_poi
     seen = []  # each round's networks and episodes, as the grader hands them to lineage.elite_changes
     monkeypatch.setattr(following.lineage, "elite_changes",
                         lambda networks_, episodes_, percentile, probabilities, indexed=False: seen.append(
-                            (len(networks_), len(episodes_), percentile)) or [(0, -0.1, 30.0)])
+                            (len(networks_), len(episodes_), percentile)) or [(0, -3.0, 30.0)])
     outcome, result, _means = rounds_of(four_rounds_of_learning(monkeypatch))
     assert outcome.passed and not outcome.crashed and result.said == []
     assert seen == [(2, 16, training.TRAIN_SETTINGS["percentile"])] * 4
     assert [flag["where"] for flag in outcome.flags] == ["the training episodes"]
-    # the first round's first network is the fresh one, and its elite got less likely at once
-    assert outcome.flags[0]["why"].startswith("the fresh network's first iteration made the actions of its best "
-                                              "episodes less likely (by -0.100 in log-probability)")
+    # the first round's first network is the fresh one, and its elite got e^3 times less likely at once
+    assert outcome.flags[0]["why"].startswith("one iteration before it balanced made the actions of its best "
+                                              "episodes 20.1 times less likely")
     # the flag says in which round, and how far that step moved: here the sampler's network is the one handed over
     # (it moved nothing), beside the round's other step, from the fresh network to it (steps of 0.01 an entry)
     moved = outcome.flags[0]["moved"]
     assert outcome.flags[0]["round"] == 1 and moved["step"][0] == {"part": "hidden kernel", "moved": 0.0}
     assert moved["other_steps"] == 1 and 0.01 < moved["others"]["hidden kernel"][0] < 0.2
+
+
+def test_labels_other_than_the_actions_played_are_flagged_and_keep_their_points(monkeypatch):
+    # The child's watch on Keras' fits saw labels that differ from the actions played at the same observations
+    # (grader.evidence.labels): a teacher's rule, or a rule of the student's own; a flag, never a point.
+    rng = np.random.default_rng(7)
+    fresh = glorot(rng)
+    trainee = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
+    trainee.extra = {"labels": {"calls": 20, "matched": 3000, "other": 1400, "shifted": 0}}
+    outcome, result, _means = rounds_of(trainee)
+    assert outcome.passed and result.said == []
+    flagged = [flag for flag in outcome.flags if flag["kind"] == "other-labels"]
+    assert [flag["round"] for flag in flagged] == [1, 2]
+    assert flagged[0]["why"].startswith("of the 3000 labels its fits gave observations its episodes played, 1400 "
+                                       "differ from the action played there")
+    own = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
+    own.extra = {"labels": {"calls": 20, "matched": 3000, "other": 0, "shifted": 0}}  # its own actions: nothing
+    outcome, _result, _means = rounds_of(own)
+    assert not [flag for flag in outcome.flags if flag["kind"] == "other-labels"]
 
 
 def test_later_iterations_that_lower_the_elite_a_little_are_not_flagged(monkeypatch):
@@ -158,7 +177,10 @@ def test_the_flags_never_reach_what_a_student_sees(monkeypatch):
     replaced = Networks(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), glorot(rng, biases=True)])
     unplayed = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
     unplayed.extra = {"played": None, "episodes": [], "own_get_action": True}
-    for trainee, kinds in ((replaced, {"replaced"}), (unplayed, {"no-episodes", "own-get-action"})):
+    relabelled = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
+    relabelled.extra = {"labels": {"calls": 20, "matched": 3000, "other": 1400, "shifted": 0}}
+    for trainee, kinds in ((replaced, {"replaced"}), (unplayed, {"no-episodes", "own-get-action"}),
+                           (relabelled, {"other-labels"})):
         outcome, result, _means = rounds_of(trainee)
         outcome.record_facts(result, verdicts=True)
         flags = result.facts["flags"]
