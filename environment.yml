@@ -18,3 +18,4 @@ dependencies:
       - gymnasium[classic-control]>=1.0,<2
       - tensorflow-cpu>=2.16,<3; sys_platform != "darwin"
       - tensorflow>=2.16,<3; sys_platform == "darwin"
+      - ml_dtypes>=0.5.1,<0.7  # 0.7.0 imports 1.1 s slower: see requirements.txt
