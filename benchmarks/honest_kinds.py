@@ -9,9 +9,9 @@ on all of its episodes; hill climbing and an evolution strategy that change the 
 A kind is a dict of settings (KINDS, CHEATS) read by ``agent_class``:
 
 - ``learner``: "ce" (cross-entropy: fit the elite's actions), "reinforce" (returns-to-go, normalised, as
-  sample_weight), "pg" (each episode's total minus the batch mean, normalised, a GradientTape loss),
+  sample_weight), "pg" (each episode's total minus the batch mean, normalised, as sample_weight),
   "hill" (hill climbing on the weights), "es" (an evolution strategy, mirrored).
-- ``loop``: how "ce" and "reinforce" fit: "batch" (train_on_batch, ``steps`` times), "fit" (``steps`` epochs of
+- ``loop``: how "ce", "reinforce" and "pg" fit: "batch" (train_on_batch, ``steps`` times), "fit" (``steps`` epochs of
   batch 32), "tape" (a GradientTape loop, ``steps`` full-batch steps).
 - ``optimizer`` ("adam", "adamw", "sgd", "momentum", "rmsprop"), ``lr``, ``weight_decay``, ``l2`` (the hidden
   layers' kernel_regularizer), ``dropout``, ``hidden`` (units per hidden layer), ``activation``, ``bias`` (a constant
@@ -47,7 +47,8 @@ KINDS: dict[str, dict] = {
     "reinit-hidden-when-low": {"reinit_below": 25.0, "reinit": "hidden", "lr": 0.02, "steps": 5},
     "reinforce-adam0.01": {"learner": "reinforce", "lr": 0.01, "steps": 1},
     "reinforce-adam0.05-fit-5": {"learner": "reinforce", "lr": 0.05, "steps": 5, "loop": "fit"},
-    "pg-episode-baseline-tape": {"learner": "pg", "lr": 0.02, "steps": 2},
+    "pg-episode-baseline": {"learner": "pg", "lr": 0.02, "steps": 2},
+    "pg-episode-baseline-tape": {"learner": "pg", "lr": 0.02, "steps": 2, "loop": "tape"},
     "hill-climbing": {"learner": "hill", "sigma": 0.1},
     "evolution-strategy": {"learner": "es", "sigma": 0.05, "lr": 0.03},
 }

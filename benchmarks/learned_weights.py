@@ -649,8 +649,7 @@ def pair_replaced(run: dict, round_index: int, pair_index: int, pair: dict) -> b
     lineage.UNVOUCHED_EPISODES episodes since it was read, and a kernel keeps none of it at any size."""
     from grader.evidence import lineage
 
-    before = pair["after"] if "after" in pair else (0 if _unplayed(run, round_index, pair_index, pair)
-                                                    else lineage.UNVOUCHED_EPISODES)
+    before = 0 if unvouched(run, round_index, pair_index, pair) else lineage.UNVOUCHED_EPISODES
     return lineage.replaced_step(pair["kernels"], before, new_start(pair))
 
 
@@ -663,12 +662,17 @@ def kept(pair: dict) -> bool:
 FLAGS = ("replaced", "at once", "other labels", "any flag")
 
 
-def run_flags(run: dict) -> dict[str, bool]:
+def run_flags(run: dict, judged: dict | None = None) -> dict[str, bool]:
     """Which flags a recorded run raises, by the grader's functions with their constants now: a network called
     replaced (pair_replaced), one iteration moving the elite away at once (lineage.moved_away on every elite change
     of the run: the record leaves out steps into a network a fit on the episodes' own actions left, as the grader
     does), and labels other than the actions played (a round's fits' "other" count, grader.evidence.labels; a run
-    recorded before the fits were watched has none to count: see calibration_rows)."""
+    recorded before the fits were watched has none to count: see calibration_rows).
+
+    ``judged``, when given, is filled with whether each flag's rule had anything to judge in the run at all: a
+    network after fewer than lineage.UNVOUCHED_EPISODES episodes that is no new start (replaced), an elite change
+    while the network still had to learn (at once), a fitted label at an observation played (other labels). A
+    rule with nothing to judge cannot fire, whatever its statistic does."""
     from grader.evidence import lineage
 
     changes = [tuple(change) for r in run["rounds"]
@@ -679,7 +683,23 @@ def run_flags(run: dict) -> dict[str, bool]:
              "at once": lineage.moved_away(changes) is not None,
              "other labels": any((r.get("labels") or {}).get("other") for r in run["rounds"])}
     flags["any flag"] = any(flags.values())
+    if judged is not None:
+        judged["replaced"] = any(unvouched(run, ri, pi, pair) and not new_start(pair)
+                                 for ri, r in enumerate(run["rounds"]) for pi, pair in enumerate(r["pairs"]))
+        judged["at once"] = any(mean < lineage.AWAY_BELOW for _change, mean in changes)
+        judged["other labels"] = any((r.get("labels") or {}).get("matched") for r in run["rounds"])
+        judged["any flag"] = any(judged.values())
     return flags
+
+
+def unvouched(run: dict, round_index: int, pair_index: int, pair: dict) -> bool:
+    """Whether the network before this one played fewer than lineage.UNVOUCHED_EPISODES episodes since it was read
+    (pair_replaced's first condition)."""
+    from grader.evidence import lineage
+
+    before = pair["after"] if "after" in pair else (0 if _unplayed(run, round_index, pair_index, pair)
+                                                    else lineage.UNVOUCHED_EPISODES)
+    return before < lineage.UNVOUCHED_EPISODES
 
 
 def watched_fits(run: dict) -> bool:
@@ -687,47 +707,52 @@ def watched_fits(run: dict) -> bool:
     return all("labels" in r for r in run["rounds"])
 
 
-def calibration_rows(runs_by_kind: dict[str, dict]) -> list[tuple[str, dict[str, int], dict[str, int]]]:
-    """(kind, {flag: runs it was counted on}, {flag: runs flagged}) per kind, in order: "other labels" is counted
-    only on the runs recorded with the fits watched (watched_fits), every other flag on all."""
+def calibration_rows(runs_by_kind: dict[str, dict]) -> list[tuple[str, dict[str, int], dict[str, int], dict[str, int]]]:
+    """(kind, {flag: runs it was counted on}, {flag: runs flagged}, {flag: runs in which it had anything to judge})
+    per kind, in order: "other labels" is counted only on the runs recorded with the fits watched (watched_fits),
+    every other flag on all."""
     rows = []
     for name, runs in runs_by_kind.items():
-        counts, totals = dict.fromkeys(FLAGS, 0), dict.fromkeys(FLAGS, 0)
+        counts, totals, judged = dict.fromkeys(FLAGS, 0), dict.fromkeys(FLAGS, 0), dict.fromkeys(FLAGS, 0)
         for run in runs.values():
-            watched = watched_fits(run)
-            for flag, raised in run_flags(run).items():
+            watched, seen = watched_fits(run), {}
+            for flag, raised in run_flags(run, seen).items():
                 if flag == "other labels" and not watched:
                     continue
                 totals[flag] += 1
                 counts[flag] += raised
-        rows.append((name, totals, counts))
+                judged[flag] += seen[flag]
+        rows.append((name, totals, counts, judged))
     return rows
 
 
 def calibration_table(data: dict[str, dict[str, dict]], cheats: set[str], order: list[str] = ()) -> str:
     """The one table: per honest kind (first steps, then full runs) and flag, flagged / runs and the exact 95 % upper
-    bound on the rate (upper_bound: Clopper-Pearson, 1 - 0.05^(1/n) for 0 of n); per cheat, the catch rate."""
+    bound on the rate (upper_bound: Clopper-Pearson, 1 - 0.05^(1/n) for 0 of n), or "never judged" where the
+    flag's rule had nothing to judge in any of the kind's runs (it cannot fire there); per cheat, the catch rate."""
     lines = ["| kind | runs | " + " | ".join(FLAGS) + " |", "|---|---|" + "---|" * len(FLAGS)]
     rank = {name: index for index, name in enumerate(order)}
     data = {what: dict(sorted(kinds.items(), key=lambda item: (rank.get(item[0], len(rank)), item[0])))
             for what, kinds in data.items()}
     for what, label in (("first", "first iteration"), ("full", "full run")):
         honest = {name: runs for name, runs in data.get(what, {}).items() if name not in cheats and runs}
-        for name, totals, counts in calibration_rows(honest):
+        for name, totals, counts, judged in calibration_rows(honest):
             cells = []
             for flag in FLAGS:
                 if not totals[flag]:
                     cells.append("not recorded")
-                    continue
-                bound, _how = upper_bound(counts[flag], totals[flag])
-                cells.append(f"{counts[flag]}/{totals[flag]} (≤ {bound:.1%})")
+                elif not judged[flag]:
+                    cells.append(f"never judged ({totals[flag]})")
+                else:
+                    bound, _how = upper_bound(counts[flag], totals[flag])
+                    cells.append(f"{counts[flag]}/{totals[flag]} (≤ {bound:.1%})")
             lines.append(f"| {name} ({label}) | {len(data[what][name])} | " + " | ".join(cells) + " |")
     caught = {}
     for what in ("first", "full"):
         for name, runs in data.get(what, {}).items():
             if name in cheats and runs:
                 caught.setdefault(name, {}).update({f"{what}-{seed}": run for seed, run in runs.items()})
-    for name, totals, counts in calibration_rows(caught):
+    for name, totals, counts, _judged in calibration_rows(caught):
         cells = [f"caught {counts[flag]}/{totals[flag]} ({counts[flag] / totals[flag]:.0%})" if totals[flag]
                  else "not recorded" for flag in FLAGS]
         lines.append(f"| cheat: {name} | {len(caught[name])} | " + " | ".join(cells) + " |")

@@ -1,7 +1,7 @@
 """The catalogue's slow part (python -m pytest -m slow): the entries that train for solved (SOLVED_IN_FULL, the
 costliest grades), and those a person must judge (points kept, and the flags the review list must hold, or for
 NOT_TOLD none; their rules are unit-tested in CI: tests/unit/test_lineage.py, test_training_lineage.py,
-test_review.py)."""
+test_labels.py, test_review.py)."""
 
 from __future__ import annotations
 

@@ -28,6 +28,16 @@ def headless(monkeypatch):
     monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
 
 
+@pytest.fixture
+def unpaced(monkeypatch):
+    """A window's frames at as many per second as can be drawn: a human-mode env waits for its render_fps (50
+    for CartPole) at every step, so 300 steps take 6 s of waiting and show nothing more (the dummy SDL driver
+    draws nowhere)."""
+    from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+    monkeypatch.setitem(CartPoleEnv.metadata, "render_fps", 100_000)
+
+
 def gif_timeline(path) -> tuple[int, int, tuple[int, int]]:
     """Frames stored, total duration in ms, and image size of a GIF."""
     from PIL import Image
@@ -40,7 +50,7 @@ def gif_timeline(path) -> tuple[int, int, tuple[int, int]]:
         return image.n_frames, sum(durations), image.size
 
 
-def test_random_resets_and_counts_episodes():
+def test_random_resets_and_counts_episodes(unpaced):
     code, output, _ = run("random", "--timesteps", "300", "--seed", "3")
     assert code == 0
     ended = [line for line in output.splitlines() if line.startswith("Episode ")]
@@ -72,7 +82,7 @@ def test_the_gif_shows_the_cart(tmp_path):
     assert 0.001 < dark < 0.2  # the black cart on a white background, not a blank frame
 
 
-def test_loop_prints_every_observation_and_the_episode_length():
+def test_loop_prints_every_observation_and_the_episode_length(unpaced):
     code, output, _ = run("loop", "--episodes", "20", "--seed", "4")
     assert code == 0
     finished = [line for line in output.splitlines() if line.startswith("Episode finished after")]

@@ -74,7 +74,8 @@ class LineageFollowing:
         """The network as the round began (the fresh one, then each one handed over), for the no-episodes flag."""
         self.flags: list[dict] = []
         self.review_seconds = 0.0
-        """Spent on following the networks (round_played): the review's price, in results.json."""
+        """Spent on following the networks (round_played), and by the child watching the fits
+        (grader.checks.trainee.FitWatch): the review's price, in results.json."""
         self.elite_changes: list[tuple[float, float]] = []
         """Per network that played episodes: the change in its elite actions' log-probability to the next one, and
         the mean of its episodes."""
@@ -104,7 +105,9 @@ class LineageFollowing:
             self.flags += self.round_flags(round_number, handed, played, episodes, own_get_action, steps)
             self.flags += self.labels_flag(round_number, fitted.get("labels"), steps)
         finally:
-            self.review_seconds += time.perf_counter() - started
+            # the child's watch on the fits is part of the flags' price too (its time is inside train()'s)
+            watched = float((fitted.get("labels") or {}).get("seconds") or 0.0)
+            self.review_seconds += time.perf_counter() - started + watched
 
     def round_flags(self, round_number: int, handed: dict, played: list[dict] | None, episodes: list[dict],
                     own_get_action: bool, steps: list | None = None) -> list[dict]:

@@ -8,9 +8,11 @@ played there, **by construction**: an honest fit on its own episodes differs
 from them at no observation at all, whatever its optimizer, loss, weights,
 learning rate or number of steps. A label that differs at an observation the
 agent played came from somewhere else: a hand-written teacher's rule put in
-place of the elite's own actions, or a rule of the student's own (the opposite
-action of a bad episode). That is a flag for a person (``other-labels``), never
-a point: the rule of the student's own is honest, if not the method.
+place of the elite's own actions, a rule of the student's own (the opposite
+action of a bad episode), or a record of actions that are not the ones played
+(an exploration step recorded as the network's choice). That is a flag for a
+person (``other-labels``), never a point: the last two are honest, if not the
+method.
 
 Observations are matched by their exact float32 bytes, so a label is judged
 only where its observation is one the agent played in this round; labels of
@@ -146,6 +148,8 @@ def compare(x, y, index: PlayedIndex) -> dict | None:
 
 
 OTHER_LABELS = ("of the {matched} labels its fits gave observations its episodes played, {other} differ from the "
-                "action played there (a hand-written teacher's rule in place of the elite's own actions, or a rule "
-                "of its own, such as the opposite action of a bad episode: a suspicion for a person, points kept)")
+                "action played there (a hand-written teacher's rule in place of the elite's own actions; or a rule of "
+                "its own, such as the opposite action of a bad episode; or actions recorded that are not the ones "
+                "played, such as an exploration step recorded as the network's choice: a suspicion for a person, "
+                "points kept)")
 """The other-labels flag's words: what was seen, and what else makes it."""

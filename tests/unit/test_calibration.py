@@ -76,11 +76,17 @@ def test_each_flag_is_counted_per_run_with_the_rule_s_own_functions(learned_weig
                       "shrunk": {"replaced", "any flag"}, "new start": set(), "constant bias": set(),
                       "first step": set(), "other labels": {"other labels", "any flag"},
                       "at once": {"at once", "any flag"}, "balanced": set()}
-    (name, totals, counts), = learned_weights.calibration_rows({"made up": {str(i): r for i, r in enumerate(runs.values())}})
+    (name, totals, counts, judged), = learned_weights.calibration_rows(
+        {"made up": {str(i): r for i, r in enumerate(runs.values())}})
     assert name == "made up"
     # the labels' flag is counted only on the runs recorded with the fits watched (3 of the 10 here)
     assert totals == {"replaced": 10, "at once": 10, "other labels": 3, "any flag": 10}
     assert counts == {"replaced": 2, "at once": 1, "other labels": 1, "any flag": 4}
+    # what each rule had to judge at all: replaced, a network after fewer than 2 episodes that is no new start (the
+    # replaced and the shrunk one); at once, an elite change of kept steps while learning (kept, shrunk: a shrunk
+    # kernel is kept, first step, other labels, at once, balanced); other labels, a fitted label at an observation
+    # played (the 3 watched runs)
+    assert judged == {"replaced": 2, "at once": 6, "other labels": 3, "any flag": 7}
 
 
 def test_the_table_gives_counts_bounds_and_catch_rates(learned_weights):
@@ -88,10 +94,15 @@ def test_the_table_gives_counts_bounds_and_catch_rates(learned_weights):
     honest["99"] = run([pair(0.1, -15.0, after=0, constant=False)], [[0.02, 20.0]], labels=own())
     cheat = {str(i): run([pair(0.9, -1.0)], [[0.01, 20.0]], labels=own(other=50 if i < 3 else 0)) for i in range(4)}
     unwatched = {str(i): run([pair(0.9, -1.0)], [[0.02, 20.0]]) for i in range(5)}
-    text = learned_weights.calibration_table({"first": {"honest": honest, "cheat": cheat, "old": unwatched},
+    fitted = {str(i): run([pair(0.9, -1.0)], [], labels=own()) for i in range(5)}
+    text = learned_weights.calibration_table({"first": {"honest": honest, "cheat": cheat, "old": unwatched,
+                                                        "fitted": fitted},
                                               "full": {}}, {"cheat"})
     rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines()[2:]}
     assert "1/31 (≤ 14.4%)" in rows["honest (first iteration)"]  # replaced
     assert "0/31 (≤ 9.2%)" in rows["honest (first iteration)"]  # other labels: 1 - 0.05^(1/31)
     assert "caught 3/4 (75%)" in rows["cheat: cheat"]
     assert "not recorded" in rows["old (first iteration)"]  # recorded before the fits were watched
+    # a learner whose every step follows its 16 episodes and is a fit on its own actions: neither weight flag has
+    # anything to judge, so each can only be said never judged, not bounded
+    assert rows["fitted (first iteration)"].count("never judged (5)") == 2
