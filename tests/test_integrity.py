@@ -57,3 +57,29 @@ def test_a_patched_get_weights_and_a_shadowing_attribute_are_named():
     assert any(name.endswith("Model.get_weights") for name in found), found
     model.layers[0].call = lambda inputs: inputs
     assert any(name.endswith(".call") for name in integrity.rewritten(taken, model))
+
+
+def test_the_grader_watching_the_fits_leaves_keras_as_the_integrity_check_took_it():
+    # grader.checks.trainee.FitWatch sets fit and train_on_batch on keras.Model for a round and takes them off
+    # again before the check compares: an honest round must find nothing rewritten (else it would cost points),
+    # and the labels it fitted are counted against the actions played (grader.evidence.labels).
+    from grader.checks.trainee import FitWatch, handed_fitted
+
+    taken = integrity.snapshot()
+    model = network()
+    rng = np.random.default_rng(1)
+    episodes = [{"observations": [row for row in rng.normal(0, 0.05, (20, 4)).astype(np.float32)],
+                 "actions": [int(a) for a in rng.integers(0, 2, 20)]} for _ in range(4)]
+    x = np.array([o for e in episodes for o in e["observations"]], dtype=np.float32)
+    y = np.array([a for e in episodes for a in e["actions"]], dtype=np.int64)
+    agent = type("Agent", (), {})()
+    agent.model = model
+    with FitWatch(agent, lambda: episodes) as fits:
+        model.fit(x, y, epochs=2, batch_size=16, verbose=0)
+        model.train_on_batch(x, y, sample_weight=np.linspace(-1, 1, len(y)).astype(np.float32))  # REINFORCE-like
+        assert handed_fitted(fits, agent)  # the network the last fit on its own actions left
+        model.train_on_batch(x, 1 - y)  # the opposite of every action played
+    summary = fits.summary()
+    assert (summary["calls"], summary["matched"], summary["other"]) == (3, 3 * len(y), len(y))
+    assert integrity.rewritten(taken, model) == []
+    assert "fit" not in vars(keras.Model) and "train_on_batch" not in vars(keras.Model)
