@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import html
 import json
 import os
 import re
@@ -184,7 +185,8 @@ def test_the_class_report_counts_the_catalogues_mistakes(run_grader, tmp_path):
                      "--report", str(report), json_report=False)
     assert run.code == 1
     text = report.read_text(encoding="utf-8")
-    rows = {line.split(" | ")[1]: line for line in text.splitlines() if re.match(r"\| \d+ \| ", line)}
+    # the report escapes what it quotes (grader/markup.py: reward >= reward_bound is written reward &gt;= ...)
+    rows = {html.unescape(line.split(" | ")[1]): line for line in text.splitlines() if re.match(r"\| \d+ \| ", line)}
     old_step = next(key for key in rows if key.startswith("old gym API: gymnasium's env.step() returns 5 values"))
     assert rows[old_step].startswith("| 3 |") and rows[old_step].endswith("| get_samples | alice, bob, carol |")
     strict = "Those are the episodes strictly above the bound: keep ties, reward >= reward_bound."
