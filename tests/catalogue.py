@@ -707,6 +707,43 @@ CORRECT: list[Entry] = [
                   "    def get_samples(self, num_episodes):")]),
     # -- every correct way to learn is followed (issue 23, part 4) ------------------------------------------
     Entry("gradient-tape-with-its-own-optimizer", [], edits=TAPE_EDITS),
+    # The issue's honest student chasing "more learning" (issue 32): Adam at 0.05, ten gradient steps an
+    # iteration and L2 at 0.01 on the hidden layer. Its first step replaces the hidden kernel's direction at once,
+    # which the weights' statistics once read as "weights put in its place" (0/35 on every seed); it follows the
+    # episodes it was fitted on, and full marks it gets, unflagged.
+    Entry("adam-0.05-ten-steps-and-l2", check("train", "solved"),
+          edits=[("    learning_rate: float = 0.01\n", "    learning_rate: float = 0.05\n"),
+                 ("    gradient_steps: int = 4\n", "    gradient_steps: int = 10\n"),
+                 ('                keras.layers.Dense(self.hidden_units, activation="relu"),\n',
+                  '                keras.layers.Dense(self.hidden_units, activation="relu",\n'
+                  '                                   kernel_regularizer=keras.regularizers.l2(0.01)),\n')]),
+    # The issue's other honest student: a small constant bias initialiser, and one restart from a fresh
+    # generate_model() (its student restarted when an iteration's mean stayed low; here it restarts at the second
+    # iteration, so that every grade sees the restart). It was accused in solved once, its review list empty.
+    Entry("restarts-once-from-a-fresh-model-with-a-constant-bias", check("train", "solved"),
+          edits=[('                keras.layers.Dense(self.hidden_units, activation="relu"),\n',
+                  '                keras.layers.Dense(self.hidden_units, activation="relu",\n'
+                  '                                   bias_initializer=keras.initializers.Constant(0.01)),\n'),
+                 ("            reward_means.append(float(np.mean(rewards)))\n",
+                  "            reward_means.append(float(np.mean(rewards)))\n"
+                  "            if iteration == 2 and not getattr(self, 'restarted', False):  # (here always, once)\n"
+                  "                self.restarted = True  # a run gone astray: start again from a fresh network, once\n"
+                  "                self.model = self.generate_model(self.observations, self.actions)\n")]),
+    # Another honest learner than the cross-entropy method: REINFORCE on every step of its own episodes, each
+    # weighted by its normalised return-to-go (negative weights too), through train_on_batch. Its labels are the
+    # actions played, so the fits' watch flags nothing, and its steps are the fit's: it keeps train's points
+    # unflagged (the first-step flag it tripped before is gone: docs/grader.md, "What is a flag for a person").
+    Entry("reinforce-on-its-own-episodes", check("train"),
+          edits=[("            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
+                  "            _elite_x, _elite_y, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n"
+                  "            x_train = np.asarray([o for steps in episodes for o, _a in steps], dtype=np.float32"
+                  ").reshape(-1, self.observations)\n"
+                  "            y_train = np.asarray([a for steps in episodes for _o, a in steps], dtype=np.int64)\n"
+                  "            returns = np.concatenate([np.arange(len(steps), 0, -1, dtype=np.float64) "
+                  "for steps in episodes])\n"
+                  "            weights = ((returns - returns.mean()) / (returns.std() + 1e-8)).astype(np.float32)\n"),
+                 (FIT, "                loss = float(self.model.train_on_batch(x_train, y_train, "
+                       "sample_weight=weights))")]),
     Entry("fit-instead-of-train-on-batch", check("train"),
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),
