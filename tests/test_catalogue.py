@@ -9,7 +9,8 @@ minutes: those that train for solved (SOLVED_IN_FULL, the costliest; the
 solution's full grade and the solved check's decisions stay in CI, in
 tests/test_grader.py and tests/unit/test_check_solved.py), and those a person
 must judge (points kept, a flag or none; the flags' rules are unit-tested in
-CI: tests/unit/test_lineage.py, test_training_lineage.py, test_review.py).
+CI: tests/unit/test_lineage.py, test_training_lineage.py, test_labels.py, test_review.py), but for one of them
+graded here too (FLAGGED_IN_CI).
 """
 
 from __future__ import annotations
@@ -18,9 +19,13 @@ import pytest
 
 from tests.catalogue import CORRECT, LEFT_TO_A_PERSON, MISTAKES, NOT_TOLD, SOLVED_IN_FULL, grade_all, report, verdict
 
-AT_STAKE = [entry for entry in MISTAKES + CORRECT if entry not in SOLVED_IN_FULL]
+FLAGGED_IN_CI = [entry for entry in LEFT_TO_A_PERSON if entry.id == "relabels-the-elite-from-the-second-iteration"]
+"""One entry left to a person graded in CI as well: the other-labels flag end to end (the fits watched in a real
+child, Keras left as the integrity check took it), on the cheat no weight flag catches."""
+AT_STAKE = [entry for entry in MISTAKES + CORRECT if entry not in SOLVED_IN_FULL] + FLAGGED_IN_CI
 """The entries whose points the grader decides, but for those that train for solved: a mistake must lose them on
-its own check, a correct variant keep them all (and stay unflagged)."""
+its own check, a correct variant keep them all (and stay unflagged); and FLAGGED_IN_CI, points kept and its flag
+held."""
 
 
 @pytest.fixture(scope="module")
@@ -47,5 +52,7 @@ def test_catch_rate_report(outcomes, capsys):
     with capsys.disabled():
         print("\n" + text)
     mistakes = [entry for entry in AT_STAKE if not entry.correct]
+    correct = [entry for entry in AT_STAKE if entry.correct and not entry.flags]
     assert text.splitlines()[0].endswith(f"{len(mistakes)}/{len(mistakes)}")
-    assert text.splitlines()[1].endswith(f"{len(AT_STAKE) - len(mistakes)}/{len(AT_STAKE) - len(mistakes)}")
+    assert text.splitlines()[1].endswith(f"{len(correct)}/{len(correct)}")
+    assert text.splitlines()[2].endswith(f"{len(FLAGGED_IN_CI)}/{len(FLAGGED_IN_CI)}")
