@@ -64,6 +64,7 @@ def test_the_grader_watching_the_fits_leaves_keras_as_the_integrity_check_took_i
     # again before the check compares: an honest round must find nothing rewritten (else it would cost points),
     # and the labels it fitted are counted against the actions played (grader.evidence.labels).
     from grader.checks.trainee import FitWatch, handed_fitted
+    from grader.evidence import labels
 
     taken = integrity.snapshot()
     model = network()
@@ -74,7 +75,7 @@ def test_the_grader_watching_the_fits_leaves_keras_as_the_integrity_check_took_i
     y = np.array([a for e in episodes for a in e["actions"]], dtype=np.int64)
     agent = type("Agent", (), {})()
     agent.model = model
-    with FitWatch(agent, lambda: episodes) as fits:
+    with FitWatch(agent, lambda: episodes, labels.PlayedIndex(), 2) as fits:
         model.fit(x, y, epochs=2, batch_size=16, verbose=0)
         model.train_on_batch(x, y, sample_weight=np.linspace(-1, 1, len(y)).astype(np.float32))  # REINFORCE-like
         assert handed_fitted(fits, agent)  # the network the last fit on its own actions left

@@ -64,6 +64,8 @@ class GraderSampler:
         self.played_cut = False
         self.fits: FitWatch | None = None
         """The round's watch on Keras' fits (FitWatch): whether a network read came from a fit on its own actions."""
+        self.played_index: labels.PlayedIndex | None = None
+        """Where the agent's episodes played each observation, over its rounds (FitWatch)."""
 
     def stale(self, model, steps: int | None) -> bool:
         """Whether the weights must be read again: another model, an env that does not count its steps, or a new
@@ -181,26 +183,32 @@ def fingerprint(weights) -> bytes:
 
 
 class FitWatch:
-    """Keras' ``fit`` and ``train_on_batch``, watched while train() runs: the labels each call fits, against the
-    actions the round's episodes played at the same observations (grader.evidence.labels), and whether the
-    network the sampler reads next is the one such a fit left.
+    """Keras' ``fit`` and ``train_on_batch``, watched while train() runs: the labels each call fits on the agent's
+    network, against the actions its episodes played at the same observations (grader.evidence.labels), and
+    whether the network the sampler reads next is the one such a fit left.
 
     Both are inherited by keras.Model, so they are set on it for the round
     and taken off again afterwards (as the import's watch does,
     grader.sandbox.worker), before the integrity check compares Keras' classes;
     one the submission replaced meanwhile is left for that check to name.
     Each watched call runs Keras' own first, so what it does, raises or
-    returns is Keras'. Counts only: no student code is judged by them, and
-    nothing here takes a point.
+    returns is Keras'. Only fits of the agent's own network are read (a critic's
+    or a second network's are not), and only data that are data already
+    (arrays, lists, tensors: a dataset is never iterated). The watch stops
+    once it has spent WATCH_SECONDS in a round, so a learner that fits at
+    every step pays at most that. Counts only: nothing here takes a point.
     """
 
     NAMES = ("fit", "train_on_batch")
+    WATCH_SECONDS = 2.0
+    """The most a round's watching may take of train()'s own time; then it stops (and vouches for nothing more)."""
 
-    def __init__(self, agent, episodes: Callable[[], list | None]):
-        self.agent, self.episodes = agent, episodes
-        """The round's episodes as they are played (StepRecorder.episodes): dicts whose observations and actions
-        grow, in a list that grows."""
-        self.index = labels.PlayedIndex()
+    def __init__(self, agent, episodes: Callable[[], list | None], index: labels.PlayedIndex, actions: int):
+        self.agent, self.episodes, self.index, self.actions = agent, episodes, index, actions
+        """``episodes``: the round's episodes as they are played (StepRecorder.episodes): dicts whose observations
+        and actions grow, in a list that grows; ``index``: the agent's, kept over its rounds; ``actions``: the
+        env's number of actions."""
+        self.index.new_round()
         self.calls = self.matched = self.other = self.shifted = 0
         self.seconds = 0.0
         """Spent watching (indexing, comparing, the fingerprints): inside train()'s own time, so kept small."""
@@ -209,19 +217,27 @@ class FitWatch:
         self.other_since_read = False
         self.installed: dict = {}
 
+    @property
+    def stopped(self) -> bool:
+        return self.seconds >= self.WATCH_SECONDS
+
     def fitted(self, model, x, y) -> None:
+        if model is not getattr(self.agent, "model", None) or self.stopped:
+            return
         started = time.perf_counter()
         try:
             self._fitted(model, x, y)
         finally:
             self.seconds += time.perf_counter() - started
+            if self.stopped:
+                self.last_fit = None  # what is no longer watched is vouched for by nothing
 
     def _fitted(self, model, x, y) -> None:
         episodes = self.episodes()
         if episodes is None:
             return
         self.index.add_new(episodes)
-        found = labels.compare(x, y, self.index)
+        found = labels.compare(x, y, self.index, self.actions)
         self.calls += 1
         if found is not None:
             self.matched += found["matched"]
@@ -230,9 +246,9 @@ class FitWatch:
             elif found["other"]:
                 self.other += found["other"]
                 self.other_since_read = True
-        if model is getattr(self.agent, "model", None):
-            own = found is not None and found["matched"] > 0 and not found["other"]
-            self.last_fit = fingerprint(model.get_weights()) if own else None
+        # vouched for: a fit whose rows are mostly the episodes' own, each labelled with the action played
+        own = found is not None and 2 * found["matched"] >= found["rows"] > 0 and not found["other"]
+        self.last_fit = fingerprint(model.get_weights()) if own else None
 
     def read(self, model, weights) -> bool:
         """Whether the network read now is the one the last fit left, with no call since the last read fitting
@@ -244,7 +260,7 @@ class FitWatch:
 
     def summary(self) -> dict:
         return {"calls": self.calls, "matched": self.matched, "other": self.other, "shifted": self.shifted,
-                "seconds": round(self.seconds, 4)}
+                "seconds": round(self.seconds, 4), "stopped": self.stopped}
 
     def _watched(self, original):
         watch = self
@@ -283,6 +299,12 @@ class FitWatch:
                 setattr(keras.Model, name, own)
             else:
                 delattr(keras.Model, name)
+        try:  # the round's last episodes too, so that a later round's repeat of a state is known as one
+            episodes = self.episodes()
+            if episodes is not None and not self.stopped:
+                self.index.add_new(episodes)
+        except Exception:  # noqa: BLE001 - evidence only
+            pass
         return False
 
 
@@ -338,7 +360,10 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
     steps = getattr(recorder, "env", None)
     if isinstance(steps, StepRecorder):
         steps.start()
-    fits = FitWatch(agent, (lambda: steps.episodes) if isinstance(steps, StepRecorder) else (lambda: None))
+    if sampler.played_index is None:  # the agent's, over its rounds (a fresh agent has a fresh sampler)
+        sampler.played_index = labels.PlayedIndex()
+    fits = FitWatch(agent, (lambda: steps.episodes) if isinstance(steps, StepRecorder) else (lambda: None),
+                    sampler.played_index, action_count(recorder))
     sampler.fits = fits
     start = time.perf_counter()
     try:
@@ -358,6 +383,14 @@ def train_round(child: Child, handle: int, percentile: float, num_iterations: in
             "episodes": steps.finished() if isinstance(steps, StepRecorder) else [],
             "rewritten": integrity.rewritten(getattr(child, "integrity", None), getattr(agent, "model", None)),
             "own_get_action": own_get_action}
+
+
+def action_count(env) -> int:
+    """The env's number of actions (Discrete), or 2 when it does not say: labels are judged as actions below it."""
+    try:
+        return int(env.action_space.n)
+    except Exception:  # noqa: BLE001 - not a Discrete space
+        return 2
 
 
 def handed_fitted(fits: FitWatch, agent) -> bool:
