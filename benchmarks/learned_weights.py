@@ -539,11 +539,11 @@ def record_kind(name: str, seed: int, rounds: int, iterations: int) -> dict:
     agent = honest_kinds.agent_class({**honest_kinds.KINDS, **honest_kinds.CHEATS}[name])(env)
     before = [np.array(w) for w in agent.model.get_weights()]
     watched = Watched(agent)
-    index = labels.PlayedIndex()  # the agent's, over its rounds, as the grader's sampler keeps it
+    played_index = labels.PlayedIndex()  # the agent's, over its rounds, as the grader's sampler keeps it
     found_rounds, start, before_played = [], time.perf_counter(), 0
     for _round in range(rounds):
         watched.start_round()
-        fits = watched.fits = FitWatch(agent, lambda: watched.raw, index, action_count(env))
+        fits = watched.fits = FitWatch(agent, lambda: watched.raw, played_index, action_count(env))
         with contextlib.redirect_stdout(io.StringIO()), fits:
             means, _bounds = agent.train(70, iterations, 16)
         watched.close_episode()
