@@ -301,10 +301,12 @@ class FitWatch:
                 delattr(keras.Model, name)
         try:  # the round's last episodes too, so that a later round's repeat of a state is known as one
             episodes = self.episodes()
-            if episodes is not None and not self.stopped:
+            if self.stopped:
+                self.index.closed = True  # this round's states went unindexed: judge nothing more of this agent
+            elif episodes is not None:
                 self.index.add_new(episodes)
         except Exception:  # noqa: BLE001 - evidence only
-            pass
+            self.index.closed = True
         return False
 
 

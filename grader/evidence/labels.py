@@ -114,9 +114,13 @@ class PlayedIndex:
         self.done_episodes = 0
         self.done_steps = 0
 
+    closed = False
+    """Set when a round's episodes went unindexed (its watch stopped): then nothing more is judged, since a state
+    played there could be played again."""
+
     @property
     def full(self) -> bool:
-        return self.steps >= INDEX_STEPS
+        return self.closed or self.steps >= INDEX_STEPS
 
     def new_round(self) -> None:
         self.episodes_before += self.round_episodes

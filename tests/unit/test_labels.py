@@ -272,3 +272,4 @@ def test_the_watch_stops_once_it_has_spent_its_seconds(keras, monkeypatch):
     with FitWatch(agent, lambda: episodes, labels.PlayedIndex(), 2) as fits:
         agent.model.train_on_batch(x, 1 - y)
     assert fits.summary()["calls"] == 0 and fits.summary()["stopped"] and not handed_fitted(fits, agent)
+    assert fits.index.full  # the round's states went unindexed: nothing more of this agent is judged
