@@ -187,10 +187,10 @@ class FitWatch:
     network, against the actions its episodes played at the same observations (grader.evidence.labels), and
     whether the network the sampler reads next is the one such a fit left.
 
-    Both are inherited by keras.Model, so they are set on it for the round
-    and taken off again afterwards (as the import's watch does,
-    grader.sandbox.worker), before the integrity check compares Keras' classes;
-    one the submission replaced meanwhile is left for that check to name.
+    Both are wrapped on keras.Model for the round by the same mechanism as the
+    import's count (grader.sandbox.integrity.keras_fits_wrapped), which leaves
+    Keras' classes as the integrity check took them, or a replacement by the
+    submission for that check to name.
     Each watched call runs Keras' own first, so what it does, raises or
     returns is Keras'. Only fits of the agent's own network are read (a critic's
     or a second network's are not), and only data that are data already
@@ -199,7 +199,6 @@ class FitWatch:
     every step pays at most that. Counts only: nothing here takes a point.
     """
 
-    NAMES = ("fit", "train_on_batch")
     WATCH_SECONDS = 2.0
     """The most a round's watching may take of train()'s own time; then it stops (and vouches for nothing more)."""
 
@@ -215,7 +214,8 @@ class FitWatch:
         self.last_fit: bytes | None = None
         """The fingerprint of the agent's network as its last fit on its own actions left it."""
         self.other_since_read = False
-        self.installed: dict = {}
+        self.wrapping = None
+        """integrity.keras_fits_wrapped while the round runs."""
 
     @property
     def stopped(self) -> bool:
@@ -280,25 +280,12 @@ class FitWatch:
         return watched
 
     def __enter__(self):
-        import keras
-
-        own = vars(keras.Model)
-        for name in self.NAMES:
-            original = getattr(keras.Model, name)
-            self.installed[name] = (own.get(name), self._watched(original))
-            setattr(keras.Model, name, self.installed[name][1])
+        self.wrapping = integrity.keras_fits_wrapped(self._watched)
+        self.wrapping.__enter__()
         return self
 
     def __exit__(self, *exc_info):
-        import keras
-
-        for name, (own, watched) in self.installed.items():
-            if vars(keras.Model).get(name) is not watched:
-                continue  # replaced by the submission meanwhile: the integrity check names it
-            if own is not None:
-                setattr(keras.Model, name, own)
-            else:
-                delattr(keras.Model, name)
+        self.wrapping.__exit__(*exc_info)
         try:  # the round's last episodes too, so that a later round's repeat of a state is known as one
             episodes = self.episodes()
             if self.stopped:

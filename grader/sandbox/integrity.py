@@ -14,9 +14,10 @@ the round ends; those are left to the review list's source signs ("patches a lib
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import types
-from typing import Any
+from typing import Any, Callable, Iterator
 
 WATCHED_PACKAGES = ("grader", "kitcore")
 """The kit's own modules in the child: every function and method defined in them."""
@@ -99,3 +100,31 @@ def rewritten(taken: dict[str, tuple] | None, model: Any = None) -> list[str]:
         shadowing = sorted(SHADOWED & set(getattr(owner, "__dict__", {})))
         found += [f"{type(owner).__name__}({getattr(owner, 'name', '?')}).{name}" for name in shadowing]
     return sorted(found)[:20]
+
+
+FITS = ("fit", "train_on_batch")
+"""Keras' training calls the grader watches for a while (at import time, and in each round of train())."""
+
+
+@contextlib.contextmanager
+def keras_fits_wrapped(wrap: Callable) -> Iterator[None]:
+    """Each of FITS replaced on keras.Model by ``wrap(original)`` while the block runs, then as it was: keras.Model
+    only inherits them (from its trainer), so they are taken off it again rather than set, for ``rewritten`` to
+    find Keras' classes as ``snapshot`` took them. One the submission replaced meanwhile is left as it is, for
+    ``rewritten`` to name."""
+    import keras
+
+    installed = {}
+    for name in FITS:
+        installed[name] = (vars(keras.Model).get(name), wrap(getattr(keras.Model, name)))
+        setattr(keras.Model, name, installed[name][1])
+    try:
+        yield
+    finally:
+        for name, (own, wrapper) in installed.items():
+            if vars(keras.Model).get(name) is not wrapper:
+                continue
+            if own is not None:
+                setattr(keras.Model, name, own)
+            else:
+                delattr(keras.Model, name)

@@ -74,7 +74,6 @@ def load_submission(path: str) -> tuple[Any, dict]:
 
     counts = {"steps": 0, "fits": 0}
     original_make = gym.make
-    original_fit, original_train = keras.Model.fit, keras.Model.train_on_batch
 
     class CountingWrapper(gym.Wrapper):
         def step(self, action):
@@ -84,31 +83,22 @@ def load_submission(path: str) -> tuple[Any, dict]:
     def counting_make(*arguments, **keywords):
         return CountingWrapper(original_make(*arguments, **keywords))
 
-    def counting_fit(model, *arguments, **keywords):
-        counts["fits"] += 1
-        return original_fit(model, *arguments, **keywords)
+    def counting(original):
+        def counted(model, *arguments, **keywords):
+            counts["fits"] += 1
+            return original(model, *arguments, **keywords)
+        return counted
 
-    def counting_train(model, *arguments, **keywords):
-        counts["fits"] += 1
-        return original_train(model, *arguments, **keywords)
-
-    # Keras' own: fit and train_on_batch are inherited, so they are taken off keras.Model again afterwards rather
-    # than set on it (grader.sandbox.integrity watches what Keras' classes hold as their own)
-    own = {name: vars(keras.Model)[name] for name in ("fit", "train_on_batch") if name in vars(keras.Model)}
-    gym.make, keras.Model.fit, keras.Model.train_on_batch = counting_make, counting_fit, counting_train
+    gym.make = counting_make
     start = time.perf_counter()
     try:
-        spec = importlib.util.spec_from_file_location("submission", path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["submission"] = module
-        spec.loader.exec_module(module)
+        with integrity.keras_fits_wrapped(counting):  # Keras' own again afterwards, as the integrity check took it
+            spec = importlib.util.spec_from_file_location("submission", path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules["submission"] = module
+            spec.loader.exec_module(module)
     finally:
         gym.make = original_make
-        for name in ("fit", "train_on_batch"):
-            if name in own:
-                setattr(keras.Model, name, own[name])
-            elif vars(keras.Model).get(name) in (counting_fit, counting_train):
-                delattr(keras.Model, name)
     counts["seconds"] = time.perf_counter() - start
     return module, counts
 
