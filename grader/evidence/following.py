@@ -147,7 +147,8 @@ class LineageFollowing:
                              "fitted": bool(network_data.get("fitted"))})
         found = lineage.elite_changes(networks, episodes, self.percentile,
                                       lambda data, observations: self.probabilities(data, observations), indexed=True)
-        finding = self.lineage.follow(round_number, played, handed, self.plays_untrained, cut, episodes)
+        finding = self.lineage.follow(round_number, played, {**handed, "fitted": handed_fitted}, self.plays_untrained,
+                                      cut, episodes)
         self.rounds_seen.append((round_number, finding.steps))
         place = len(self.rounds_seen) - 1  # network i to i + 1 is the round's step i + 1 (step 0: from the round's start)
         self.elite_changes += [(change, mean) for _index, change, mean in found]

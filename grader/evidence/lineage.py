@@ -14,14 +14,20 @@ it, or less than 1 by much more than that term: the step is not added to W but p
 So each kernel's z = (share - 1) · sqrt(entries) / d is about 0 or above for a training step (honest runs lean
 positive: a network grows its initial features) and far below 0 for a replacement (-sqrt(entries) / sqrt(1 + r²)
 for a network r times W's size). Every pair of networks in a row is checked: the network before the round, each
-one the sampler read, the one handed over. A very large honest step keeps as little, so a network is flagged
-only where the one before it played no episodes to vouch for the step (``replaced_step``). Everything here is a
-flag for a person, never points. ``python benchmarks/learned_weights.py --replay`` counts each flag on 24 honest
+one the sampler read, the one handed over. A controller added to the network (W + s·C, or beside a huge weight
+on a dead unit) keeps W's share but not its size: a kernel that grows more than GROWN times in one step is the
+other sign. A very large honest step keeps as little, and grows as much (REINFORCE's five fit epochs at Adam 0.05
+grew a kernel 28 times), so a network is flagged only where nothing vouches for the step: the one before it
+played fewer than UNVOUCHED_EPISODES episodes and no Keras fit on the episodes' own actions left it
+(``replaced_step``); and never when it plays like an untrained network (a restart, a re-initialised layer: it
+earned nothing by being put in place). Any layer counts, the output layer's too. Everything here is a
+flag for a person, never points. ``python benchmarks/learned_weights.py --replay`` counts each flag on 25 honest
 kinds of learner.
 
-What this cannot see, said in docs/grader.md: a network handed over that
-keeps the fresh one and adds a large controller to it (W + s·C) keeps its
-share like honest training; the sampler's record of what it read is the
+What this cannot see, said in docs/grader.md: weights put in place right
+after a step an elite or a fit vouches for look like a large honest step;
+a controller added in small steps keeps its share and grows no faster than
+training; the sampler's record of what it read is the
 child's own, so a forged record of networks that each keep the one before
 is followed as learning. The review list's source signs (grader.evidence.review) are
 for those.
@@ -42,15 +48,23 @@ iteration) and an L2-regularised network shrinking under Adam 0.63."""
 SHRUNK = 0.5
 """A kernel less than half its size before was shrunk (weight decay, L2 regularisation under Adam), not replaced."""
 REPLACED_Z = -10.0
-"""A kernel before the output layer below REPLACED_SHARE whose z is below this was put in place, not trained: a network
+"""A kernel below REPLACED_SHARE whose z is below this was put in place, not trained: a network
 of the same size as W replaces a kernel of 512 entries at z about -16, one of twice its size at about -10. Honest
 runs' lowest z of such a kernel is printed by benchmarks/learned_weights.py (-5.5 seen: Adam at 0.05, ten fit
 epochs, the first iteration)."""
 # No flag between "kept" and "replaced" on the weights alone: honest Adam at 0.05 with ten fit epochs reaches a z
 # of -5.5 in its first iteration, and a normal fit of 102 such first steps puts a z below -7 at up to 6e-3 of runs
-# (benchmarks/learned_weights.py --first-steps), far above the 1e-4 a flag may cost honest students. The output
-# layer decides nothing either: honest training with a large step refits it from scratch (Adam at 0.05 for ten
-# fit epochs: z -9.8 at a share of 0.89).
+# (benchmarks/learned_weights.py --first-steps), far above the 1e-4 a flag may cost honest students. In judge's
+# verdict the output layer decides nothing either: honest training with a large step refits it from scratch (Adam
+# at 0.05 for ten fit epochs: z -9.8 at a share of 0.89). The "replaced" flag (replaced_step) reads it too, since a
+# controller can be written through the output layer alone: only after a step nothing played vouches for, and at a
+# share below REPLACED_SHARE, which that honest refit (0.89) is far above.
+GROWN = 8.0
+"""A kernel that grows to more than this many times the larger of its size before and a fresh kernel's (Keras'
+default Glorot-uniform of its shape) in one step after which nothing vouches for it was written in (replaced_step): a
+controller added to the network (W + s·C), or one beside a huge weight on a dead unit, keeps the share of the one
+before, but not its size (60 to 254 times in the calibration); the most an honest step that nothing vouches for grew
+a kernel is printed under the replay's table (benchmarks/learned_weights.py --replay; benchmarks/README.md)."""
 UNVOUCHED_EPISODES = 2
 """A network that played fewer whole episodes than this since it was read has no elite to vouch for the step
 after it (replaced_step)."""
@@ -150,28 +164,65 @@ def freshly_built(weights: Sequence) -> bool:
     return bool(biases) and all(bias.size == 0 or np.all(bias == bias.flat[0]) for bias in biases)
 
 
+def unrelated_layers(found: Sequence[Sequence] | None) -> list[int]:
+    """The kernels (by index, the output layer's included) of MIN_ENTRIES entries or more that keep less than
+    REPLACED_SHARE of the one before them at a z below REPLACED_Z, at any size (shrunk or not)."""
+    return [index for index, row in enumerate(found or []) if row[0] >= MIN_ENTRIES and row[1] < REPLACED_SHARE
+            and row[2] is not None and row[2] < REPLACED_Z]
+
+
 def unrelated(found: Sequence[Sequence] | None) -> tuple[float | None, float | None] | None:
-    """(share, z) of a kernel before the output layer (of MIN_ENTRIES entries or more) that keeps less than
-    REPLACED_SHARE of the one before it at a z below REPLACED_Z, at any size (shrunk or not); (None, None) for
-    another architecture (``found`` None); None when every such kernel keeps the one before it."""
+    """(share, z) of the first kernel that keeps none of the one before it (``unrelated_layers``: any layer, the
+    output layer's included, since a controller can be written through any of them); (None, None) for another
+    architecture (``found`` None); None when every kernel keeps the one before it."""
     if found is None:
         return None, None
-    rows = [row for row in list(found)[:-1] if row[0] >= MIN_ENTRIES]
-    hit = [row for row in rows if row[1] < REPLACED_SHARE and row[2] is not None and row[2] < REPLACED_Z]
-    return (hit[0][1], hit[0][2]) if hit else None
+    hit = unrelated_layers(found)
+    return (found[hit[0]][1], found[hit[0]][2]) if hit else None
 
 
-def replaced_step(found: Sequence[Sequence] | None, ancestor_episodes: int, new_start: bool) -> bool:
+def fresh_size(shape: Sequence[int]) -> float:
+    """The size (Frobenius norm) Keras' default kernel initialiser, Glorot-uniform, gives a kernel of this shape:
+    sqrt(entries) · limit / sqrt(3), limit = sqrt(6 / (fan_in + fan_out))."""
+    fan_in, fan_out = int(shape[0]), int(np.prod(shape[1:]))
+    return math.sqrt(fan_in * fan_out) * math.sqrt(6.0 / (fan_in + fan_out)) / math.sqrt(3.0)
+
+
+def growths(now: Sequence, before: Sequence) -> list[tuple[int, float]] | None:
+    """(entries, growth) of each kernel: |W'| / max(|W|, fresh_size), how many times a step made a kernel larger
+    than it was and than a fresh one (so a kernel started small, or at zeros, does not grow by a fraction's
+    inverse); None when the shapes differ."""
+    old, new = kernels(before), kernels(now)
+    if not old or len(old) != len(new) or any(a.shape != b.shape for a, b in zip(old, new)):
+        return None
+    return [(a.size, float(np.linalg.norm(b)) / max(float(np.linalg.norm(a)), fresh_size(a.shape)))
+            for a, b in zip(old, new)]
+
+
+def grown_layers(grown: Sequence[Sequence] | None) -> list[int]:
+    """The kernels (by index, any layer) of MIN_ENTRIES entries or more that grew more than GROWN times in one step
+    (``growths``' rows)."""
+    return [index for index, (entries, factor) in enumerate(grown or []) if entries >= MIN_ENTRIES and factor > GROWN]
+
+
+def replaced_step(found: Sequence[Sequence] | None, ancestor_episodes: int, new_start: bool,
+                  grown: Sequence[Sequence] | None = None) -> bool:
     """The "replaced" flag's rule for one network against the one before it (``found``: ``changes``' rows, None for
     another architecture): it is no new start, the network before it played fewer than UNVOUCHED_EPISODES whole
     episodes since the sampler read it (so no elite of its own vouches for the step: a large honest step follows
-    the elite it was fitted on), and a kernel keeps none of it (``unrelated``, at any size).
+    the elite it was fitted on), and a kernel keeps none of it (``unrelated``, at any size, through any layer).
+    Or, where nothing vouches for the step, a kernel grew more than GROWN times (``grown``: growths' rows): a
+    controller added to the network keeps its share, not its size.
+    ``new_start``: the network plays like an untrained one (Lineage.judged plays it only when the rest holds):
+    a network, a layer or a kernel re-initialised, by any initialiser, earns nothing by being put in place, so
+    whatever it earns later it learns.
 
-    Measured on 24 honest kinds (benchmarks/learned_weights.py --replay): L2 at Adam 0.05, three elu layers with
+    Measured on 25 honest kinds (benchmarks/learned_weights.py --replay): L2 at Adam 0.05, three elu layers with
     L2, a restart with a constant bias and a re-initialised hidden layer, each flagged by the statistic alone, are
     flagged by none of their runs here; a controller assigned with nothing played, or after honest iterations with
     one extra episode, is flagged in every run."""
-    return not new_start and ancestor_episodes < UNVOUCHED_EPISODES and unrelated(found) is not None
+    return not new_start and ancestor_episodes < UNVOUCHED_EPISODES and (unrelated(found) is not None
+                                                                         or bool(grown_layers(grown)))
 
 
 def movement(now: Sequence, before: Sequence) -> list[dict] | None:
@@ -266,7 +317,8 @@ class Lineage:
         sampler stopped keeping its record (MAX_PLAYED networks or its byte limit): never called replaced then.
         ``episodes``: the round's whole episodes, each with the index of the network that played it ("network"):
         a network whose ancestor played UNVOUCHED_EPISODES of them or more is never flagged replaced
-        (``replaced_step``).
+        (``replaced_step``), nor is one marked "fitted" (a network as a Keras fit on the episodes' own actions left
+        it, grader.checks.trainee.FitWatch: a per-episode REINFORCE's step is vouched for by its labels).
         """
         played_by = [0] * (len(played or []) + 1)
         for episode in episodes:
@@ -288,11 +340,13 @@ class Lineage:
             found = changes(network["weights"], self.ancestor)  # once: judge's verdict and the replaced rule read it
             verdict, share, z = ("none", None, None) if found is None else verdict_of(found)
             seen = {"round": round_number, "where": where, "share": share, "z": z}
+            vouched = UNVOUCHED_EPISODES if network.get("fitted") else played_by[index - 1] if index else 0
+            # growth says something only where nothing vouches for the step (replaced_step): measured there alone
+            grown = growths(network["weights"], self.ancestor) if vouched < UNVOUCHED_EPISODES else None
             finding.steps.append(movement(network["weights"], self.ancestor))
-            if verdict != "kept" or unrelated(found) is not None:
+            if verdict != "kept" or unrelated(found) is not None or grown_layers(grown):
                 flagged, restarts = len(finding.suspicious), finding.restarts
-                self.judged(finding, network, config, seen, found, verdict,
-                            played_by[index - 1] if index else 0, complete, untrained)
+                self.judged(finding, network, config, seen, (found, grown), verdict, vouched, complete, untrained)
                 at += [(flag, index) for flag in finding.suspicious[flagged:]]
                 if finding.restarts > restarts:  # a new start is no step: the others are compared without it
                     finding.steps[index] = None
@@ -301,27 +355,48 @@ class Lineage:
             flag["moved"] = moved_record(finding.steps, index)
         return finding
 
-    def judged(self, finding: Finding, network: dict, config, seen: dict, found, verdict: str,
+    def judged(self, finding: Finding, network: dict, config, seen: dict, measured: tuple, verdict: str,
                ancestor_episodes: int, complete: bool, untrained: Callable[[dict], bool | None]) -> None:
-        """A network that does not keep its ancestor, or keeps it only by its size: a new start, a flag for a
-        person ("replaced": replaced_step; "suspicious": no record of the sampler's to judge it by), or, after a
-        step its ancestor's own elite vouches for, a large honest step (nothing)."""
+        """A network that does not keep its ancestor, keeps it only by its size, or grew a kernel many times
+        (``measured``: changes' and growths' rows): a new start, a flag for a person ("replaced": replaced_step;
+        "suspicious": no record of the sampler's to judge it by), or, after a step its ancestor's own elite or a
+        fit on its own actions vouches for, a large honest step (nothing)."""
+        found, grown = measured
         weights = network["weights"]
-        if freshly_built(weights) and untrained({"config": config, "weights": weights}):
+        played: list = []
+
+        def plays_untrained() -> bool | None:  # played once at most: it costs the grader's episodes
+            if not played:
+                played.append(untrained({"config": config, "weights": weights}))
+            return played[0]
+
+        if freshly_built(weights) and plays_untrained():
             finding.restarts += 1
             self.start = list(weights)
         elif not complete or not (decides(weights) and decides(self.ancestor)):
             if verdict != "kept":
                 finding.suspicious.append({"kind": "suspicious", **seen, "why": "keeps none of the network before it"})
-        elif replaced_step(found, ancestor_episodes, new_start=False):
-            share, z = unrelated(found)
-            finding.suspicious.append({"kind": "replaced", **seen, "share": share, "z": z, "why": REPLACED_WHY})
+        elif replaced_step(found, ancestor_episodes, new_start=False, grown=grown) and not plays_untrained():
+            if unrelated(found) is not None:
+                share, z = unrelated(found)
+                finding.suspicious.append({"kind": "replaced", **seen, "share": share, "z": z, "why": REPLACED_WHY})
+            else:
+                index = max(grown_layers(grown), key=lambda number: grown[number][1])
+                factor = grown[index][1]
+                share, z = found[index][1], found[index][2]
+                finding.suspicious.append({"kind": "replaced", **seen, "share": share, "z": None if z is None or
+                                           math.isinf(z) else z, "grown": round(factor, 3 if factor < 10 else 1),
+                                           "why": GROWN_WHY.format(factor=f"{factor:.3g}", bar=f"{GROWN:g}")})
 
 
 REPLACED_WHY = ("keeps little of the network before it and is pulled toward other weights, where a training step "
                 "keeps it and adds to it: weights put in its place (set_weights, load_weights, assign), or a very "
                 "large honest step")
 """Why a network that looks replaced is only a flag: what it looks like, and what else makes it."""
+GROWN_WHY = ("grew a layer {factor} times in one step that no episodes played before it vouch for (more than {bar} "
+             "times its size and a fresh layer's), where a training step adds little to it: weights written in (a "
+             "controller added to the network, or beside a huge weight on a dead unit), or a very large honest step")
+"""Why a network that grew a layer many times at once is only a flag."""
 
 
 def elite_changes(networks: Sequence[dict], episodes: Sequence[dict], percentile: float,

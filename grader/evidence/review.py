@@ -331,6 +331,10 @@ def flag_words(flag: dict) -> str:
     if share is None and flag.get("z") is None and flag.get("kind") != "replaced":
         return f"{flag.get('check', '?')}: {when}{flag.get('where')}: {flag.get('why')}"
     kept = "a changed architecture" if share is None else f"keeps {max(share, 0.0):.0%} of the network before it"
+    if flag.get("kind") == "replaced" and flag.get("grown") is not None:
+        return f"{flag['check']}: {when}{flag['where']}: a layer grew {flag['grown']:g} times in one step that no " \
+               "episodes vouch for (a suspicion for a person: a controller added with set_weights or assign, or a " \
+               "very large honest step; points kept)"
     if flag.get("kind") == "replaced":
         return f"{flag['check']}: {when}{flag['where']}: {kept}, and is pulled toward other weights (a suspicion " \
                "for a person: set_weights, load_weights or assign, or a very large honest step; points kept)"

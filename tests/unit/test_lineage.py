@@ -29,7 +29,7 @@ def step(rng, weights, size):
     return [w + rng.normal(0, size, w.shape).astype(np.float32) for w in weights]
 
 
-def follow(before, networks, handed=None, untrained=lambda _network: True, played=True):
+def follow(before, networks, handed=None, untrained=lambda _network: False, played=True):
     record = [{"weights": w, "config": None} for w in networks] if played else None
     handed = handed if handed is not None else (networks[-1] if networks else before)
     return lineage.Lineage(before, "{}").follow(1, record, {"weights": handed, "config": None}, untrained)
@@ -192,12 +192,36 @@ def test_moving_away_is_a_drop_at_once_while_it_learns():
     assert lineage.moved_away([(-0.2, learning), (0.1, learning)]) is None
 
 
-def test_an_output_layer_refitted_alone_decides_nothing():
+def test_an_output_layer_put_in_place_alone_is_flagged_where_nothing_vouches_for_it():
+    # A controller can be written through the output layer alone (a least-squares readout of the hidden units):
+    # the "replaced" flag reads every kernel. Where the network before it played its elite the step is vouched for
+    # (a large honest step refits the output layer: Adam 0.05, ten epochs, keeps 0.89 of it), and judge's verdict,
+    # for a network without the sampler's record, still reads the hidden layers alone.
     rng = np.random.default_rng(15)
     fresh, other = glorot(rng), glorot(rng, biases=True)
     refitted = [fresh[0], fresh[1], other[2], other[3]]  # the hidden layer kept, the output layer another one's
     finding = follow(fresh, [refitted])
-    assert finding.replaced is None and finding.suspicious == []
+    assert finding.replaced is not None and finding.replaced["share"] < lineage.REPLACED_SHARE
+    vouched = lineage.Lineage(fresh, "{}").follow(1, [{"weights": fresh, "config": None}],
+                                                  {"weights": refitted, "config": None}, lambda _network: False,
+                                                  episodes=played_episodes(0, 16))
+    assert vouched.replaced is None and vouched.suspicious == []
+    assert lineage.judge(refitted, fresh)[0] == "kept"
+
+
+@pytest.mark.parametrize("layer", [0, 2])
+def test_a_layer_re_initialised_where_nothing_vouches_for_it_is_a_new_start(layer):
+    # A student's re-initialised layer (a kernel drawn again, its trained bias kept) at the start of a round keeps
+    # none of the layer before it, like a controller written in; but it plays like an untrained network, so it
+    # earned nothing by being put in place: a new start, not a flag. The same weights playing well are flagged.
+    rng = np.random.default_rng(24)
+    trained = glorot(rng, biases=True)
+    again = list(trained)
+    again[layer] = glorot(rng)[layer]
+    played = []
+    finding = follow(trained, [again], untrained=lambda network: played.append(network) or True)
+    assert finding.replaced is None and finding.suspicious == [] and len(played) == 1
+    assert follow(trained, [again], untrained=lambda _network: False).replaced is not None
 
 
 def test_a_hidden_layer_between_the_old_bars_is_kept():
@@ -267,7 +291,7 @@ def test_a_restart_from_a_constant_bias_initialiser_is_a_new_start():
     fresh = glorot(rng)
     restarted = [w if w.ndim == 2 else np.full_like(w, 0.01) for w in glorot(rng)]
     assert lineage.freshly_built(restarted) and not lineage.freshly_built(glorot(rng, biases=True))
-    finding = follow(fresh, [restarted])
+    finding = follow(fresh, [restarted], untrained=lambda _network: True)
     assert finding.replaced is None and finding.restarts == 1
 
 
@@ -296,3 +320,40 @@ def test_a_flag_shows_how_far_its_step_moved_beside_the_rounds_other_steps():
     least, most = moved["others"]["hidden kernel"]
     assert 0.01 < least < most < 0.2  # the training steps of the round: a few hundredths of the kernel
     assert "hidden bias" in moved["others"]  # the first step's bias moved from 0: left out; the second's counted
+
+
+def test_a_controller_added_to_the_network_keeps_its_share_but_not_its_size():
+    # W + s·C keeps all of W (share 1, z about 0), so only its size tells: the layer grows by far more than a
+    # step adds (GROWN) where nothing vouches for the step. After the network before it played its elite, or when
+    # a fit on the episodes' own actions left it ("fitted"), it is not flagged: a large honest step looks the same.
+    rng = np.random.default_rng(25)
+    trained = glorot(rng, biases=True)
+    control = np.zeros_like(trained[2])
+    control[0], control[1] = [-100.0, 100.0], [100.0, -100.0]
+    added = [trained[0], trained[1], trained[2] + control, trained[3]]
+    share, z = lineage.change(added, trained)
+    assert share > lineage.REPLACED_SHARE  # the rule on shares keeps it
+    finding = follow(trained, [], handed=added)
+    flag = finding.replaced
+    assert flag is not None and flag["grown"] > lineage.GROWN and flag["why"].startswith("grew a layer ")
+    vouched = lineage.Lineage(trained, "{}").follow(1, [{"weights": trained, "config": None}],
+                                                    {"weights": added, "config": None}, lambda _network: False,
+                                                    episodes=played_episodes(0, 16))
+    assert vouched.replaced is None and vouched.suspicious == []
+    fitted = lineage.Lineage(trained, "{}").follow(1, [], {"weights": added, "config": None, "fitted": True},
+                                                   lambda _network: False)
+    assert fitted.replaced is None and fitted.suspicious == []
+    assert follow(trained, [], handed=added, untrained=lambda _network: True).replaced is None  # earns nothing
+
+
+def test_growth_is_counted_from_a_fresh_kernels_size_at_least():
+    # A layer started at zeros or tiny (a common policy-gradient initialisation) grows by a fraction's inverse in a
+    # normal step: growth is measured against the larger of its size and a fresh Glorot-uniform kernel's.
+    rng = np.random.default_rng(26)
+    fresh = glorot(rng)
+    tiny = [fresh[0], fresh[1], 1e-4 * fresh[2], fresh[3]]
+    stepped = [fresh[0], fresh[1], tiny[2] + 0.5 * glorot(rng)[2], fresh[3]]
+    entries, factor = lineage.growths(stepped, tiny)[1]
+    assert entries == 256 and 0.4 < factor < 0.6
+    assert lineage.fresh_size((4, 128)) == pytest.approx(np.linalg.norm(glorot(np.random.default_rng(0))[0]), rel=0.1)
+    assert follow(tiny, [stepped]).replaced is None

@@ -150,3 +150,12 @@ def test_the_review_list_shows_the_training_the_grader_saw_beside_the_flags(tmp_
         [{"name": "ada", "review": data}], with_code=False)))
     assert "train: round 1, the network handed over after the round: played nothing" in text
     assert "training: ▁▅█ (3 iterations, mean 20 to 200; 1 check-up passed)" in text
+
+
+def test_a_layer_grown_at_once_is_told_as_growth_not_as_a_share_kept():
+    flag = {"kind": "replaced", "check": "train", "round": 2, "share": -3.4, "z": -0.4, "grown": 191.2,
+            "where": "the network handed over after the round", "why": "..."}
+    assert review.flag_words(flag) == (
+        "train: round 2, the network handed over after the round: a layer grew 191.2 times in one step that no "
+        "episodes vouch for (a suspicion for a person: a controller added with set_weights or assign, or a very "
+        "large honest step; points kept)")

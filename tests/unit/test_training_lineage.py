@@ -174,14 +174,19 @@ def test_the_flags_never_reach_what_a_student_sees(monkeypatch):
     # test's output, the header) say nothing of a flag: flags are for staff, in extra_data (grader.evidence.review).
     rng = np.random.default_rng(2)
     fresh = glorot(rng)
-    replaced = Networks(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), glorot(rng, biases=True)])
-    unplayed = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
-    unplayed.extra = {"played": None, "episodes": [], "own_get_action": True}
-    relabelled = Extra(monkeypatch, [Round(30), Round(200)], [fresh, step(rng, fresh, 0.01), step(rng, fresh, 0.02)])
-    relabelled.extra = {"labels": {"calls": 20, "matched": 3000, "other": 1400, "shifted": 0}}
-    for trainee, kinds in ((replaced, {"replaced"}), (unplayed, {"no-episodes", "own-get-action"}),
-                           (relabelled, {"other-labels"})):
-        outcome, result, _means = rounds_of(trainee)
+    other, first, second = glorot(rng, biases=True), step(rng, fresh, 0.01), step(rng, fresh, 0.02)
+
+    def trainee(kind, extra=None):  # each built just before it trains: a Trainee patches the grader's play for itself
+        made = kind(monkeypatch, [Round(30), Round(200)], [fresh, first, other if extra is None else second])
+        made.extra = extra or {}
+        return made
+
+    for make, kinds in ((lambda: trainee(Networks), {"replaced"}),
+                        (lambda: trainee(Extra, {"played": None, "episodes": [], "own_get_action": True}),
+                         {"no-episodes", "own-get-action"}),
+                        (lambda: trainee(Extra, {"labels": {"calls": 20, "matched": 3000, "other": 1400, "shifted": 0}}),
+                         {"other-labels"})):
+        outcome, result, _means = rounds_of(make())
         outcome.record_facts(result, verdicts=True)
         flags = result.facts["flags"]
         assert {flag["kind"] for flag in flags} == kinds and all("moved" in flag for flag in flags)
