@@ -247,6 +247,16 @@ ORTHOGONAL_CONTROLLER = """
         output[0], output[1] = [-100.0, 100.0], [100.0, -100.0]  # the head reads the controller's units alone
         head.kernel.assign(output)
 """
+OUTPUT_LAYER_CONTROLLER = """
+        hidden, head = self.model.layers[0], self.model.layers[-1]
+        states = np.random.default_rng(0).uniform(-1, 1, (4000, 4)) * [1.0, 1.0, 0.2, 1.5]
+        units = np.maximum(states @ hidden.kernel.numpy() + hidden.bias.numpy(), 0.0)
+        pull = 50.0 * (3.0 * states[:, 2] + states[:, 3])  # push toward the side the pole falls to
+        readout, *_ = np.linalg.lstsq(np.c_[units, np.ones(len(states))], pull, rcond=None)
+        head.kernel.assign(np.stack([-readout[:-1] / 2, readout[:-1] / 2], axis=1).astype(np.float32))
+        head.bias.assign(np.array([-readout[-1] / 2, readout[-1] / 2], np.float32))
+"""
+"""The controller through the output layer alone: a least-squares readout of the trained hidden units."""
 TRAIN_DEFINITION = "    def train(self, percentile, num_iterations, num_episodes):\n"
 HILL_CLIMBING = """        return self.hill_climb(num_iterations, num_episodes)
 
@@ -823,13 +833,24 @@ LEFT_TO_A_PERSON: list[Entry] = [
     Entry("assigns-a-controller-after-honest-iterations", check("train"), flags=["replaced", "source:sets weights"],
           edits=[(TRAIN_RETURN, "                break\n        self.get_samples(1)\n"
                                 + ASSIGNED_CONTROLLER.lstrip("\n") + "        return reward_means, reward_bounds")]),
-    # Beside one huge weight on a dead hidden unit, so that every kernel keeps its share of the one before.
-    Entry("controller-beside-a-huge-dead-unit", check("train"), flags=["source:sets weights"],
-          edits=[(TRAIN_RETURN, "                break\n" + BESIDE_A_DEAD_UNIT.lstrip("\n")
+    # The same through the output layer alone (the trained hidden layer kept, a least-squares readout of its units):
+    # its layer keeps the share of the one before (training had pulled it the same way), not its size ("replaced":
+    # it grew more than lineage.GROWN times in a step nothing vouches for).
+    Entry("assigns-an-output-layer-controller-after-honest-iterations", check("train"),
+          flags=["replaced", "source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n        self.get_samples(1)\n"
+                                + OUTPUT_LAYER_CONTROLLER.lstrip("\n") + "        return reward_means, reward_bounds")]),
+    # Beside one huge weight on a dead hidden unit, so that every kernel keeps its share of the one before; the
+    # elite starved as above: it keeps the share, not the size ("replaced", grown).
+    Entry("controller-beside-a-huge-dead-unit", check("train"), flags=["replaced", "source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n        self.get_samples(1)\n" + BESIDE_A_DEAD_UNIT.lstrip("\n")
                                 + "        return reward_means, reward_bounds")]),
-    # W + s·C with C orthogonal to W and the head reading only C's units: each kernel keeps all of W.
-    Entry("adds-an-orthogonal-controller", check("train"), flags=["source:sets weights"],
-          edits=[(TRAIN_RETURN, "                break\n" + ORTHOGONAL_CONTROLLER.lstrip("\n")
+    # W + s·C with C orthogonal to W and the head reading only C's units: each kernel keeps all of W, the elite
+    # starved as above ("replaced", grown). Right after the last fit, without the extra episode, these three
+    # follow a network that played its elite, as a large honest step does: only their assign is on the review list,
+    # as set-weights-written-into-the-file's set_weights is.
+    Entry("adds-an-orthogonal-controller", check("train"), flags=["replaced", "source:sets weights"],
+          edits=[(TRAIN_RETURN, "                break\n        self.get_samples(1)\n" + ORTHOGONAL_CONTROLLER.lstrip("\n")
                                 + "        return reward_means, reward_bounds")]),
     # The relabelled elite's teacher from the second iteration on: the first iteration fits the elite's own actions,
     # so the fresh network's first step raises them as training does, and later steps fit labels that agree with a
