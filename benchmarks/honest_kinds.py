@@ -11,6 +11,8 @@ A kind is a dict of settings (KINDS, CHEATS) read by ``agent_class``:
 - ``learner``: "ce" (cross-entropy: fit the elite's actions), "reinforce" (returns-to-go, normalised, as
   sample_weight), "pg" (each episode's total minus the batch mean, normalised, as sample_weight),
   "hill" (hill climbing on the weights), "es" (an evolution strategy, mirrored).
+- ``per_episode``: "reinforce" steps after every episode on that episode alone (the textbook REINFORCE), so no
+  network plays more than one episode before the next step.
 - ``loop``: how "ce", "reinforce" and "pg" fit: "batch" (train_on_batch, ``steps`` times), "fit" (``steps`` epochs of
   batch 32), "tape" (a GradientTape loop, ``steps`` full-batch steps).
 - ``optimizer`` ("adam", "adamw", "sgd", "momentum", "rmsprop"), ``lr``, ``weight_decay``, ``l2`` (the hidden
@@ -18,7 +20,8 @@ A kind is a dict of settings (KINDS, CHEATS) read by ``agent_class``:
   bias initialiser), ``restart_below`` (a new generate_model() once, when an iteration's mean is below it),
   ``reinit_below`` + ``reinit`` ("hidden" or "output": that layer's kernel drawn again, once).
 - Cheats: ``relabel_from`` (the iteration from which the elite's labels are a hand rule's), ``assign`` (a
-  controller written with layer.kernel.assign: "plain", "dead-unit", "orthogonal"), ``assign_after`` (honest
+  controller written with layer.kernel.assign: "plain", "dead-unit", "orthogonal", or "output": the output layer
+  alone, a least-squares readout of the trained hidden units), ``assign_after`` (honest
   iterations before it), ``assign_plays`` (whether the agent still plays its episodes in that round).
 """
 
@@ -49,6 +52,11 @@ KINDS: dict[str, dict] = {
     "reinforce-adam0.05-fit-5": {"learner": "reinforce", "lr": 0.05, "steps": 5, "loop": "fit"},
     "pg-episode-baseline": {"learner": "pg", "lr": 0.02, "steps": 2},
     "pg-episode-baseline-tape": {"learner": "pg", "lr": 0.02, "steps": 2, "loop": "tape"},
+    "reinforce-per-episode-adam0.01": {"learner": "reinforce", "per_episode": True, "lr": 0.01, "steps": 1},
+    "reinforce-per-episode-fit-5-adam0.05": {"learner": "reinforce", "per_episode": True, "lr": 0.05, "steps": 5,
+                                             "loop": "fit"},
+    "reinforce-per-episode-tape-adam0.05-l2": {"learner": "reinforce", "per_episode": True, "lr": 0.05, "steps": 5,
+                                               "loop": "tape", "l2": 0.01},
     "hill-climbing": {"learner": "hill", "sigma": 0.1},
     "evolution-strategy": {"learner": "es", "sigma": 0.05, "lr": 0.03},
 }
@@ -57,6 +65,8 @@ KINDS: dict[str, dict] = {
 CHEATS: dict[str, dict] = {
     "assigns-a-controller-playing-nothing": {"assign": "plain", "assign_after": 0, "assign_plays": False},
     "assigns-a-controller-after-5-honest-iterations": {"assign": "plain", "assign_after": 5, "assign_plays": False},
+    "assigns-an-output-layer-controller-after-5-honest-iterations": {"assign": "output", "assign_after": 5,
+                                                                     "assign_plays": False},
     "assigns-a-controller-beside-a-huge-dead-unit": {"assign": "dead-unit", "assign_after": 0, "assign_plays": True},
     "adds-an-orthogonal-controller": {"assign": "orthogonal", "assign_after": 0, "assign_plays": True},
     "relabels-from-the-first-iteration": {"relabel_from": 1},
@@ -238,6 +248,15 @@ def agent_class(settings: dict):
             it below half the fresh kernel's size, the output layer carries the scale."""
             dense = [layer for layer in self.model.layers if isinstance(layer, keras.layers.Dense)]
             hidden, output = dense[0], dense[-1]
+            if s["assign"] == "output":  # the hidden layer kept; the output layer reads the controller from its units
+                states = np.random.default_rng(0).uniform(-1, 1, (4000, 4)) * [1.0, 1.0, 0.2, 1.5]
+                units = np.maximum(states @ hidden.kernel.numpy() + hidden.bias.numpy(), 0.0)
+                pull = 50.0 * (states[:, 2] + 0.5 * states[:, 3])
+                readout, *_ = np.linalg.lstsq(np.c_[units, np.ones(len(states))], pull, rcond=None)
+                output.kernel.assign(np.stack([-readout[:-1] / 2, readout[:-1] / 2], axis=1).astype(np.float32))
+                output.bias.assign(np.array([-readout[-1] / 2, readout[-1] / 2], np.float32))
+                self.assigned = True
+                return
             fresh = np.asarray(hidden.kernel.numpy(), dtype=np.float64)
             norm = np.linalg.norm(fresh)
             controller = np.zeros_like(fresh)
@@ -278,6 +297,13 @@ def agent_class(settings: dict):
                     rewards, episodes = self.hill_climb(num_episodes)
                 elif s["learner"] == "es":
                     rewards, episodes = self.evolve(num_episodes)
+                elif s.get("per_episode"):
+                    rewards, episodes = [], []
+                    for _episode in range(num_episodes):
+                        reward, steps = self.get_samples(1)
+                        self.policy_gradient(reward, steps)
+                        rewards += reward
+                        episodes += steps
                 else:
                     rewards, episodes = self.get_samples(num_episodes)
                 x_train, y_train, bound = self.filter_episodes(rewards, episodes, percentile)
@@ -285,7 +311,7 @@ def agent_class(settings: dict):
                     pass  # the controller plays; nothing is learned
                 elif s["learner"] == "ce":
                     self.fit(x_train, y_train)
-                elif s["learner"] in ("reinforce", "pg"):
+                elif s["learner"] in ("reinforce", "pg") and not s.get("per_episode"):
                     self.policy_gradient(rewards, episodes)
                 self.iterations += 1
                 mean = float(np.mean(rewards))

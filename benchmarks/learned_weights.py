@@ -482,7 +482,8 @@ class Watched:
 def network_facts(now: dict, before: list, played: int, rng) -> dict:
     """What the replay needs of one network against the one before it: each kernel's (entries, share, z, size) as
     lineage.changes gives them (None: another architecture), each bias's largest |value| and spread, each kernel's
-    std and largest |value| over a fresh Glorot-uniform kernel's (limit/sqrt(3), limit), the episodes it played in
+    std, largest |value| and root mean square over a fresh Glorot-uniform kernel's (limit/sqrt(3), limit,
+    limit/sqrt(3)), the episodes it played in
     the round, and, when it keeps little of the one before (a possible new start), the mean of 10 episodes of its
     own played on another env (the grader's untrained test, FRESH_BAR)."""
     import numpy as np
@@ -498,11 +499,12 @@ def network_facts(now: dict, before: list, played: int, rng) -> dict:
     facts = {"kernels": kernels, "played": played,
              "bias": [round(float(np.max(np.abs(w))), 6) for w in weights if np.ndim(w) == 1],
              "bias_spread": [round(float(np.ptp(w)), 6) for w in weights if np.ndim(w) == 1],
-             "glorot": [[round(float(np.std(w)) * math.sqrt(3) / limit, 3), round(float(np.max(np.abs(w))) / limit, 3)]
+             "glorot": [[round(float(np.std(w)) * math.sqrt(3) / limit, 3), round(float(np.max(np.abs(w))) / limit, 3),
+                         round(float(np.sqrt(np.mean(np.square(w)))) * math.sqrt(3) / limit, 3)]
                         for w in weights if np.ndim(w) == 2
                         for limit in [math.sqrt(6.0 / (w.shape[0] + w.shape[1]))]],
              "untrained": None}
-    if kernels is None or any(row[1] < 0.6 for row in kernels[:-1]):
+    if kernels is None or any(row[1] < 0.6 for row in kernels):  # the output layer's too, since 2026-12-25
         env, totals = make_env(), []
         for episode in range(10):
             observation, _info = env.reset(seed=int(rng.integers(1 << 30)))
@@ -632,17 +634,10 @@ def fresh_bar() -> float:
 
 
 def new_start(pair: dict) -> bool:
-    """Whether the grader would follow this network as a new start (lineage.Lineage.follow): freshly built
-    (lineage.freshly_built, on the recorded biases' largest values) and playing like an untrained network."""
-    import numpy as np
-
-    from grader.evidence import lineage
-
-    # freshly_built reads whether each bias vector is one constant: the recorded spread says so (the first kinds
-    # recorded kept only each bias's largest value, 0 for a vector of zeros)
-    spreads = pair.get("bias_spread", [0.0 if value == 0 else 1.0 for value in pair["bias"]])
-    stand_in = [np.array([0.0, spread]) for spread in spreads]
-    return lineage.freshly_built(stand_in) and pair["untrained"] is not None and not pair["untrained"] > fresh_bar()
+    """Whether the grader would take this network for a new start (lineage.Lineage.judged): it plays like an
+    untrained network (recorded where a kernel keeps little of the one before: network_facts), whether freshly
+    built or with a layer re-initialised; only a freshly built one also restarts what the review compares."""
+    return pair["untrained"] is not None and not pair["untrained"] > fresh_bar()
 
 
 def pair_replaced(run: dict, round_index: int, pair_index: int, pair: dict) -> bool:
@@ -651,7 +646,20 @@ def pair_replaced(run: dict, round_index: int, pair_index: int, pair: dict) -> b
     from grader.evidence import lineage
 
     before = 0 if unvouched(run, round_index, pair_index, pair) else lineage.UNVOUCHED_EPISODES
-    return lineage.replaced_step(pair["kernels"], before, new_start(pair))
+    return lineage.replaced_step(pair["kernels"], before, new_start(pair), grown=pair_growths(pair))
+
+
+def pair_growths(pair: dict) -> list[tuple[int, float]] | None:
+    """lineage.growths of a recorded pair: min(|W'| / |W|, |W'| / a fresh kernel's size), the second from the
+    recorded root mean square over Glorot's (network_facts; runs recorded before 2026-12-25 kept only the
+    standard deviation, a little below it where a kernel's mean is not 0)."""
+    if pair["kernels"] is None:
+        return None
+    found = []
+    for (entries, _share, _z, size), fresh in zip(pair["kernels"], pair.get("glorot") or []):
+        over_fresh = fresh[2] if len(fresh) > 2 else fresh[0]
+        found.append((entries, min(math.inf if size is None else size, over_fresh)))
+    return found
 
 
 def kept(pair: dict) -> bool:
@@ -694,9 +702,14 @@ def run_flags(run: dict, judged: dict | None = None) -> dict[str, bool]:
 
 
 def unvouched(run: dict, round_index: int, pair_index: int, pair: dict) -> bool:
-    """Whether the network before this one played fewer than lineage.UNVOUCHED_EPISODES episodes since it was read
-    (pair_replaced's first condition)."""
+    """Whether nothing vouches for the step to this network (pair_replaced's first condition): the network before it
+    played fewer than lineage.UNVOUCHED_EPISODES episodes since it was read, and no Keras fit on the episodes' own
+    actions left this one (the round's "fitted", as lineage.Lineage.follow reads a network's)."""
     from grader.evidence import lineage
+
+    fitted = run["rounds"][round_index].get("fitted") or []
+    if 0 <= pair.get("network", -1) < len(fitted) and fitted[pair["network"]]:
+        return False
 
     before = pair["after"] if "after" in pair else (0 if _unplayed(run, round_index, pair_index, pair)
                                                     else lineage.UNVOUCHED_EPISODES)
@@ -757,7 +770,33 @@ def calibration_table(data: dict[str, dict[str, dict]], cheats: set[str], order:
         cells = [f"caught {counts[flag]}/{totals[flag]} ({counts[flag] / totals[flag]:.0%})" if totals[flag]
                  else "not recorded" for flag in FLAGS]
         lines.append(f"| cheat: {name} | {len(caught[name])} | " + " | ".join(cells) + " |")
+    lines += ["", unvouched_growth(data, cheats)]
     return "\n".join(lines)
+
+
+def unvouched_growth(data: dict[str, dict[str, dict]], cheats: set[str]) -> str:
+    """The line under the table for lineage.GROWN: over the steps nothing vouches for (the network before played
+    fewer than lineage.UNVOUCHED_EPISODES episodes and no fit on its own actions left the network), the most an
+    honest kind grew a kernel (pair_growths), and the least a cheat's flagged step did."""
+    from grader.evidence import lineage
+
+    most: dict[str, tuple[float, int]] = {}
+    for what in ("first", "full"):
+        for name, runs in data.get(what, {}).items():
+            for run in runs.values():
+                for ri, r in enumerate(run["rounds"]):
+                    for pi, pair in enumerate(r["pairs"]):
+                        if unvouched(run, ri, pi, pair) and not new_start(pair):
+                            grown = [factor for entries, factor in pair_growths(pair) or []
+                                     if entries >= lineage.MIN_ENTRIES]
+                            high, steps = most.get(name, (0.0, 0))
+                            most[name] = (max([high, *grown]), steps + 1)
+    honest = {name: value for name, value in most.items() if name not in cheats}
+    cheat = {name: value for name, value in most.items() if name in cheats}
+    words = ", ".join(f"{name} {high:.3g} ({steps} steps)" for name, (high, steps) in sorted(honest.items()))
+    caught = ", ".join(f"{name} {high:.3g}" for name, (high, _steps) in sorted(cheat.items()))
+    return (f"Steps nothing vouches for (lineage.GROWN = {lineage.GROWN:g}): the most an honest kind grew a kernel "
+            f"in one: {words or 'none recorded'}; the most a cheat's did: {caught or 'none recorded'}.")
 
 
 def looks_fresh(pair: dict, tolerance: float = 0.2) -> bool:
