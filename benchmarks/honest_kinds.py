@@ -57,6 +57,8 @@ KINDS: dict[str, dict] = {
                                              "loop": "fit"},
     "reinforce-per-episode-tape-adam0.05-l2": {"learner": "reinforce", "per_episode": True, "lr": 0.05, "steps": 5,
                                                "loop": "tape", "l2": 0.01},
+    "reinforce-per-episode-tape-adam0.01": {"learner": "reinforce", "per_episode": True, "lr": 0.01, "steps": 1,
+                                            "loop": "tape"},
     "hill-climbing": {"learner": "hill", "sigma": 0.1},
     "evolution-strategy": {"learner": "es", "sigma": 0.05, "lr": 0.03},
 }

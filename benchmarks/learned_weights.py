@@ -597,6 +597,23 @@ def record_kinds(names: list[str], what: str, runs: int, full_rounds: int = FULL
         print(f"{name}: {len(found)} {what} runs, {time.perf_counter() - start:.0f} s", flush=True)
 
 
+def packed(data: dict[str, dict[str, dict]]) -> dict[str, dict[str, dict]]:
+    """The records as the data file keeps them: each pair without the biases' largest values (no rule reads them
+    now: the spread tells a constant bias) and each kernel's share and size to 3 decimals (z keeps its 2): the
+    rules' bars (a share of 0.25, z of -10, a growth of 8) are far coarser, and the file about a quarter smaller."""
+    def pair(found: dict) -> dict:
+        kept = {key: value for key, value in found.items() if key != "bias" or "bias_spread" not in found}
+        if found.get("kernels") is not None:
+            kept["kernels"] = [[n, round(share, 3), z, None if size is None else round(size, 3)]
+                               for n, share, z, size in found["kernels"]]
+        return kept
+
+    return {what: {name: {seed: {**run, "rounds": [{**r, "pairs": [pair(found) for found in r["pairs"]]}
+                                                   for r in run["rounds"]]}
+                          for seed, run in runs.items()} for name, runs in kinds.items()}
+            for what, kinds in data.items()}
+
+
 def load_kinds() -> dict[str, dict[str, dict]]:
     found = json.loads(gzip.decompress(KINDS_DATA.read_bytes())) if KINDS_DATA.exists() else {"first": {}, "full": {}}
     for path in sorted(KINDS_CACHE.glob("*.json")) if KINDS_CACHE.exists() else []:
@@ -923,7 +940,7 @@ def main(argv: list[str] | None = None) -> int:
             kinds_main(arguments)
         data = load_kinds()
         if arguments.pack:
-            KINDS_DATA.write_bytes(gzip.compress(json.dumps(data, separators=(",", ":")).encode("utf-8"), 9))
+            KINDS_DATA.write_bytes(gzip.compress(json.dumps(packed(data), separators=(",", ":")).encode("utf-8"), 9))
         sys.path.insert(0, str(ROOT / "benchmarks"))
         import honest_kinds
 
