@@ -21,7 +21,7 @@ grew a kernel 28 times), so a network is flagged only where nothing vouches for 
 played fewer than UNVOUCHED_EPISODES episodes and no Keras fit on the episodes' own actions left it
 (``replaced_step``); and never when it plays like an untrained network (a restart, a re-initialised layer: it
 earned nothing by being put in place). Any layer counts, the output layer's too. Everything here is a
-flag for a person, never points. ``python benchmarks/learned_weights.py --replay`` counts each flag on 25 honest
+flag for a person, never points. ``python benchmarks/learned_weights.py --replay`` counts each flag on 29 honest
 kinds of learner.
 
 What this cannot see, said in docs/grader.md: weights put in place right
@@ -217,10 +217,12 @@ def replaced_step(found: Sequence[Sequence] | None, ancestor_episodes: int, new_
     a network, a layer or a kernel re-initialised, by any initialiser, earns nothing by being put in place, so
     whatever it earns later it learns.
 
-    Measured on 25 honest kinds (benchmarks/learned_weights.py --replay): L2 at Adam 0.05, three elu layers with
+    Measured on 29 honest kinds (benchmarks/learned_weights.py --replay): L2 at Adam 0.05, three elu layers with
     L2, a restart with a constant bias and a re-initialised hidden layer, each flagged by the statistic alone, are
-    flagged by none of their runs here; a controller assigned with nothing played, or after honest iterations with
-    one extra episode, is flagged in every run."""
+    flagged by none of their runs here, nor is a per-episode REINFORCE whose L2 collapses its network (its steps
+    keep less than a quarter of a kernel, but it plays untrained); every controller assigned with nothing played,
+    or after honest iterations with one extra episode, through any layer, beside a dead unit or added
+    orthogonally, is flagged in every run."""
     return not new_start and ancestor_episodes < UNVOUCHED_EPISODES and (unrelated(found) is not None
                                                                          or bool(grown_layers(grown)))
 

@@ -132,9 +132,11 @@ REVIEW_TEXT = (
     "solution from the same tutorial, also looks alike. Near-identical networks changed the same fresh network "
     "the same way in training: with one seed for the class, two files that compute the same thing train the same "
     "network. What it cannot show: a student whose code controls its own process can forge what that process "
-    "reports (a record of networks that each keep the one before, a controller added onto the fresh weights), "
-    "and a hand-written teacher's labels are seen only when Keras' fit or train_on_batch fits them (flagged: "
-    "labels other than the actions played), not through a GradientTape loop of its own; read the code for those.")
+    "reports (a record of networks that each keep the one before); weights written in right after a step its own "
+    "episodes or a fit on their actions vouch for look like a large honest step (their set_weights or assign is a "
+    "source sign); and a hand-written teacher's labels are seen only when Keras' fit or train_on_batch fits them "
+    "(flagged: labels other than the actions played), not through a GradientTape loop of its own; read the code "
+    "for those.")
 """What the review list can and cannot show, at its head."""
 
 
