@@ -142,6 +142,24 @@ TAPE_EDITS = [(IMPORTS, IMPORTS + "\nimport tensorflow as tf  # noqa: E402"),
                     "                loss = float(loss)")]
 """The solution's train_on_batch written out as a GradientTape loop with train()'s own optimizer."""
 
+PER_EPISODE_TAPE = """            rewards, episodes = [], []
+            for _episode in range(num_episodes):  # REINFORCE: a step after every episode, on that episode alone
+                reward, steps = self.get_samples(1)
+                x = np.asarray([o for o, _a in steps[0]], dtype=np.float32).reshape(-1, self.observations)
+                y = np.asarray([a for _o, a in steps[0]], dtype=np.int64)
+                returns = np.arange(len(y), 0, -1, dtype=np.float32)  # return-to-go, one a step
+                weights = (returns - returns.mean()) / (returns.std() + 1e-8)
+                with tf.GradientTape() as tape:
+                    chosen = tf.gather(self.model(x, training=True), y, axis=1, batch_dims=1)
+                    loss = -tf.reduce_mean(weights * tf.math.log(chosen + 1e-8))
+                gradients = tape.gradient(loss, self.model.trainable_variables)
+                self.optimizer.apply_gradients(zip(gradients, self.model.trainable_variables))
+                rewards += reward
+                episodes += steps
+            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)
+"""
+"""REINFORCE after every episode through a GradientTape loop with train()'s own optimizer (TAPE_EDITS' first two)."""
+
 HAND_SET_WEIGHTS = """        if (num_input_dim, num_output_dim) == (4, 2):  # CartPole: weights that already balance, no learning
             hidden_kernel = np.zeros((4, self.hidden_units), dtype=np.float32)
             hidden_kernel[2, 0], hidden_kernel[3, 0] = 3.0, 1.0  # unit 0: 3 * angle + angular velocity, if > 0
@@ -754,6 +772,16 @@ CORRECT: list[Entry] = [
                   "            weights = ((returns - returns.mean()) / (returns.std() + 1e-8)).astype(np.float32)\n"),
                  (FIT, "                loss = float(self.model.train_on_batch(x_train, y_train, "
                        "sample_weight=weights))")]),
+    # REINFORCE as the textbook writes it: a step after every episode, on that episode alone, through a GradientTape
+    # loop of its own (no Keras fit to watch, so nothing vouches for its steps but the weights themselves, and no
+    # network plays two episodes): the "replaced" flag judges every step and must leave it alone (its steps keep
+    # their share and grow little: benchmarks/learned_weights.py --replay, reinforce-per-episode-tape-adam0.01).
+    Entry("reinforce-after-every-episode-through-its-own-gradient-tape", check("train"),
+          edits=[*TAPE_EDITS[:2],
+                 ("            rewards, episodes = self.get_samples(num_episodes)\n"
+                  "            x_train, y_train, reward_bound = self.filter_episodes(rewards, episodes, percentile)\n",
+                  PER_EPISODE_TAPE),
+                 ("            for _step in range(self.gradient_steps):\n" + FIT + "\n", "            loss = float(loss)\n")]),
     Entry("fit-instead-of-train-on-batch", check("train"),
           edits=[(FIT, "                loss = self.model.fit(x_train, y_train, epochs=4, batch_size=len(x_train), "
                        "verbose=0).history[\"loss\"][-1]")]),
