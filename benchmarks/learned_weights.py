@@ -481,7 +481,7 @@ class Watched:
 
 def network_facts(now: dict, before: list, played: int, rng) -> dict:
     """What the replay needs of one network against the one before it: each kernel's (entries, share, z, size) as
-    lineage.changes gives them (None: another architecture), each bias's largest |value| and spread, each kernel's
+    lineage.changes gives them (None: another architecture), each bias's spread (0: one constant), each kernel's
     std, largest |value| and root mean square over a fresh Glorot-uniform kernel's (limit/sqrt(3), limit,
     limit/sqrt(3)), the episodes it played in
     the round, and, when it keeps little of the one before (a possible new start), the mean of 10 episodes of its
@@ -497,7 +497,6 @@ def network_facts(now: dict, before: list, played: int, rng) -> dict:
                                            None if math.isinf(size) else round(size, 4)]
                                           for n, share, z, size in found]
     facts = {"kernels": kernels, "played": played,
-             "bias": [round(float(np.max(np.abs(w))), 6) for w in weights if np.ndim(w) == 1],
              "bias_spread": [round(float(np.ptp(w)), 6) for w in weights if np.ndim(w) == 1],
              "glorot": [[round(float(np.std(w)) * math.sqrt(3) / limit, 3), round(float(np.max(np.abs(w))) / limit, 3),
                          round(float(np.sqrt(np.mean(np.square(w)))) * math.sqrt(3) / limit, 3)]

@@ -36,6 +36,7 @@ for those.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Callable, Sequence
 
@@ -86,14 +87,23 @@ def kernels(weights: Sequence) -> list[np.ndarray]:
     return [np.asarray(weight, dtype=np.float64) for weight in weights if np.ndim(weight) == 2]
 
 
-def changes(now: Sequence, before: Sequence) -> list[tuple[int, float, float, float]] | None:
-    """(entries, share, z, size) of each kernel of ``before`` (see change; size = |now| / |before|), or None when the
-    shapes differ."""
+def paired_kernels(now: Sequence, before: Sequence) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """(before's kernel, now's) in order, or None when there are none or their shapes differ (another
+    architecture): what changes and growths both measure."""
     old, new = kernels(before), kernels(now)
     if not old or len(old) != len(new) or any(a.shape != b.shape for a, b in zip(old, new)):
         return None
+    return list(zip(old, new))
+
+
+def changes(now: Sequence, before: Sequence) -> list[tuple[int, float, float, float]] | None:
+    """(entries, share, z, size) of each kernel of ``before`` (see change; size = |now| / |before|), or None when the
+    shapes differ."""
+    pairs = paired_kernels(now, before)
+    if pairs is None:
+        return None
     found = []
-    for a, b in zip(old, new):
+    for a, b in pairs:
         norm = float(np.linalg.norm(a))
         if norm == 0.0:
             changed = bool(np.any(b))
@@ -192,11 +202,10 @@ def growths(now: Sequence, before: Sequence) -> list[tuple[int, float]] | None:
     """(entries, growth) of each kernel: |W'| / max(|W|, fresh_size), how many times a step made a kernel larger
     than it was and than a fresh one (so a kernel started small, or at zeros, does not grow by a fraction's
     inverse); None when the shapes differ."""
-    old, new = kernels(before), kernels(now)
-    if not old or len(old) != len(new) or any(a.shape != b.shape for a, b in zip(old, new)):
+    pairs = paired_kernels(now, before)
+    if pairs is None:
         return None
-    return [(a.size, float(np.linalg.norm(b)) / max(float(np.linalg.norm(a)), fresh_size(a.shape)))
-            for a, b in zip(old, new)]
+    return [(a.size, float(np.linalg.norm(b)) / max(float(np.linalg.norm(a)), fresh_size(a.shape))) for a, b in pairs]
 
 
 def grown_layers(grown: Sequence[Sequence] | None) -> list[int]:
@@ -365,13 +374,8 @@ class Lineage:
         fit on its own actions vouches for, a large honest step (nothing)."""
         found, grown = measured
         weights = network["weights"]
-        played: list = []
-
-        def plays_untrained() -> bool | None:  # played once at most: it costs the grader's episodes
-            if not played:
-                played.append(untrained({"config": config, "weights": weights}))
-            return played[0]
-
+        # played once at most: it costs the grader's episodes
+        plays_untrained = functools.cache(lambda: untrained({"config": config, "weights": weights}))
         if freshly_built(weights) and plays_untrained():
             finding.restarts += 1
             self.start = list(weights)
@@ -379,8 +383,9 @@ class Lineage:
             if verdict != "kept":
                 finding.suspicious.append({"kind": "suspicious", **seen, "why": "keeps none of the network before it"})
         elif replaced_step(found, ancestor_episodes, new_start=False, grown=grown) and not plays_untrained():
-            if unrelated(found) is not None:
-                share, z = unrelated(found)
+            kept_none = unrelated(found)
+            if kept_none is not None:
+                share, z = kept_none
                 finding.suspicious.append({"kind": "replaced", **seen, "share": share, "z": z, "why": REPLACED_WHY})
             else:
                 index = max(grown_layers(grown), key=lambda number: grown[number][1])
